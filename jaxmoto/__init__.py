@@ -1,0 +1,81 @@
+"""jaxmoto: a JAX-vectorised parameter-space survey engine for the linear motorcycle handling
+model of Yeh & Chen (1990), "Handling Analysis of a Motorcycle with Added Cambering of the Front
+Frame", Vehicle System Dynamics 19, 49-70.
+
+Importing jaxmoto changes no global JAX setting and imports neither matplotlib nor rerun.
+Enable float64 first: ``jax.config.update("jax_enable_x64", True)``.
+"""
+
+from .model import (
+    CONTROLS,
+    INPUTS,
+    STATES,
+    EquationsOfMotion,
+    check_valid,
+    equations_of_motion,
+    input_matrix,
+    state_matrix,
+    state_space,
+    validity,
+)
+from .params import PARAMETERS, ParamInfo, Params, Validity, consistent, weir_125cc
+from .stability import (
+    Boundary,
+    StabilityClass,
+    StrategyCase,
+    classify,
+    critical_speeds,
+    eigenvalues,
+    stability_boundaries,
+    stable_intervals,
+    strategy_case,
+)
+from .steady import (
+    CurvatureCoefficients,
+    HandlingDiagram,
+    curvature_coefficients,
+    fixed_control_terms,
+    free_control_terms,
+    handling_diagram,
+    semi_direct_steering,
+    steady_state,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CONTROLS",
+    "INPUTS",
+    "PARAMETERS",
+    "STATES",
+    "Boundary",
+    "CurvatureCoefficients",
+    "EquationsOfMotion",
+    "HandlingDiagram",
+    "ParamInfo",
+    "Params",
+    "StabilityClass",
+    "StrategyCase",
+    "Validity",
+    "__version__",
+    "check_valid",
+    "classify",
+    "consistent",
+    "critical_speeds",
+    "curvature_coefficients",
+    "eigenvalues",
+    "equations_of_motion",
+    "fixed_control_terms",
+    "free_control_terms",
+    "handling_diagram",
+    "input_matrix",
+    "semi_direct_steering",
+    "stability_boundaries",
+    "stable_intervals",
+    "state_matrix",
+    "state_space",
+    "steady_state",
+    "strategy_case",
+    "validity",
+    "weir_125cc",
+]

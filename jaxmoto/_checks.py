@@ -1,0 +1,68 @@
+"""Input checks shared by the public functions.
+
+The library never changes JAX's global configuration: whoever calls jaxmoto (the CLI, a
+survey script, the test-suite's conftest) enables float64 with
+``jax.config.update("jax_enable_x64", True)``.  The public functions check what they are
+handed and refuse float32, because the model's eigenvalues span five orders of magnitude
+(about -700 to +3 1/s at low speed) and single precision loses the small ones that decide
+stability.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+X64_HINT = (
+    "jaxmoto needs float64: call jax.config.update('jax_enable_x64', True) before using it "
+    "(the jaxmoto CLI and survey scripts do this for you)"
+)
+
+
+def is_traced(x) -> bool:
+    """True if ``x`` is a JAX tracer (we are inside jit/vmap/grad), so its value is unknown."""
+    return isinstance(x, jax.core.Tracer)
+
+
+def require_x64() -> None:
+    """Raise if JAX would silently turn Python floats into float32."""
+    if not jax.config.jax_enable_x64:
+        raise TypeError(X64_HINT)
+
+
+def as_float64(x, name: str):
+    """Return ``x`` as a float64 JAX array, refusing lower-precision floating input.
+
+    Integers and Python floats are promoted; float16/float32 arrays are an error, since
+    silently widening them would hide a precision loss that already happened.
+    """
+    require_x64()
+    dtype = getattr(x, "dtype", None)
+    if dtype is not None:
+        dtype = np.dtype(dtype)
+        if dtype.kind == "f" and dtype.itemsize < 8:
+            raise TypeError(f"{name} has dtype {dtype}, but jaxmoto requires float64. {X64_HINT}")
+        if dtype.kind == "c":
+            raise TypeError(f"{name} is complex ({dtype}); a real float64 value is required")
+        if dtype.kind not in "fiub":
+            raise TypeError(f"{name} has dtype {dtype}; a real float64 value is required")
+    elif not isinstance(x, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number or array, got {type(x).__name__}")
+    return jnp.asarray(x, dtype=jnp.float64)
+
+
+def check_choice(value, name: str, choices: Iterable[str]) -> str:
+    choices = tuple(choices)
+    if value not in choices:
+        raise ValueError(f"unknown {name} {value!r}; expected one of {', '.join(map(repr, choices))}")
+    return value
+
+
+def reject_unknown(kwargs: dict, allowed: Iterable[str], where: str) -> None:
+    """Refuse keyword arguments that are not in ``allowed``, naming them."""
+    unknown = sorted(set(kwargs) - set(allowed))
+    if unknown:
+        raise TypeError(f"{where}: unknown keyword argument(s) {', '.join(unknown)}")

@@ -1,0 +1,390 @@
+"""Stability of straight running: eigenvalues, classes, boundaries and critical speeds.
+
+Each (design, speed, control) point is classified from the eigenvalues of the state matrix
+(:func:`jaxmoto.state_matrix`):
+
+* ``STABLE`` (0): no eigenvalue has a positive real part;
+* ``DIVERGENT`` (1): a real eigenvalue has a positive real part (and no complex pair does);
+* ``OSCILLATORY`` (2): a complex pair has a positive real part (and no real eigenvalue does);
+* ``BOTH`` (3): both;
+* ``INVALID`` (-1): the design or speed is non-physical (:func:`jaxmoto.validity`).
+
+Tolerance: with ``s = max(1, max |lambda|)`` (1/s), a real part counts as positive when
+``Re lambda > RE_RTOL * s`` (``RE_RTOL = 1e-10``, well above LAPACK's backward error of a few
+``eps * ||A||`` but far below any physically meaningful growth rate), and an eigenvalue is
+complex when ``|Im lambda| > IM_RTOL * s`` (``IM_RTOL = 1e-8``: a real double root splits
+into a pair of size ~ sqrt(eps) s under round-off, so smaller imaginary parts are not a
+reliable sign of oscillation).  A point exactly on a boundary is therefore ``STABLE``.
+
+Boundaries in speed are where the number of eigenvalues in the right half-plane, ``N(U)``,
+changes; a real eigenvalue crossing zero changes ``N`` by one (its parity flips with the sign of
+``det A``), a complex pair crossing the imaginary axis by two.  A real pair turning complex is
+not a boundary.  Boundaries are bracketed on a speed grid and refined by bisection on the sign
+of the real parts (no tolerance), to well below 1e-6 m/s; two crossings closer together than the
+grid spacing are not resolved.
+"""
+
+from __future__ import annotations
+
+import enum
+import itertools
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._checks import as_float64, check_choice
+from .model import CONTROLS, _checked, state_space_kernel
+from .params import Params, as_float64_params
+from .steady import curvature_coefficients_kernel
+
+__all__ = [
+    "IM_RTOL",
+    "RE_RTOL",
+    "Boundary",
+    "StabilityClass",
+    "StrategyCase",
+    "classify",
+    "critical_speeds",
+    "eigenvalues",
+    "stability_boundaries",
+    "stable_intervals",
+    "strategy_case",
+]
+
+RE_RTOL = 1e-10
+IM_RTOL = 1e-8
+#: Default speed range (m/s) for critical speeds, boundaries and intervals.
+SPEED_RANGE = (0.5, 60.0)
+#: Default grid spacing (m/s) used to bracket boundaries before bisection.
+GRID_STEP = 0.05
+#: Bisection steps: (grid step) / 2**N_BISECT is below float64 resolution of the speed.
+N_BISECT = 44
+#: Most boundaries reported per design and control (enough for every design seen so far: 2).
+MAX_BOUNDARIES = 8
+
+
+class StabilityClass(enum.IntEnum):
+    """Class code of a (design, speed, control) point; stored as int8."""
+
+    INVALID = -1
+    STABLE = 0
+    DIVERGENT = 1
+    OSCILLATORY = 2
+    BOTH = 3
+
+
+class BoundaryKind(enum.IntEnum):
+    """What crosses the imaginary axis at a stability boundary."""
+
+    NONE = 0
+    DIVERGENCE = 1  #: a real eigenvalue passes through the origin
+    OSCILLATORY = 2  #: a complex pair crosses the imaginary axis
+
+
+class StrategyCase(enum.IntEnum):
+    """Steering strategy of section 4.5, from the closed-form critical speeds.
+
+    ``A``: U_c' < U_c (free control's critical speed below fixed control's; steer by free
+    control at low speeds); ``B``: equal within the tolerance of :func:`strategy_case`;
+    ``C``: U_c' > U_c.  Where a critical speed does not exist the case is undefined and a named
+    outcome is returned instead: ``FIXED_UNDERSTEER`` (P1 >= 0, no U_c),
+    ``FREE_UNDERSTEER`` (P2 >= 0, no U_c'), ``BOTH_UNDERSTEER``.
+    """
+
+    INVALID = -1
+    A = 0
+    B = 1
+    C = 2
+    FIXED_UNDERSTEER = 3
+    FREE_UNDERSTEER = 4
+    BOTH_UNDERSTEER = 5
+
+
+class Boundary(NamedTuple):
+    """A stability boundary in speed."""
+
+    speed: float  #: m/s
+    kind: str  #: "divergence" or "oscillatory"
+    destabilising: bool  #: True if eigenvalues enter the right half-plane as speed increases
+
+
+# ---------------------------------------------------------------------------------------
+# Kernels (pure jnp; one design and speed; vmapped at the boundaries below)
+
+
+def eigenvalues_kernel(p: Params, U, control: str):
+    """Eigenvalues of the state matrix, sorted by decreasing real part (then imaginary part)."""
+    A, _ = state_space_kernel(p, U, control)
+    lam = jnp.linalg.eigvals(A)
+    order = jnp.lexsort((-lam.imag, -lam.real))
+    return lam[order]
+
+
+def counts_from_eigenvalues(lam, re_tol=None):
+    """``(n_real_rhp, n_complex_rhp)`` with the tolerances of the module docstring.
+
+    ``re_tol=0`` counts strictly positive real parts (used when refining boundaries).
+    """
+    scale = jnp.maximum(1.0, jnp.max(jnp.abs(lam)))
+    tol = RE_RTOL * scale if re_tol is None else re_tol
+    unstable = lam.real > tol
+    cplx = jnp.abs(lam.imag) > IM_RTOL * scale
+    n_real = jnp.sum(unstable & ~cplx)
+    n_cplx = jnp.sum(unstable & cplx)
+    return n_real, n_cplx
+
+
+def class_from_counts(n_real, n_cplx):
+    """Class code (int8) from right-half-plane counts."""
+    return (jnp.where(n_real > 0, 1, 0) + jnp.where(n_cplx > 0, 2, 0)).astype(jnp.int8)
+
+
+def classify_kernel(p: Params, U, control: str):
+    return class_from_counts(*counts_from_eigenvalues(eigenvalues_kernel(p, U, control)))
+
+
+def rhp_count_kernel(p: Params, U, control: str):
+    """Number of eigenvalues with strictly positive real part (no tolerance)."""
+    n_real, n_cplx = counts_from_eigenvalues(eigenvalues_kernel(p, U, control), re_tol=0.0)
+    return n_real + n_cplx
+
+
+def boundaries_kernel(p: Params, grid, control: str, count_fn=rhp_count_kernel):
+    """Stability boundaries of one design on a speed grid, refined by bisection.
+
+    Returns ``(speed, kind, direction)`` arrays of length :data:`MAX_BOUNDARIES`: speed in m/s
+    (NaN where unused), :class:`BoundaryKind` codes and +1 (destabilising) / -1 / 0.
+    ``count_fn(p, U, control)`` is the right-half-plane eigenvalue count.
+    """
+    count = jax.vmap(lambda U: count_fn(p, U, control))
+    n = count(grid)
+    changed = n[1:] != n[:-1]
+    idx = jnp.nonzero(changed, size=MAX_BOUNDARIES, fill_value=-1)[0]
+    used = idx >= 0
+    safe = jnp.where(used, idx, 0)
+    lo, hi = grid[safe], grid[safe + 1]
+    n_lo = n[safe]
+
+    def step(_, bracket):
+        lo, hi = bracket
+        mid = 0.5 * (lo + hi)
+        same = count(mid) == n_lo
+        return jnp.where(same, mid, lo), jnp.where(same, hi, mid)
+
+    lo, hi = jax.lax.fori_loop(0, N_BISECT, step, (lo, hi))
+    jump = count(hi) - count(lo)
+    kind = jnp.where(jump % 2 != 0, BoundaryKind.DIVERGENCE, BoundaryKind.OSCILLATORY)
+    speed = jnp.where(used, 0.5 * (lo + hi), jnp.nan)
+    kind = jnp.where(used, kind, BoundaryKind.NONE).astype(jnp.int8)
+    direction = jnp.where(used, jnp.sign(jump), 0).astype(jnp.int8)
+    return speed, kind, direction
+
+
+def closed_form_critical_speeds_kernel(p: Params):
+    """U_c (eq (10)) and U_c' (eq (20)) from P1 and P2: ``sqrt(-1/P)``, NaN if ``P >= 0``."""
+    cc = curvature_coefficients_kernel(p)
+
+    def crit(P):
+        return jnp.where(P < 0, jnp.sqrt(-1.0 / jnp.where(P < 0, P, -1.0)), jnp.nan)
+
+    return crit(cc.P1), crit(cc.P2)
+
+
+def strategy_kernel(Uc, Ucp, rtol=1e-3):
+    """:class:`StrategyCase` code from U_c and U_c' (NaN = does not exist)."""
+    has_c, has_cp = jnp.isfinite(Uc), jnp.isfinite(Ucp)
+    close = jnp.abs(Ucp - Uc) <= rtol * jnp.maximum(Uc, Ucp)
+    case = jnp.where(close, StrategyCase.B, jnp.where(Ucp < Uc, StrategyCase.A, StrategyCase.C))
+    case = jnp.where(~has_c & has_cp, StrategyCase.FIXED_UNDERSTEER, case)
+    case = jnp.where(has_c & ~has_cp, StrategyCase.FREE_UNDERSTEER, case)
+    case = jnp.where(~has_c & ~has_cp, StrategyCase.BOTH_UNDERSTEER, case)
+    return case.astype(jnp.int8)
+
+
+# ---------------------------------------------------------------------------------------
+# Jitted entry points, defined once.
+
+_eig_jit = jax.jit(eigenvalues_kernel, static_argnames="control")
+_classify_jit = jax.jit(classify_kernel, static_argnames="control")
+_boundaries_jit = jax.jit(boundaries_kernel, static_argnames=("control", "count_fn"))
+_closed_form_jit = jax.jit(closed_form_critical_speeds_kernel)
+
+
+def speed_grid(speed_range=SPEED_RANGE, step: float = GRID_STEP) -> np.ndarray:
+    """The bracketing grid: ``speed_range`` split into steps of at most ``step`` m/s."""
+    lo, hi = _check_range(speed_range)
+    n = max(2, math.ceil((hi - lo) / step) + 1)
+    return np.linspace(lo, hi, n)
+
+
+def _check_range(speed_range):
+    try:
+        lo, hi = (float(x) for x in speed_range)
+    except (TypeError, ValueError):
+        raise ValueError(f"speed_range must be a pair (low, high) in m/s, got {speed_range!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        raise ValueError(f"speed_range must satisfy 0 < low < high (m/s), got {speed_range!r}")
+    return lo, hi
+
+
+def eigenvalues(p: Params, U, control: str):
+    """Eigenvalues (1/s, complex128) of the state matrix, sorted by decreasing real part.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    U : float
+        Forward speed, m/s (> 0).
+    control : {"fixed", "free"}
+        Steering control: 4 eigenvalues for fixed, 6 for free.
+    """
+    p, U, control = _checked(p, U, control)
+    return _eig_jit(p, U, control=control)
+
+
+def classify(p: Params, U, control: str) -> StabilityClass:
+    """:class:`StabilityClass` of one (design, speed, control) point (see module docstring).
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    U : float
+        Forward speed, m/s (> 0).
+    control : {"fixed", "free"}
+        Steering control.
+    """
+    p, U, control = _checked(p, U, control)
+    return StabilityClass(int(_classify_jit(p, U, control=control)))
+
+
+def _design(p, speed_range, step):
+    p = as_float64_params(p)
+    grid = speed_grid(speed_range, step)
+    _checked(p, float(grid[0]), "free")
+    return p, grid
+
+
+def stability_boundaries(p: Params, control: str, speed_range=SPEED_RANGE, *, step: float = GRID_STEP):
+    """Every stability boundary of one design and control within ``speed_range``.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    control : {"fixed", "free"}
+        Steering control.
+    speed_range : (float, float)
+        Speeds searched, m/s (default 0.5-60).
+    step : float
+        Bracketing grid spacing, m/s; crossings closer than this are not separated.
+
+    Returns
+    -------
+    list of :class:`Boundary`, in increasing speed.
+    """
+    control = check_choice(control, "control", CONTROLS)
+    p, grid = _design(p, speed_range, step)
+    speed, kind, direction = (np.asarray(x) for x in _boundaries_jit(p, jnp.asarray(grid), control=control))
+    out = []
+    for s, k, d in zip(speed, kind, direction, strict=True):
+        if np.isfinite(s):
+            out.append(Boundary(float(s), BoundaryKind(int(k)).name.lower(), bool(d > 0)))
+    return out
+
+
+def stable_intervals(p: Params, control: str, speed_range=SPEED_RANGE, *, step: float = GRID_STEP):
+    """Speed intervals ``[(low, high), ...]`` (m/s) within ``speed_range`` where ``control`` is stable.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    control : {"fixed", "free"}
+        Steering control.
+    speed_range : (float, float)
+        Speeds searched, m/s (default 0.5-60); an interval touching an end of the range is
+        cut there.
+    step : float
+        Bracketing grid spacing, m/s.
+    """
+    control = check_choice(control, "control", CONTROLS)
+    p, grid = _design(p, speed_range, step)
+    lo, hi = float(grid[0]), float(grid[-1])
+    edges = [lo] + [b.speed for b in stability_boundaries(p, control, speed_range, step=step)] + [hi]
+    out = []
+    for a, b in itertools.pairwise(edges):
+        if b > a and classify(p, 0.5 * (a + b), control) == StabilityClass.STABLE:
+            if out and out[-1][1] == a:
+                out[-1] = (out[-1][0], b)
+            else:
+                out.append((a, b))
+    return out
+
+
+def critical_speeds(p: Params, speed_range=SPEED_RANGE, *, step: float = GRID_STEP) -> dict[str, float]:
+    """The paper's critical speeds (m/s) of one design; NaN where none lies in ``speed_range``.
+
+    * ``"fixed"``: U_c, eq (10), ``sqrt(-1/P1)``: the only speed where a real eigenvalue of fixed
+      control crosses zero (det A is proportional to 1 + P1 U^2);
+    * ``"free_divergence"``: U_c', eq (20), ``sqrt(-1/P2)``, likewise for free control;
+    * ``"free_oscillatory"``: U_c'', the lowest speed where a complex pair of free control
+      crosses the imaginary axis, found by bisection (to < 1e-9 m/s).
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    speed_range : (float, float)
+        Speeds searched, m/s (default 0.5-60).
+    step : float
+        Bracketing grid spacing for U_c'', m/s.
+    """
+    p, grid = _design(p, speed_range, step)
+    lo, hi = float(grid[0]), float(grid[-1])
+    Uc, Ucp = (float(x) for x in _closed_form_jit(p))
+
+    def in_range(u):
+        return u if lo <= u <= hi else math.nan
+
+    osc = [
+        b.speed for b in stability_boundaries(p, "free", speed_range, step=step) if b.kind == "oscillatory"
+    ]
+    return {
+        "fixed": in_range(Uc),
+        "free_divergence": in_range(Ucp),
+        "free_oscillatory": osc[0] if osc else math.nan,
+    }
+
+
+def strategy_case(p: Params, *, rtol: float = 1e-3) -> str:
+    """Steering strategy of section 4.5: "A", "B", "C" or a named outcome.
+
+    Uses the closed-form critical speeds U_c = sqrt(-1/P1) and U_c' = sqrt(-1/P2) (whatever
+    their size): ``"A"`` if U_c' < U_c, ``"B"`` if ``|U_c' - U_c| <= rtol * max(U_c, U_c')``,
+    ``"C"`` if U_c' > U_c; ``"fixed_understeer"`` if P1 >= 0 (no U_c), ``"free_understeer"`` if
+    P2 >= 0 (no U_c'), ``"both_understeer"`` if neither exists.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    rtol : float
+        Relative tolerance for case B (default 1e-3).
+    """
+    p = as_float64_params(p)
+    _checked(p, 1.0, "free")
+    rtol = float(as_float64(rtol, "rtol"))
+    if not rtol >= 0:
+        raise ValueError(f"rtol must be >= 0, got {rtol}")
+    Uc, Ucp = _closed_form_jit(p)
+    return _case_name(int(strategy_kernel(Uc, Ucp, rtol)))
+
+
+def _case_name(code: int) -> str:
+    case = StrategyCase(code)
+    return case.name if case in (StrategyCase.A, StrategyCase.B, StrategyCase.C) else case.name.lower()

@@ -1,0 +1,330 @@
+"""Steady-state cornering, eqs (5)-(8) and (15)-(19), handling diagrams and semi-direct steering.
+
+Steady turning drops the time-varying terms of eqs (1)-(4) (v' = r' = phi' = delta' = 0) and
+uses ``1/R = r/U`` (curvature, 1/m, > 0 turning right) and ``beta = v/U`` (sideslip, rad).
+
+Closed forms (our derivation; the paper's Appendix is only partly legible).  With
+``M = m1 + m2``, ``l = a + b``, ``s, c = sin eps, cos eps``, the axle shares of the mass
+``m_f = (M b + m1 k)/l`` and ``m_r = (M a - m1 k)/l``, the tyre-camber mismatch
+``kappa = Cg2/Ca2 - Cg1/Ca1``, the spin momentum per unit speed
+``sg = iyy1/Rf + (iyy2 + xi iyy3)/Rr`` (kg m), ``e = t Z1 - m1 g c1`` (N m) and
+``w = m1 g j + hb Z1`` (N m):
+
+* fixed control, eq (5): ``1/R = (r1 delta + r2 theta) / (1 + P1 U^2)`` with
+  ``r1 = [c + s Cg1/Ca1 - kappa e/(M g H)] / l``,
+  ``r2 = [Cg1/Ca1 - kappa w/(M g H)] / l`` and, eq (8),
+  ``P1 = [m_f/Ca1 - m_r/Ca2 + kappa (M H + sg)/(M g H)] / l``;
+  roll, eq (6) ``phi = (phi1 delta + phi2 theta)/(1 + P1 U^2)`` and sideslip, eq (7)
+  ``beta = (beta1 delta + beta2 theta)/(1 + P1 U^2)`` (see :func:`fixed_control_terms`);
+* free control, eq (15): ``1/R = (r3 tau + r4 theta) / (1 + P2 U^2)`` with, for
+  ``D = M g H s + e`` and ``Q = m1 c1 + s iyy1/Rf + t m_f + e (M H + sg)/(M g H)``,
+  ``r3 = r1 M g H / (e D)``, ``r4 = r2 - r1 (M g H + hb Z1 + m1 g j)/D`` and, eq (19),
+  ``P2 = P1 + r3 Q``; roll, sideslip and steer likewise (:func:`free_control_terms`).
+
+P1 < 0 is oversteer (eq (9c)); the critical speeds are ``U_c = sqrt(-1/P1)`` (eq (10)) and
+``U_c' = sqrt(-1/P2)`` (eq (20)).  :func:`steady_state` solves the steady equations
+numerically from the model matrices instead; the tests check one against the other.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._checks import as_float64
+from .model import INPUTS, _checked, eom_kernel
+from .params import Params, as_float64_params
+
+__all__ = [
+    "CurvatureCoefficients",
+    "HandlingDiagram",
+    "curvature_coefficients",
+    "fixed_control_terms",
+    "free_control_terms",
+    "handling_diagram",
+    "semi_direct_steering",
+    "steady_state",
+]
+
+#: Outputs of :func:`steady_state` per control, with units per unit input.
+OUTPUTS = {
+    "fixed": ("curvature", "roll", "sideslip"),
+    "free": ("curvature", "roll", "sideslip", "steer"),
+}
+OUTPUT_UNITS = {"curvature": "1/m", "roll": "rad", "sideslip": "rad", "steer": "rad"}
+INPUT_UNITS = {"delta": "rad", "theta": "rad", "tau": "N m"}
+
+
+class CurvatureCoefficients(NamedTuple):
+    """Curvature-gain coefficients of eqs (5) and (15) (see the module docstring)."""
+
+    r1: jax.Array  #: 1/m per rad of steer (fixed control)
+    r2: jax.Array  #: 1/m per rad of twist (fixed control)
+    P1: jax.Array  #: s^2/m^2; < 0 is oversteer, eq (8)
+    r3: jax.Array  #: 1/m per N m of steering torque (free control)
+    r4: jax.Array  #: 1/m per rad of twist (free control)
+    P2: jax.Array  #: s^2/m^2, eq (19)
+
+
+class _Aux(NamedTuple):
+    l: jax.Array
+    MgH: jax.Array
+    MHsg: jax.Array
+    m_f: jax.Array
+    m_r: jax.Array
+    e: jax.Array
+    w: jax.Array
+    D: jax.Array
+    Q: jax.Array
+
+
+def _aux(p: Params) -> _Aux:
+    s = jnp.sin(p.eps)
+    M = p.m1 + p.m2
+    l = p.a + p.b
+    MgH = M * p.g * p.H
+    sg = p.iyy1 / p.Rf + (p.iyy2 + p.xi * p.iyy3) / p.Rr
+    MHsg = M * p.H + sg
+    m_f = (M * p.b + p.m1 * p.k) / l
+    m_r = (M * p.a - p.m1 * p.k) / l
+    e = p.t * p.Z1 - p.m1 * p.g * p.c1
+    w = p.m1 * p.g * p.j + p.hb * p.Z1
+    D = MgH * s + e
+    Q = p.m1 * p.c1 + s * p.iyy1 / p.Rf + p.t * m_f + e * MHsg / MgH
+    return _Aux(l, MgH, MHsg, m_f, m_r, e, w, D, Q)
+
+
+def curvature_coefficients_kernel(p: Params) -> CurvatureCoefficients:
+    """r1, r2, P1, r3, r4, P2 for one design (pure jnp, vmap-able)."""
+    s, c = jnp.sin(p.eps), jnp.cos(p.eps)
+    x = _aux(p)
+    kappa = p.Cg2 / p.Ca2 - p.Cg1 / p.Ca1
+    r1 = (c + s * p.Cg1 / p.Ca1 - kappa * x.e / x.MgH) / x.l
+    r2 = (p.Cg1 / p.Ca1 - kappa * x.w / x.MgH) / x.l
+    P1 = (x.m_f / p.Ca1 - x.m_r / p.Ca2 + kappa * x.MHsg / x.MgH) / x.l
+    r3 = r1 * x.MgH / (x.e * x.D)
+    r4 = r2 - r1 * (x.MgH + x.w) / x.D
+    P2 = P1 + r3 * x.Q
+    return CurvatureCoefficients(r1, r2, P1, r3, r4, P2)
+
+
+def fixed_terms_kernel(p: Params, U):
+    cc = curvature_coefficients_kernel(p)
+    x = _aux(p)
+    den = 1.0 + cc.P1 * U**2
+    phi1 = (x.MHsg * U**2 * cc.r1 + x.e * den) / x.MgH
+    phi2 = (x.MHsg * U**2 * cc.r2 + x.w * den) / x.MgH
+    lat = p.b - x.m_r * U**2 / p.Ca2
+    beta1 = lat * cc.r1 + p.Cg2 / p.Ca2 * phi1
+    beta2 = lat * cc.r2 + p.Cg2 / p.Ca2 * phi2
+    return {"r1": cc.r1, "r2": cc.r2, "phi1": phi1, "phi2": phi2, "beta1": beta1, "beta2": beta2,
+            "denominator": den}  # fmt: skip
+
+
+def free_terms_kernel(p: Params, U):
+    cc = curvature_coefficients_kernel(p)
+    x = _aux(p)
+    den = 1.0 + cc.P2 * U**2
+    delta3 = cc.r3 / cc.r1 * (1.0 + cc.P1 * U**2)
+    delta4 = -x.MgH / (x.e * x.D) * x.Q * U**2 * cc.r4 - (x.MgH + x.w) * den / x.D
+    phi3 = (x.MHsg * U**2 * cc.r3 + x.e * delta3) / x.MgH
+    phi4 = (x.MHsg * U**2 * cc.r4 + x.e * delta4 + x.w * den) / x.MgH
+    lat = p.b - x.m_r * U**2 / p.Ca2
+    beta3 = lat * cc.r3 + p.Cg2 / p.Ca2 * phi3
+    beta4 = lat * cc.r4 + p.Cg2 / p.Ca2 * phi4
+    return {"r3": cc.r3, "r4": cc.r4, "phi3": phi3, "phi4": phi4, "beta3": beta3, "beta4": beta4,
+            "delta3": delta3, "delta4": delta4, "denominator": den}  # fmt: skip
+
+
+def steady_state_kernel(p: Params, U, control: str):
+    """Gains per unit input from the model matrices: ``{input: {output: gain}}``."""
+    e = eom_kernel(p, U, control)
+    # Unknowns: v, r (velocity columns 0, 1 of C) and the angles (phi[, delta]).
+    lhs = jnp.concatenate([e.C[:, :2], e.K], axis=1)
+    sol = jnp.linalg.solve(lhs, e.F)  # rows: v, r, phi[, delta]; columns: inputs
+    out = {}
+    for i, name in enumerate(INPUTS[control]):
+        g = {"curvature": sol[1, i] / U, "roll": sol[2, i], "sideslip": sol[0, i] / U}
+        if control == "free":
+            g["steer"] = sol[3, i]
+        out[name] = g
+    return out
+
+
+_curv_jit = jax.jit(curvature_coefficients_kernel)
+_fixed_terms_jit = jax.jit(fixed_terms_kernel)
+_free_terms_jit = jax.jit(free_terms_kernel)
+_steady_jit = jax.jit(steady_state_kernel, static_argnames="control")
+
+
+def curvature_coefficients(p: Params) -> CurvatureCoefficients:
+    """r1, r2, P1 (eqs (5), (8)) and r3, r4, P2 (eqs (15), (19)) of one design.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    """
+    p, _, _ = _checked(p, 1.0, "free")
+    return _curv_jit(p)
+
+
+def fixed_control_terms(p: Params, U) -> dict:
+    """Closed-form numerators of eqs (5)-(7) at speed ``U``; every response is over ``denominator``.
+
+    Keys: ``r1, r2`` (curvature, 1/m per rad), ``phi1, phi2`` (roll, rad per rad),
+    ``beta1, beta2`` (sideslip, rad per rad) and ``denominator = 1 + P1 U^2``; the 1-terms
+    multiply delta and the 2-terms theta.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    U : float
+        Forward speed, m/s.
+    """
+    p, U, _ = _checked(p, U, "fixed")
+    return _fixed_terms_jit(p, U)
+
+
+def free_control_terms(p: Params, U) -> dict:
+    """Closed-form numerators of eqs (15)-(18) at speed ``U``; responses are over ``denominator``.
+
+    Keys: ``r3, r4`` (curvature), ``phi3, phi4`` (roll), ``beta3, beta4`` (sideslip),
+    ``delta3, delta4`` (steer) and ``denominator = 1 + P2 U^2``; the 3-terms multiply tau
+    (per N m) and the 4-terms theta (per rad).
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    U : float
+        Forward speed, m/s.
+    """
+    p, U, _ = _checked(p, U, "free")
+    return _free_terms_jit(p, U)
+
+
+def steady_state(p: Params, U, control: str) -> dict:
+    """Steady-turning gains per unit input, solved from eqs (1)-(4) with the rates set to zero.
+
+    Parameters
+    ----------
+    p : Params
+        One design (use ``jax.vmap`` over :func:`steady_state_kernel` for batches).
+    U : float
+        Forward speed, m/s (> 0).
+    control : {"fixed", "free"}
+        Fixed control: inputs "delta" and "theta" (per rad), outputs "curvature" (1/m),
+        "roll" and "sideslip" (beta = v/U, rad).  Free control: inputs "tau" (per N m) and
+        "theta", outputs also "steer" (rad).
+
+    Returns
+    -------
+    dict
+        ``gains[input][output]``, e.g. ``steady_state(p, 10.0, "fixed")["delta"]["curvature"]``.
+        Positive curvature is a right turn.  The gains are infinite at the critical speed.
+    """
+    p, U, control = _checked(p, U, control)
+    return _steady_jit(p, U, control=control)
+
+
+class HandlingDiagram(NamedTuple):
+    """Data of a handling diagram, Figs 9 (fixed) and 15 (free), eqs (14) and (21).
+
+    Abscissa: lateral acceleration ``U^2/R`` (m/s^2).  Ordinate ``y`` (1/m): fixed control
+    ``1/R - (r1 delta + r2 theta)``; free control ``1/R - (r3 tau + r4 theta)``.  The vehicle's
+    characteristic line is ``y = -P a_y``; a constant-speed line ``y = a_y/U^2`` is the
+    curvature of a turn at that speed, so the vertical distance from it to the characteristic
+    line is the input needed; the characteristic line is the line of the critical speed
+    ``U_c`` (``U_c'``), and speed lines below it (faster) are in the region the paper marks
+    stable for fixed control.
+    """
+
+    control: str
+    lateral_acceleration: np.ndarray  #: (n,) m/s^2
+    characteristic: np.ndarray  #: (n,) 1/m, eq (14) or (21)
+    speeds: np.ndarray  #: (k,) m/s, the constant-speed lines
+    speed_lines: np.ndarray  #: (k, n) 1/m
+    critical_speeds: dict  #: {"fixed": U_c[, "free_divergence": U_c', "free_oscillatory": U_c'']}
+    critical_lines: dict  #: name -> (n,) 1/m, ``a_y / U_crit^2``
+    curvature: float  #: 1/m, the curvature line (horizontal), NaN if not requested
+    P: float  #: P1 or P2, s^2/m^2
+
+
+def handling_diagram(p: Params, control: str, *, speeds=(5.0, 10.0, 20.0, 30.0, 40.0),
+                     max_lateral_acceleration: float = 8.0, curvature: float = float("nan"),
+                     n: int = 101) -> HandlingDiagram:  # fmt: skip
+    """Handling-diagram data (Figs 9 and 15) for one design.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    control : {"fixed", "free"}
+        Which diagram: eq (14) or eq (21).
+    speeds : sequence of float
+        Speeds (m/s) of the constant-speed lines.
+    max_lateral_acceleration : float
+        Abscissa range ``[0, max]`` in m/s^2.
+    curvature : float
+        If given, the curvature line ``y = 1/R`` (1/m) is included.
+    n : int
+        Points along the abscissa.
+    """
+    from .stability import critical_speeds  # stability imports this module
+
+    p, _, control = _checked(p, 1.0, control)
+    speeds = np.asarray(as_float64(speeds, "speeds"))
+    if speeds.ndim != 1 or not np.all(speeds > 0):
+        raise ValueError(f"speeds must be a 1-D sequence of positive speeds, got {speeds!r}")
+    if not max_lateral_acceleration > 0:
+        raise ValueError(f"max_lateral_acceleration must be > 0, got {max_lateral_acceleration}")
+    if int(n) < 2:
+        raise ValueError(f"n must be >= 2, got {n}")
+    cc = _curv_jit(p)
+    P = float(cc.P1 if control == "fixed" else cc.P2)
+    ay = np.linspace(0.0, float(max_lateral_acceleration), int(n))
+    crit = critical_speeds(p, (0.1, 1000.0))
+    names = ("fixed",) if control == "fixed" else ("fixed", "free_divergence", "free_oscillatory")
+    crit = {k: crit[k] for k in names}
+    return HandlingDiagram(
+        control=control,
+        lateral_acceleration=ay,
+        characteristic=-P * ay,
+        speeds=speeds,
+        speed_lines=ay[None, :] / speeds[:, None] ** 2,
+        critical_speeds=crit,
+        critical_lines={k: ay / u**2 for k, u in crit.items() if np.isfinite(u)},
+        curvature=float(curvature),
+        P=P,
+    )
+
+
+def semi_direct_steering(p: Params, U) -> dict:
+    """Section 5: free control with tau = 0 and the twist theta the only input.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    U : float or array
+        Forward speed(s), m/s (> 0).
+
+    Returns
+    -------
+    dict
+        ``"curvature"``, ``"roll"``, ``"sideslip"``, ``"steer"``: gains per rad of theta at
+        each speed; ``"right_turn_theta_sign"``: +1 where a positive (clockwise) twist turns
+        right, -1 where a right turn needs a counter-clockwise twist (the paper: below U_c').
+    """
+    p = as_float64_params(p)
+    U = as_float64(U, "U")
+    _checked(p, jnp.min(U), "free")
+    gains = jax.vmap(lambda u: _steady_jit(p, u, control="free")["theta"])(jnp.atleast_1d(U))
+    gains = {k: v.reshape(jnp.shape(U)) for k, v in gains.items()}
+    gains["right_turn_theta_sign"] = jnp.sign(gains["curvature"]).astype(jnp.int8)
+    return gains
