@@ -47,7 +47,7 @@ PARAM_NAMES = (
 ).split()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def derive():
     """Kane's equations, linearised.  Returns a dict of sympy matrices and symbols.
 
@@ -169,8 +169,8 @@ def derive():
     qs = sm.symbols("phi delta", real=True)
     us = sm.symbols("v r phid deltad", real=True)
     uds = sm.symbols("vd rd phidd deltadd", real=True)
-    to_plain = {ui.diff(t_): udi for ui, udi in zip(speeds, uds)}
-    to_plain.update(dict(zip(speeds, us)))
+    to_plain = {ui.diff(t_): udi for ui, udi in zip(speeds, uds, strict=True)}
+    to_plain.update(dict(zip(speeds, us, strict=True)))
     to_plain.update({phi: qs[0], delta: qs[1], psi: sm.Symbol("psi", real=True)})
     f = sm.Matrix([me.msubs(fi, to_plain) for fi in fr])
     leftover = set().union(*(fi.atoms(sm.Derivative) for fi in f))
@@ -202,13 +202,13 @@ def derive():
     }
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def numeric_matrices():
     """One lambdified function ``(params dict, U) -> dict of float64 arrays``.
 
     The arrays are the free-control ``M, C, K, F`` (4x4, 4x4, 4x2, 4x2) and ``const``
     (4x1).  Every parameter symbol of :data:`PARAM_NAMES` is an argument; the extra inertia
-    symbols are arguments too so that a test can show they drop out.
+    symbols and the heading psi are arguments too, so that a test can show they drop out.
     """
     import numpy as np
 
@@ -220,6 +220,6 @@ def numeric_matrices():
     def evaluate(values, U, psi=0.0, Iy2=1.0, Iyy1=1.0):
         args = [float(values[n]) for n in PARAM_NAMES]
         out = fn(*args, float(U), float(psi), float(Iy2), float(Iyy1))
-        return {n: np.array(m, dtype=np.float64) for n, m in zip(names, out)}
+        return {n: np.array(m, dtype=np.float64) for n, m in zip(names, out, strict=True)}
 
     return evaluate
