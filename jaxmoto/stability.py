@@ -48,6 +48,7 @@ __all__ = [
     "StrategyCase",
     "classify",
     "critical_speeds",
+    "eigenvalue_sweep",
     "eigenvalues",
     "stability_boundaries",
     "stable_intervals",
@@ -115,12 +116,16 @@ class Boundary(NamedTuple):
 # Kernels (pure jnp; one design and speed; vmapped at the boundaries below)
 
 
-def eigenvalues_kernel(p: Params, U, control: str):
-    """Eigenvalues of the state matrix, sorted by decreasing real part (then imaginary part)."""
-    A, _ = state_space_kernel(p, U, control)
+def sorted_eigenvalues(A):
+    """Eigenvalues of ``A`` sorted by decreasing real part (then decreasing imaginary part)."""
     lam = jnp.linalg.eigvals(A)
     order = jnp.lexsort((-lam.imag, -lam.real))
     return lam[order]
+
+
+def eigenvalues_kernel(p: Params, U, control: str):
+    """Eigenvalues of the state matrix, sorted by decreasing real part (then imaginary part)."""
+    return sorted_eigenvalues(state_space_kernel(p, U, control)[0])
 
 
 def counts_from_eigenvalues(lam, re_tol=None):
@@ -146,20 +151,26 @@ def classify_kernel(p: Params, U, control: str):
     return class_from_counts(*counts_from_eigenvalues(eigenvalues_kernel(p, U, control)))
 
 
+def rhp_count_of_matrix(A):
+    """Number of eigenvalues of ``A`` with strictly positive real part (no tolerance)."""
+    lam = jnp.linalg.eigvals(A)
+    return jnp.sum(lam.real > 0)
+
+
 def rhp_count_kernel(p: Params, U, control: str):
-    """Number of eigenvalues with strictly positive real part (no tolerance)."""
-    n_real, n_cplx = counts_from_eigenvalues(eigenvalues_kernel(p, U, control), re_tol=0.0)
-    return n_real + n_cplx
+    """Right-half-plane eigenvalue count of the state matrix (used to refine boundaries)."""
+    return rhp_count_of_matrix(state_space_kernel(p, U, control)[0])
 
 
-def boundaries_kernel(p: Params, grid, control: str, count_fn=rhp_count_kernel):
-    """Stability boundaries of one design on a speed grid, refined by bisection.
+def boundaries_from_count(count, grid):
+    """Stability boundaries on a speed grid from a right-half-plane count, refined by bisection.
 
-    Returns ``(speed, kind, direction)`` arrays of length :data:`MAX_BOUNDARIES`: speed in m/s
-    (NaN where unused), :class:`BoundaryKind` codes and +1 (destabilising) / -1 / 0.
-    ``count_fn(p, U, control)`` is the right-half-plane eigenvalue count.
+    ``count(U)`` is any vmappable function giving the number of right-half-plane eigenvalues
+    at speed U (eigenvalue- or Routh-based, any model).  Returns ``(speed, kind, direction)``
+    arrays of length :data:`MAX_BOUNDARIES`: speed in m/s (NaN where unused),
+    :class:`BoundaryKind` codes and +1 (destabilising with increasing speed) / -1 / 0.
     """
-    count = jax.vmap(lambda U: count_fn(p, U, control))
+    count = jax.vmap(count)
     n = count(grid)
     changed = n[1:] != n[:-1]
     idx = jnp.nonzero(changed, size=MAX_BOUNDARIES, fill_value=-1)[0]
@@ -175,12 +186,30 @@ def boundaries_kernel(p: Params, grid, control: str, count_fn=rhp_count_kernel):
         return jnp.where(same, mid, lo), jnp.where(same, hi, mid)
 
     lo, hi = jax.lax.fori_loop(0, N_BISECT, step, (lo, hi))
-    jump = count(hi) - count(lo)
+    # The kind comes from the grid counts either side of the bracket, not from the final
+    # bisection bracket, whose ends are a few ulps from the root where the count is round-off.
+    # A real eigenvalue through the origin changes the count by one (det A changes sign);
+    # a complex pair through the imaginary axis changes it by two.
+    jump = n[safe + 1] - n[safe]
     kind = jnp.where(jump % 2 != 0, BoundaryKind.DIVERGENCE, BoundaryKind.OSCILLATORY)
     speed = jnp.where(used, 0.5 * (lo + hi), jnp.nan)
     kind = jnp.where(used, kind, BoundaryKind.NONE).astype(jnp.int8)
     direction = jnp.where(used, jnp.sign(jump), 0).astype(jnp.int8)
     return speed, kind, direction
+
+
+def boundaries_kernel(p: Params, grid, control: str):
+    """Stability boundaries of one Yeh & Chen design and control (see :func:`boundaries_from_count`)."""
+    return boundaries_from_count(lambda U: rhp_count_kernel(p, U, control), grid)
+
+
+def boundaries_to_list(speed, kind, direction) -> list[Boundary]:
+    """Convert :func:`boundaries_from_count` arrays of one design to :class:`Boundary` tuples."""
+    out = []
+    for s, k, d in zip(np.asarray(speed), np.asarray(kind), np.asarray(direction), strict=True):
+        if np.isfinite(s):
+            out.append(Boundary(float(s), BoundaryKind(int(k)).name.lower(), bool(d > 0)))
+    return out
 
 
 def closed_form_critical_speeds_kernel(p: Params):
@@ -209,8 +238,15 @@ def strategy_kernel(Uc, Ucp, rtol=1e-3):
 
 _eig_jit = jax.jit(eigenvalues_kernel, static_argnames="control")
 _classify_jit = jax.jit(classify_kernel, static_argnames="control")
-_boundaries_jit = jax.jit(boundaries_kernel, static_argnames=("control", "count_fn"))
+_boundaries_jit = jax.jit(boundaries_kernel, static_argnames="control")
 _closed_form_jit = jax.jit(closed_form_critical_speeds_kernel)
+
+
+def _eig_sweep(p, speeds, control):
+    return jax.vmap(lambda U: eigenvalues_kernel(p, U, control))(speeds)
+
+
+_eig_sweep_jit = jax.jit(_eig_sweep, static_argnames="control")
 
 
 def speed_grid(speed_range=SPEED_RANGE, step: float = GRID_STEP) -> np.ndarray:
@@ -244,6 +280,26 @@ def eigenvalues(p: Params, U, control: str):
     """
     p, U, control = _checked(p, U, control)
     return _eig_jit(p, U, control=control)
+
+
+def eigenvalue_sweep(p: Params, speeds, control: str):
+    """Eigenvalues over many speeds at once: ``(len(speeds), n)`` complex array, each row sorted
+    by decreasing real part (as :func:`eigenvalues`), for root loci and Figs 8 and 10.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    speeds : array
+        Forward speeds, m/s (> 0).
+    control : {"fixed", "free"}
+        Steering control.
+    """
+    speeds = as_float64(speeds, "speeds")
+    if speeds.ndim != 1:
+        raise ValueError(f"speeds must be 1-D, got shape {speeds.shape}")
+    p, _, control = _checked(p, jnp.min(speeds), control)
+    return _eig_sweep_jit(p, speeds, control=control)
 
 
 def classify(p: Params, U, control: str) -> StabilityClass:
@@ -289,12 +345,7 @@ def stability_boundaries(p: Params, control: str, speed_range=SPEED_RANGE, *, st
     """
     control = check_choice(control, "control", CONTROLS)
     p, grid = _design(p, speed_range, step)
-    speed, kind, direction = (np.asarray(x) for x in _boundaries_jit(p, jnp.asarray(grid), control=control))
-    out = []
-    for s, k, d in zip(speed, kind, direction, strict=True):
-        if np.isfinite(s):
-            out.append(Boundary(float(s), BoundaryKind(int(k)).name.lower(), bool(d > 0)))
-    return out
+    return boundaries_to_list(*_boundaries_jit(p, jnp.asarray(grid), control=control))
 
 
 def stable_intervals(p: Params, control: str, speed_range=SPEED_RANGE, *, step: float = GRID_STEP):
@@ -314,11 +365,18 @@ def stable_intervals(p: Params, control: str, speed_range=SPEED_RANGE, *, step: 
     """
     control = check_choice(control, "control", CONTROLS)
     p, grid = _design(p, speed_range, step)
-    lo, hi = float(grid[0]), float(grid[-1])
-    edges = [lo] + [b.speed for b in stability_boundaries(p, control, speed_range, step=step)] + [hi]
-    out = []
+    bounds = stability_boundaries(p, control, speed_range, step=step)
+    stable = lambda U: classify(p, U, control) == StabilityClass.STABLE  # noqa: E731
+    return intervals_between(bounds, grid[0], grid[-1], stable)
+
+
+def intervals_between(bounds, lo, hi, is_stable) -> list[tuple[float, float]]:
+    """Stable intervals of ``[lo, hi]`` cut at the boundary speeds; ``is_stable(U)`` tests a
+    speed inside each piece (any model).  Adjacent stable pieces are merged."""
+    edges = [float(lo)] + [b.speed for b in bounds] + [float(hi)]
+    out: list[tuple[float, float]] = []
     for a, b in itertools.pairwise(edges):
-        if b > a and classify(p, 0.5 * (a + b), control) == StabilityClass.STABLE:
+        if b > a and is_stable(0.5 * (a + b)):
             if out and out[-1][1] == a:
                 out[-1] = (out[-1][0], b)
             else:
