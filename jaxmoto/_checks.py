@@ -40,6 +40,11 @@ def as_float64(x, name: str):
     silently widening them would hide a precision loss that already happened.
     """
     require_x64()
+    if isinstance(x, (list, tuple)):
+        try:
+            x = np.asarray(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"{name} must be a sequence of real numbers, got {x!r}") from None
     dtype = getattr(x, "dtype", None)
     if dtype is not None:
         dtype = np.dtype(dtype)

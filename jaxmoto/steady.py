@@ -45,7 +45,10 @@ __all__ = [
     "fixed_control_terms",
     "free_control_terms",
     "handling_diagram",
+    "response_sweep",
+    "roll_ratio_zero_speed",
     "semi_direct_steering",
+    "sideslip_zero_speed",
     "steady_state",
 ]
 
@@ -154,10 +157,93 @@ def steady_state_kernel(p: Params, U, control: str):
     return out
 
 
+def _positive_root(a, b):
+    """Positive U with ``a + b U^2 = 0``, NaN if there is none."""
+    U2 = -a / jnp.where(b == 0, jnp.nan, b)
+    return jnp.where(U2 > 0, jnp.sqrt(jnp.where(U2 > 0, U2, 1.0)), jnp.nan)
+
+
+def roll_ratio_zero_speed_kernel(p: Params):
+    """Speed where the fixed-control roll response to theta vanishes: phi2(U) = 0."""
+    cc = curvature_coefficients_kernel(p)
+    x = _aux(p)
+    # phi2 * MgH = w + (MHsg r2 + w P1) U^2
+    return _positive_root(x.w, x.MHsg * cc.r2 + x.w * cc.P1)
+
+
+def sideslip_zero_speed_kernel(p: Params):
+    """Speed where the fixed-control sideslip response to delta vanishes: beta1(U) = 0.
+
+    There the lateral-response ratio (theta over delta) is extreme (Fig. 7).  With
+    ``phi1 MgH = e + (MHsg r1 + e P1) U^2`` and ``beta1 = (b - m_r U^2/Ca2) r1 + (Cg2/Ca2) phi1``,
+    beta1 is linear in U^2.
+    """
+    cc = curvature_coefficients_kernel(p)
+    x = _aux(p)
+    k2 = p.Cg2 / p.Ca2
+    A0 = p.b * cc.r1 + k2 * x.e / x.MgH
+    A1 = -x.m_r / p.Ca2 * cc.r1 + k2 * (x.MHsg * cc.r1 + x.e * cc.P1) / x.MgH
+    return _positive_root(A0, A1)
+
+
 _curv_jit = jax.jit(curvature_coefficients_kernel)
 _fixed_terms_jit = jax.jit(fixed_terms_kernel)
 _free_terms_jit = jax.jit(free_terms_kernel)
 _steady_jit = jax.jit(steady_state_kernel, static_argnames="control")
+
+
+def _sweep(p, speeds, control):
+    return jax.vmap(lambda U: steady_state_kernel(p, U, control))(speeds)
+
+
+_sweep_jit = jax.jit(_sweep, static_argnames="control")
+_roll_zero_jit = jax.jit(roll_ratio_zero_speed_kernel)
+_sideslip_zero_jit = jax.jit(sideslip_zero_speed_kernel)
+
+
+def roll_ratio_zero_speed(p: Params) -> float:
+    """Speed (m/s) where the fixed-control roll response to theta, and so the roll-response
+    ratio of Fig. 6, is zero (the paper: about 7.5 m/s for Table 1); NaN if none.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    """
+    p, _, _ = _checked(p, 1.0, "fixed")
+    return float(_roll_zero_jit(p))
+
+
+def sideslip_zero_speed(p: Params) -> float:
+    """Speed (m/s) where the fixed-control sideslip response to steer is zero, so that the
+    lateral-response ratio of Fig. 7 is extreme (the paper: about 16 m/s); NaN if none.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    """
+    p, _, _ = _checked(p, 1.0, "fixed")
+    return float(_sideslip_zero_jit(p))
+
+
+def response_sweep(p: Params, speeds, control: str) -> dict:
+    """:func:`steady_state` over many speeds at once (vmapped): ``{input: {output: (n,) array}}``.
+
+    Parameters
+    ----------
+    p : Params
+        One design.
+    speeds : array
+        Forward speeds, m/s (> 0).
+    control : {"fixed", "free"}
+        Steering control.
+    """
+    speeds = as_float64(speeds, "speeds")
+    if speeds.ndim != 1:
+        raise ValueError(f"speeds must be 1-D, got shape {speeds.shape}")
+    p, _, control = _checked(p, jnp.min(speeds), control)
+    return _sweep_jit(p, speeds, control=control)
 
 
 def curvature_coefficients(p: Params) -> CurvatureCoefficients:
