@@ -1,0 +1,295 @@
+"""Matplotlib figures: the paper's Figs 3-15 and survey summaries.
+
+Plotting only: every function takes data computed elsewhere (or computes it through the public
+API) and returns a :class:`matplotlib.figure.Figure`; nothing here changes global matplotlib
+state (no pyplot), so it works headless.  Imported lazily: ``import jaxmoto`` does not import
+matplotlib.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+__all__ = [
+    "paper_figures",
+    "plot_handling_diagram",
+    "plot_ratio",
+    "plot_real_parts",
+    "plot_responses",
+]
+
+_INPUT_LABEL = {"delta": r"steer $\delta$", "theta": r"twist $\theta$", "tau": r"torque $\tau$"}
+_INPUT_UNIT = {"delta": "rad", "theta": "rad", "tau": "N m"}
+_OUTPUT_LABEL = {
+    "curvature": ("Curvature response", r"$(1/R)$ per unit input", "1/m"),
+    "roll": ("Roll response", r"$\phi$ per unit input", "rad"),
+    "sideslip": ("Lateral response", r"$\beta = v/U$ per unit input", "rad"),
+    "steer": ("Steer response", r"$\delta$ per unit input", "rad"),
+}
+_CRIT_STYLE = {
+    "fixed": ("k", "--", r"$U_c$"),
+    "free_divergence": ("tab:red", "--", r"$U_c'$"),
+    "free_oscillatory": ("tab:purple", ":", r"$U_c''$"),
+}
+
+
+def _robust_limit(speeds, ys, critical, margin=1.0):
+    """Symmetric y-limit that keeps the curves readable near the poles at critical speeds."""
+    keep = np.ones_like(speeds, bool)
+    for u in critical.values():
+        if np.isfinite(u):
+            keep &= np.abs(speeds - u) > margin
+    vals = np.concatenate([np.abs(np.asarray(y))[keep] for y in ys])
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return 1.0
+    return 1.3 * float(np.percentile(vals, 97)) or 1.0
+
+
+def _mark_critical(ax, critical, xmax):
+    for k, (name, u) in enumerate(critical.items()):
+        if np.isfinite(u) and u <= xmax:
+            colour, style, label = _CRIT_STYLE[name]
+            ax.axvline(u, color=colour, ls=style, lw=1)
+            ax.text(u, 0.98 - 0.08 * k, f" {label} = {u:.2f}", color=colour, va="top", ha="left",
+                    transform=ax.get_xaxis_transform(), fontsize=8)  # fmt: skip
+
+
+def plot_responses(speeds, gains, output, *, critical=None, title=None) -> Figure:
+    """Steady-state response ``output`` per unit input vs speed (Figs 3-5 and 11-14).
+
+    Parameters
+    ----------
+    speeds : array
+        Speeds, m/s.
+    gains : dict
+        ``{input: {output: array}}`` as from :func:`jaxmoto.response_sweep`.
+    output : str
+        "curvature", "roll", "sideslip" or "steer".
+    critical : dict, optional
+        Critical speeds to mark, keyed as :func:`jaxmoto.critical_speeds`.
+    title : str, optional
+        Figure title.
+    """
+    critical = critical or {}
+    speeds = np.asarray(speeds)
+    inputs = list(gains)
+    name, symbol, unit = _OUTPUT_LABEL[output]
+    # Inputs with different units (tau vs theta) get their own panel.
+    units = sorted({_INPUT_UNIT[i] for i in inputs})
+    fig = Figure(figsize=(6.4, 3.2 * len(units)), layout="constrained")
+    axes = fig.subplots(len(units), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, in_unit in zip(axes, units, strict=True):
+        group = [i for i in inputs if _INPUT_UNIT[i] == in_unit]
+        ys = [np.asarray(gains[i][output]) for i in group]
+        lim = _robust_limit(speeds, ys, critical)
+        for i, y in zip(group, ys, strict=True):
+            y = np.where(np.abs(y) > 50 * lim, np.nan, y)  # break the line at the pole
+            ax.plot(speeds, y, label=_INPUT_LABEL[i])
+        ax.set_ylim(-lim, lim)
+        ax.axhline(0, color="0.6", lw=0.5)
+        ax.set_ylabel(f"{symbol} ({unit}/{in_unit})")
+        ax.legend(loc="lower left", fontsize=8)
+        _mark_critical(ax, critical, speeds.max())
+    axes[-1].set_xlabel("SPEED (m/s)")
+    axes[-1].set_xlim(0, speeds.max())
+    fig.suptitle(title or name)
+    return fig
+
+
+def plot_ratio(speeds, ratio, *, ylabel, critical=None, title=None, ylim=None) -> Figure:
+    """A response ratio (theta over delta) vs speed (Figs 6 and 7).
+
+    Parameters
+    ----------
+    speeds : array
+        Speeds, m/s.
+    ratio : array
+        Ratio of the theta response to the delta response (dimensionless).
+    ylabel : str
+        Axis label.
+    critical : dict, optional
+        Critical speeds to mark.
+    title : str, optional
+        Figure title.
+    ylim : (float, float), optional
+        y-limits; default from the data.
+    """
+    speeds, ratio = np.asarray(speeds), np.asarray(ratio)
+    fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+    ax = fig.subplots()
+    lim = _robust_limit(speeds, [ratio], critical or {})
+    ax.plot(speeds, np.where(np.abs(ratio) > 50 * lim, np.nan, ratio))
+    ax.axhline(0, color="0.6", lw=0.5)
+    ax.set_ylim(*(ylim or (-lim, lim)))
+    ax.set_xlim(0, speeds.max())
+    ax.set_xlabel("SPEED (m/s)")
+    ax.set_ylabel(ylabel)
+    _mark_critical(ax, critical or {}, speeds.max())
+    fig.suptitle(title or "")
+    return fig
+
+
+def plot_real_parts(speeds, eigenvalues, *, critical=None, title=None, ylim=(-20.0, 10.0)) -> Figure:
+    """Real parts of the eigenvalues vs speed, one line per sorted eigenvalue (Figs 8, 10).
+
+    Parameters
+    ----------
+    speeds : array
+        Speeds, m/s.
+    eigenvalues : array
+        ``(len(speeds), n)`` complex, each row sorted (as :func:`jaxmoto.eigenvalue_sweep`).
+    critical : dict, optional
+        Critical speeds to mark.
+    title : str, optional
+        Figure title.
+    ylim : (float, float)
+        y-limits in 1/s; the fast tyre modes (down to about -700 1/s) are off the chart, as in
+        the paper.
+    """
+    speeds, lam = np.asarray(speeds), np.asarray(eigenvalues)
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = fig.subplots()
+    re = np.sort(lam.real, axis=1)
+    for k in range(re.shape[1]):
+        ax.plot(speeds, re[:, k], lw=1.2)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set_ylim(*ylim)
+    ax.set_xlim(0, speeds.max())
+    ax.set_xlabel("SPEED (m/s)")
+    ax.set_ylabel(r"REAL PART OF EIGENVALUES (1/s)")
+    _mark_critical(ax, critical or {}, speeds.max())
+    fig.suptitle(title or "Real parts of eigenvalues")
+    return fig
+
+
+def plot_handling_diagram(hd, *, title=None) -> Figure:
+    """Handling diagram (Figs 9 and 15) from :func:`jaxmoto.handling_diagram` data.
+
+    The shaded band is where constant-speed lines are stable: below the U_c line for fixed
+    control, between the U_c'' and U_c' lines for free control.  In the linear model the
+    characteristic line coincides with the critical-speed line of its own control.
+
+    Parameters
+    ----------
+    hd : HandlingDiagram
+        Diagram data.
+    title : str, optional
+        Figure title.
+    """
+    fig = Figure(figsize=(6.4, 4.8), layout="constrained")
+    ax = fig.subplots()
+    ay = hd.lateral_acceleration
+    top = 1.2 * max(float(np.nanmax(hd.characteristic)), float(np.nanmax(hd.speed_lines[-1])), 1e-3)
+    for u, line in zip(hd.speeds, hd.speed_lines, strict=True):
+        ax.plot(ay, line, color="0.55", lw=0.8)
+        x = min(0.8 * ay.max(), 0.85 * top * u**2)  # label where the line is still on the chart
+        ax.text(x, x / u**2, f" U = {u:g} m/s", fontsize=7, color="0.35", va="bottom")
+    for name, line in hd.critical_lines.items():
+        colour, style, label = _CRIT_STYLE[name]
+        speed = hd.critical_speeds[name]
+        ax.plot(ay, line, color=colour, ls=style, lw=1.3, label=f"{label} = {speed:.2f} m/s")
+    lines = hd.critical_lines
+    if hd.control == "fixed" and "fixed" in lines:
+        ax.fill_between(ay, 0, lines["fixed"], color="tab:green", alpha=0.12, label="stable")
+    elif {"free_divergence", "free_oscillatory"} <= set(lines):
+        ax.fill_between(ay, lines["free_divergence"], lines["free_oscillatory"], color="tab:green",
+                        alpha=0.12, label="stable")  # fmt: skip
+    ax.plot(ay, hd.characteristic, color="tab:blue", lw=2.2, label=f"characteristic, P = {hd.P:.3g} s²/m²")
+    if math.isfinite(hd.curvature):
+        ax.axhline(hd.curvature, color="tab:green", lw=1, label=f"curvature 1/R = {hd.curvature:g} 1/m")
+    ax.set_ylim(0, top)
+    ax.set_xlim(0, ay.max())
+    inp = r"r_1\delta + r_2\theta" if hd.control == "fixed" else r"r_3\tau + r_4\theta"
+    ax.set_xlabel(r"LATERAL ACCELERATION $U^2/R$ (m/s²)")
+    ax.set_ylabel(rf"$1/R - ({inp})$ (1/m)")
+    ax.legend(loc="upper left", fontsize=7)
+    fig.suptitle(title or f"Handling diagram of {hd.control} control")
+    return fig
+
+
+def paper_figures(p, outdir, *, dpi: int = 120) -> dict[str, Path]:
+    """Regenerate Figs 3-15 of Yeh & Chen (1990) for design ``p`` as PNG files in ``outdir``.
+
+    Parameters
+    ----------
+    p : Params
+        The design (Table 1 for the paper's figures).
+    outdir : str or Path
+        Output folder (created).
+    dpi : int
+        Resolution of the PNGs.
+
+    Returns
+    -------
+    dict
+        Figure name (``"fig03_fixed_curvature"``, ...) -> path written.
+    """
+    import jaxmoto
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    crit = jaxmoto.critical_speeds(p)
+    fixed_crit = {"fixed": crit["fixed"]}
+    free_crit = {k: crit[k] for k in ("free_divergence", "free_oscillatory")}
+    U50 = np.linspace(0.5, 50.0, 996)
+    U40 = np.linspace(0.5, 40.0, 791)
+    U30 = np.linspace(0.5, 30.0, 591)
+    gf = _to_numpy(jaxmoto.response_sweep(p, U50, "fixed"))
+    gr = _to_numpy(jaxmoto.response_sweep(p, U50, "free"))
+    n30 = len(U30)
+    figs = {
+        "fig03_fixed_curvature": plot_responses(U50, gf, "curvature", critical=fixed_crit,
+                                                title="Fig. 3. Curvature response of fixed control"),
+        "fig04_fixed_roll": plot_responses(U50, gf, "roll", critical=fixed_crit,
+                                           title="Fig. 4. Roll response of fixed control"),
+        "fig05_fixed_lateral": plot_responses(U50, gf, "sideslip", critical=fixed_crit,
+                                              title="Fig. 5. Lateral response of fixed control"),
+        "fig06_fixed_roll_ratio": plot_ratio(
+            U30, gf["theta"]["roll"][:n30] / gf["delta"]["roll"][:n30],
+            ylabel=r"$\phi_\theta / \phi_\delta$", critical=fixed_crit, ylim=(-1.0, 1.0),
+            title="Fig. 6. Ratio of magnitude for roll response of fixed control"),
+        "fig07_fixed_lateral_ratio": plot_ratio(
+            U50, gf["theta"]["sideslip"] / gf["delta"]["sideslip"],
+            ylabel=r"$\beta_\theta / \beta_\delta$", critical=fixed_crit, ylim=(-1.0, 1.0),
+            title="Fig. 7. Ratio of magnitude for lateral response of fixed control"),
+        "fig08_fixed_real_parts": plot_real_parts(
+            U50, jaxmoto.eigenvalue_sweep(p, U50, "fixed"), critical=fixed_crit,
+            title="Fig. 8. Real parts of eigenvalues of fixed control"),
+        "fig09_fixed_handling_diagram": plot_handling_diagram(
+            jaxmoto.handling_diagram(p, "fixed", speeds=(10, 20, 30, 40, 50), max_lateral_acceleration=8.0),
+            title="Fig. 9. Handling diagram of fixed control"),
+        "fig10_free_real_parts": plot_real_parts(
+            U40, jaxmoto.eigenvalue_sweep(p, U40, "free"), critical=free_crit, ylim=(-6.0, 4.0),
+            title="Fig. 10. Real parts of eigenvalues of free control"),
+        "fig11_free_curvature": plot_responses(U50, gr, "curvature", critical=free_crit,
+                                               title="Fig. 11. Curvature response of free control"),
+        "fig12_free_roll": plot_responses(U30, _head(gr, n30), "roll", critical=free_crit,
+                                          title="Fig. 12. Roll response of free control"),
+        "fig13_free_lateral": plot_responses(U30, _head(gr, n30), "sideslip", critical=free_crit,
+                                             title="Fig. 13. Lateral response of free control"),
+        "fig14_free_steer": plot_responses(U50, gr, "steer", critical=free_crit,
+                                           title="Fig. 14. Steer response of free control"),
+        "fig15_free_handling_diagram": plot_handling_diagram(
+            jaxmoto.handling_diagram(p, "free", speeds=(4, 6, 8, 10, 20), max_lateral_acceleration=4.0,
+                                     curvature=0.05),
+            title="Fig. 15. Handling diagram of free control"),
+    }  # fmt: skip
+    paths = {}
+    for name, fig in figs.items():
+        path = outdir / f"{name}.png"
+        fig.savefig(path, dpi=dpi)
+        paths[name] = path
+    return paths
+
+
+def _to_numpy(gains):
+    return {i: {o: np.asarray(v) for o, v in d.items()} for i, d in gains.items()}
+
+
+def _head(gains, n):
+    return {i: {o: v[:n] for o, v in d.items()} for i, d in gains.items()}
