@@ -251,6 +251,13 @@ def check_valid(p: Params, U=None) -> None:
     """Raise ``ValueError`` naming the offending value if ``p`` (or ``U``) is non-physical.
 
     Does nothing for traced values (inside jit/vmap); use :func:`validity` there.
+
+    Parameters
+    ----------
+    p : Params
+        Design(s) to check.
+    U : float or array, optional
+        Forward speed(s), m/s.
     """
     p = as_float64_params(p)
     if any(is_traced(v) for v in p.to_dict().values()) or is_traced(U):

@@ -72,18 +72,14 @@ __all__ = [
     "STATES",
     "CanonicalMatrices",
     "WhippleParams",
-    "boundaries_kernel",
     "canonical_matrices",
     "classify",
     "critical_speeds",
     "eigenvalues",
     "meijaard_2007",
-    "rhp_count_kernel",
     "stability_boundaries",
     "stable_intervals",
     "state_matrix",
-    "state_space_kernel",
-    "validity_kernel",
 ]
 
 #: State vector ordering of :func:`state_matrix` and :func:`state_space_kernel`.

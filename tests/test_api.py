@@ -1,0 +1,46 @@
+"""Public API hygiene (after python-control's docstring and kwargs tests)."""
+
+import inspect
+import re
+
+import pytest
+
+import jaxmoto
+import jaxmoto.plots
+import jaxmoto.whipple
+
+MODULES = [jaxmoto, jaxmoto.whipple, jaxmoto.plots]
+
+
+def public_functions():
+    for mod in MODULES:
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if inspect.isfunction(obj):
+                yield f"{mod.__name__}.{name}", obj
+
+
+@pytest.mark.parametrize(("name", "fn"), list(public_functions()))
+def test_every_public_argument_is_documented(name, fn):
+    doc = inspect.getdoc(fn) or ""
+    assert doc, f"{name} has no docstring"
+    params = [p for p in inspect.signature(fn).parameters.values() if p.kind not in (p.VAR_POSITIONAL,)]
+    for p in params:
+        label = "**" + p.name if p.kind == p.VAR_KEYWORD else p.name
+        assert re.search(rf"^{re.escape(label)}\b", doc, re.M), f"{name}: argument {label!r} not documented"
+
+
+def test_all_names_exist():
+    for mod in MODULES:
+        for name in mod.__all__:
+            assert hasattr(mod, name), (mod.__name__, name)
+
+
+def test_unknown_keywords_are_rejected():
+    p = jaxmoto.weir_125cc()
+    with pytest.raises(TypeError):
+        jaxmoto.critical_speeds(p, steps=0.1)
+    with pytest.raises(TypeError):
+        jaxmoto.weir_125cc(Rake=0.5)
+    with pytest.raises(TypeError):
+        jaxmoto.whipple.meijaard_2007(wheelbase=1.0)
