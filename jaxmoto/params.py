@@ -273,9 +273,7 @@ def _all_numpy(p: Params) -> bool:
 def as_float64_params(p: Params, name: str = "p") -> Params:
     """Convert every leaf to a float64 JAX array, refusing float32 (see :mod:`jaxmoto._checks`)."""
     if not isinstance(p, Params):
-        raise TypeError(
-            f"{name} must be a jaxmoto Params (e.g. jaxmoto.weir_125cc()), got {type(p).__name__}"
-        )
+        raise TypeError(f"{name} must be a jaxmoto Params (e.g. jaxmoto.weir_125cc()), got {type(p).__name__}")
     return Params(**{k: as_float64(v, f"{name}.{k}") for k, v in p.to_dict().items()})
 
 

@@ -162,18 +162,19 @@ def rhp_count_kernel(p: Params, U, control: str):
     return rhp_count_of_matrix(state_space_kernel(p, U, control)[0])
 
 
-def boundaries_from_count(count, grid):
+def boundaries_from_count(count, grid, *, n_grid=None, max_boundaries=MAX_BOUNDARIES, n_bisect=N_BISECT):
     """Stability boundaries on a speed grid from a right-half-plane count, refined by bisection.
 
     ``count(U)`` is any vmappable function giving the number of right-half-plane eigenvalues
-    at speed U (eigenvalue- or Routh-based, any model).  Returns ``(speed, kind, direction)``
-    arrays of length :data:`MAX_BOUNDARIES`: speed in m/s (NaN where unused),
+    at speed U (eigenvalue- or Routh-based, any model); ``n_grid`` optionally supplies its
+    values on ``grid`` when the caller has them already.  Returns ``(speed, kind, direction)``
+    arrays of length ``max_boundaries``: speed in m/s (NaN where unused),
     :class:`BoundaryKind` codes and +1 (destabilising with increasing speed) / -1 / 0.
     """
     count = jax.vmap(count)
-    n = count(grid)
+    n = count(grid) if n_grid is None else n_grid
     changed = n[1:] != n[:-1]
-    idx = jnp.nonzero(changed, size=MAX_BOUNDARIES, fill_value=-1)[0]
+    idx = jnp.nonzero(changed, size=max_boundaries, fill_value=-1)[0]
     used = idx >= 0
     safe = jnp.where(used, idx, 0)
     lo, hi = grid[safe], grid[safe + 1]
@@ -185,7 +186,7 @@ def boundaries_from_count(count, grid):
         same = count(mid) == n_lo
         return jnp.where(same, mid, lo), jnp.where(same, hi, mid)
 
-    lo, hi = jax.lax.fori_loop(0, N_BISECT, step, (lo, hi))
+    lo, hi = jax.lax.fori_loop(0, n_bisect, step, (lo, hi))
     # The kind comes from the grid counts either side of the bracket, not from the final
     # bisection bracket, whose ends are a few ulps from the root where the count is round-off.
     # A real eigenvalue through the origin changes the count by one (det A changes sign);
@@ -409,9 +410,7 @@ def critical_speeds(p: Params, speed_range=SPEED_RANGE, *, step: float = GRID_ST
     def in_range(u):
         return u if lo <= u <= hi else math.nan
 
-    osc = [
-        b.speed for b in stability_boundaries(p, "free", speed_range, step=step) if b.kind == "oscillatory"
-    ]
+    osc = [b.speed for b in stability_boundaries(p, "free", speed_range, step=step) if b.kind == "oscillatory"]
     return {
         "fixed": in_range(Uc),
         "free_divergence": in_range(Ucp),

@@ -470,8 +470,7 @@ def _checked(p: WhippleParams, v=None):
         shaped = [f"{k} {jnp.shape(x)}" for k, x in leaves.items() if jnp.ndim(x) != 0]
         if shaped:
             raise ValueError(
-                "one design expected (scalar parameters; use jax.vmap for batches), got shapes "
-                + ", ".join(shaped)
+                "one design expected (scalar parameters; use jax.vmap for batches), got shapes " + ", ".join(shaped)
             )
         code = int(_validity_jit(p))
         if code != 0:
@@ -573,9 +572,7 @@ def classify(p: WhippleParams, v) -> StabilityClass:
     return StabilityClass(int(_classify_jit(p, v)))
 
 
-def stability_boundaries(
-    p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = GRID_STEP
-) -> list[Boundary]:
+def stability_boundaries(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = GRID_STEP) -> list[Boundary]:
     """Every stability boundary of one design within ``speed_range``.
 
     Bracketed on a grid and refined by bisection on the count of right-half-plane
@@ -624,9 +621,7 @@ def stable_intervals(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float =
     )
 
 
-def critical_speeds(
-    p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = GRID_STEP
-) -> dict[str, float]:
+def critical_speeds(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = GRID_STEP) -> dict[str, float]:
     """Weave and capsize speeds (m/s) of one design; NaN where none lies in ``speed_range``.
 
     * ``"weave"``: the lowest speed where a complex pair crosses into the left half-plane as

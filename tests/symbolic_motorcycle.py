@@ -42,9 +42,7 @@ import sympy as sm
 import sympy.physics.mechanics as me
 
 #: Parameter symbols of the symbolic model (the jaxmoto names), plus the forward speed.
-PARAM_NAMES = (
-    "a b B Ca1 Ca2 Cg1 Cg2 hb h1 h2 Ix Ixz Iz Ixx1 Izz1 iyy1 iyy2 iyy3 k m1 m2 Rf Rr t Z1 xi eps g"
-).split()
+PARAM_NAMES = ("a b B Ca1 Ca2 Cg1 Cg2 hb h1 h2 Ix Ixz Iz Ixx1 Izz1 iyy1 iyy2 iyy3 k m1 m2 Rf Rr t Z1 xi eps g").split()
 
 
 @functools.cache

@@ -12,9 +12,7 @@ import jaxmoto
 from jaxmoto import Params, Validity
 from jaxmoto.params import PARAMETER_NAMES, WEIR_125CC
 
-ISSUE_FIELDS = (
-    "a b B Ca1 Ca2 Cg1 Cg2 c1 H hb h1 h2 Ix Ixz Iz Ixx1 Izz1 iyy1 iyy2 iyy3 j k m1 m2 Rf Rr t Z1 xi eps g"
-)
+ISSUE_FIELDS = "a b B Ca1 Ca2 Cg1 Cg2 c1 H hb h1 h2 Ix Ixz Iz Ixx1 Izz1 iyy1 iyy2 iyy3 j k m1 m2 Rf Rr t Z1 xi eps g"
 
 
 def test_fields_are_the_papers_symbols_in_table_order():

@@ -106,9 +106,7 @@ def table_1_params() -> jaxmoto.Params:
     return consistent_params(dict(WEIR_125CC))
 
 
-PARAMS = {"table1": table_1_params()} | {
-    f"seed{seed}": consistent_params(random_design(seed)) for seed in SEEDS
-}
+PARAMS = {"table1": table_1_params()} | {f"seed{seed}": consistent_params(random_design(seed)) for seed in SEEDS}
 TABLE_1_CASES = [("table1", U) for U in SPEEDS]
 RANDOM_CASES = [(f"seed{seed}", U) for seed in SEEDS for U in SPEEDS]
 
@@ -133,8 +131,7 @@ def assert_coefficients_match(actual, expected, what: str, rows=None, cols=None)
             cj = cols[j] if cols else j
             rel = err[i, j] / max(abs(expected[i, j]), 1e-300)
             lines.append(
-                f"  {what}[{ri}, {cj}]: jaxmoto {actual[i, j]!r}, Kane {expected[i, j]!r}, "
-                f"rel. difference {rel:.3e}"
+                f"  {what}[{ri}, {cj}]: jaxmoto {actual[i, j]!r}, Kane {expected[i, j]!r}, rel. difference {rel:.3e}"
             )
         pytest.fail(f"{what}: {len(bad)} coefficient(s) differ from the Kane derivation\n" + "\n".join(lines))
 
@@ -216,9 +213,7 @@ def check_free_control(kane_numeric, label, U):
     w = ("v", "r", "phi'", "delta'")
     cols = {"M": w, "C": w, "K": ("phi", "delta"), "F": ("tau", "theta")}
     for name in ("M", "C", "K", "F"):
-        assert_coefficients_match(
-            getattr(eom, name), S[name], f"free {name} ({label}, U={U})", FREE_ROWS, cols[name]
-        )
+        assert_coefficients_match(getattr(eom, name), S[name], f"free {name} ({label}, U={U})", FREE_ROWS, cols[name])
 
 
 def check_fixed_control(kane_numeric, label, U):

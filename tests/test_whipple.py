@@ -238,9 +238,7 @@ def test_validity_kernel_vmaps_over_designs():
     p = batch(W.meijaard_2007(mR=np.array([2.0, -2.0, 2.0]), lam=np.array([0.3, 0.3, -2.0])), 3)
     codes = jax.vmap(W.validity_kernel, in_axes=(0, None))(p, 5.0)
     assert codes.dtype == jnp.int8
-    np.testing.assert_array_equal(
-        codes, [Validity.VALID, Validity.NONPOSITIVE_MASS, Validity.RAKE_OUT_OF_RANGE]
-    )
+    np.testing.assert_array_equal(codes, [Validity.VALID, Validity.NONPOSITIVE_MASS, Validity.RAKE_OUT_OF_RANGE])
 
 
 def test_importing_whipple_changes_no_global_jax_setting():
