@@ -1,0 +1,384 @@
+"""HDF5 storage of survey results: one file per survey, written chunk by chunk.
+
+Layout (``D`` designs, ``S`` speeds, ``n`` states; every dataset carries ``units`` and
+``meaning`` attributes, every code dataset a ``codes`` attribute, a JSON object mapping codes to
+names)::
+
+    /                                  attrs: jaxmoto_version, schema_version, created (ISO 8601 UTC),
+                                              finished, stage ("running" | "complete"), model,
+                                              model_reference, survey (the whole definition, JSON),
+                                              parameter_names, varied_parameters, controls,
+                                              n_designs, n_speeds, chunk_size, n_chunks
+    /designs/<parameter>               (D,)      float64  every parameter, fixed ones included
+    /designs/valid                     (D,)      int8     jaxmoto.Validity code, 0 = valid
+    /designs/critical_speed/<name>     (D,)      float64  m/s, NaN = none in the speed range
+                                                          Yeh & Chen: fixed, free_divergence,
+                                                          free_oscillatory; Whipple: weave, capsize
+    /designs/strategy_case             (D,)      int8     Yeh & Chen only; jaxmoto.StrategyCase
+    /designs/stable_intervals/<ctrl>   (D, 4, 2) float64  m/s, [low, high] rows, NaN-padded
+    /designs/boundaries/<ctrl>/speed   (D, 6)    float64  m/s, NaN-padded, increasing
+    /designs/boundaries/<ctrl>/kind    (D, 6)    int8     1 divergence, 2 oscillatory, 0 none
+    /designs/boundaries/<ctrl>/direction (D, 6)  int8     +1 destabilising with speed, -1, 0
+    /designs/boundaries/<ctrl>/count   (D,)      int16    boundaries seen on the grid (> 6: truncated)
+    /points/speed                      (S,)      float64  m/s
+    /points/class/<ctrl>               (D, S)    int8     0 stable, 1 divergent, 2 oscillatory,
+                                                          3 both, -1 invalid point
+    /points/max_real/<ctrl>            (D, S)    float64  1/s, largest real part (if stored)
+    /points/eigenvalues/<ctrl>         (D, S, n) complex128 1/s, sorted by decreasing real part
+    /points/gains/<ctrl>/<input>/<output> (D, S) float64  steady-state gain per unit input
+    /chunks/complete                   (C,)      uint8    1 once chunk k's rows are written
+    /chunks/seconds                    (C,)      float64  wall time of each chunk's computation
+
+Chunk ``k`` holds designs ``[k * chunk_size, (k + 1) * chunk_size)``.
+
+Crash safety.  The file is created under a temporary name and renamed once its layout exists.
+While a survey runs (``stage = "running"``) every dataset is contiguous with all
+its space allocated when the file is created, so writing a chunk changes raw data only -- no
+HDF5 metadata -- and the file is flushed after each chunk's data and again after its
+completion flag.  A SIGKILL at any moment therefore leaves a file that opens, in which every
+chunk marked complete is intact (rows of incomplete chunks hold fill values: NaN, or -2 for
+class codes).  When the last chunk is done the file is rewritten chunked and gzip-compressed
+(HDF5 chunks aligned with survey chunks) to a temporary file that atomically replaces it
+(``stage = "complete"``).  A second writer on the same file gets a clear error (an exclusive
+``flock`` on ``<file>.lock``, released by the OS if the writer dies).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime as _dt
+import fcntl
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+from h5py import h5d, h5p
+
+from .models import MAX_BOUNDARIES, MAX_INTERVALS, SurveyModel
+from .params import Validity
+from .stability import BoundaryKind, StabilityClass, StrategyCase
+
+__all__ = ["SCHEMA_VERSION", "SurveyFileLocked", "SurveyResult", "open_survey"]
+
+SCHEMA_VERSION = 1
+#: Fill value of class codes not yet computed.
+CLASS_UNSET = -2
+
+CLASS_CODES = {int(c): c.name.lower() for c in StabilityClass} | {CLASS_UNSET: "not computed"}
+VALIDITY_CODES = {int(c): c.name.lower() for c in Validity}
+STRATEGY_CODES = {int(c): (c.name if c.name in "ABC" else c.name.lower()) for c in StrategyCase}
+KIND_CODES = {int(c): c.name.lower() for c in BoundaryKind}
+DIRECTION_CODES = {1: "destabilising", -1: "stabilising", 0: "none"}
+
+
+class SurveyFileLocked(RuntimeError):
+    """Another process is writing this survey file."""
+
+
+@dataclasses.dataclass(frozen=True)
+class DatasetSpec:
+    path: str
+    shape: tuple[int, ...]
+    dtype: str
+    fill: object
+    units: str
+    meaning: str
+    codes: dict | None = None
+    per_design: bool = True  #: first axis is the design index (written chunk by chunk)
+
+
+def layout(spec, model: SurveyModel) -> list[DatasetSpec]:
+    """Every dataset of a survey file, in creation order."""
+    D, S = spec.n_designs, spec.speeds.count
+    out = [DatasetSpec(f"designs/{i.name}", (D,), "f8", np.nan, i.unit, i.meaning) for i in model.parameters]
+    out.append(DatasetSpec("designs/valid", (D,), "i1", -1, "1", "validity code, 0 = valid", VALIDITY_CODES))
+    for name in model.critical_speed_names:
+        out.append(DatasetSpec(f"designs/critical_speed/{name}", (D,), "f8", np.nan, "m/s",
+                               model.critical_speed_docs[name] + "; NaN = none in the speed range"))  # fmt: skip
+    if model.has_strategy:
+        out.append(DatasetSpec("designs/strategy_case", (D,), "i1", -1, "1",
+                               "steering strategy case of section 4.5", STRATEGY_CODES))  # fmt: skip
+    for c in model.controls:
+        out += [
+            DatasetSpec(f"designs/stable_intervals/{c}", (D, MAX_INTERVALS, 2), "f8", np.nan, "m/s",
+                        f"stable speed intervals [low, high] of {c} control, NaN-padded"),
+            DatasetSpec(f"designs/boundaries/{c}/speed", (D, MAX_BOUNDARIES), "f8", np.nan, "m/s",
+                        f"stability boundaries of {c} control in increasing speed, NaN-padded"),
+            DatasetSpec(f"designs/boundaries/{c}/kind", (D, MAX_BOUNDARIES), "i1", 0, "1",
+                        "what crosses the imaginary axis", KIND_CODES),
+            DatasetSpec(f"designs/boundaries/{c}/direction", (D, MAX_BOUNDARIES), "i1", 0, "1",
+                        "+1 destabilising with increasing speed, -1 stabilising", DIRECTION_CODES),
+            DatasetSpec(f"designs/boundaries/{c}/count", (D,), "i2", -1, "1",
+                        f"boundaries found on the speed grid (more than {MAX_BOUNDARIES}: truncated)"),
+            DatasetSpec(f"points/class/{c}", (D, S), "i1", CLASS_UNSET, "1",
+                        f"stability class of {c} control", CLASS_CODES),
+        ]  # fmt: skip
+        if spec.store.max_real or spec.store.eigenvalues:
+            out.append(DatasetSpec(f"points/max_real/{c}", (D, S), "f8", np.nan, "1/s",
+                                   f"largest real part of the eigenvalues of {c} control"))  # fmt: skip
+        if spec.store.eigenvalues:
+            n = model.n_states(c)
+            out.append(DatasetSpec(f"points/eigenvalues/{c}", (D, S, n), "c16", np.nan, "1/s",
+                                   f"eigenvalues of {c} control, sorted by decreasing real part"))  # fmt: skip
+        if spec.store.gains:
+            for inp, outputs in model.gains[c].items():
+                for o in outputs:
+                    units = {"curvature": "1/m", "roll": "rad", "sideslip": "rad", "steer": "rad"}[o]
+                    per = "N m" if inp == "tau" else "rad"
+                    out.append(DatasetSpec(f"points/gains/{c}/{inp}/{o}", (D, S), "f8", np.nan, f"{units}/{per}",
+                                           f"steady-state {o} per unit {inp}, {c} control"))  # fmt: skip
+    return out
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
+def _set_meta(ds, d: DatasetSpec):
+    ds.attrs["units"] = d.units
+    ds.attrs["meaning"] = d.meaning
+    if d.codes is not None:
+        ds.attrs["codes"] = json.dumps({str(k): v for k, v in d.codes.items()})
+
+
+@contextlib.contextmanager
+def writer_lock(path: Path):
+    """Exclusive lock on ``<path>.lock`` for the lifetime of a writer; clear error if taken."""
+    lock_path = Path(str(path) + ".lock")
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            other = os.pread(fd, 64, 0).decode(errors="replace").strip()
+            raise SurveyFileLocked(
+                f"{path} is being written by another process ({other or 'pid unknown'}); "
+                "two writers on one survey file would corrupt it"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()}".encode(), 0)
+        yield
+    finally:
+        os.close(fd)
+
+
+class SurveyWriter:
+    """Creates or reopens a survey file and writes chunks into it (see the module docstring)."""
+
+    def __init__(self, path, spec, model: SurveyModel, *, resume: bool, overwrite: bool = False):
+        from . import __version__
+
+        self.path = Path(path)
+        self.spec, self.model = spec, model
+        self.datasets = layout(spec, model)
+        self.attrs = {
+            "jaxmoto_version": __version__,
+            "schema_version": SCHEMA_VERSION,
+            "model": model.name,
+            "model_reference": model.reference,
+            "survey": spec.to_json(),
+            "parameter_names": list(model.parameter_names),
+            "varied_parameters": list(spec.varied),
+            "controls": list(model.controls),
+            "n_designs": spec.n_designs,
+            "n_speeds": spec.speeds.count,
+            "chunk_size": spec.chunk,
+            "n_chunks": spec.n_chunks,
+        }
+        self.already_complete = False
+        if self.path.exists() and not resume and not overwrite:
+            raise FileExistsError(f"{self.path} exists; pass --resume to continue it or choose another --out")
+        if self.path.exists() and resume:
+            self._reopen()
+        else:
+            self._create()
+
+    # -- creation and resume -----------------------------------------------------------
+    def _create(self):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(str(self.path) + ".creating")
+        with h5py.File(tmp, "w") as f:
+            for k, v in self.attrs.items():
+                f.attrs[k] = v
+            f.attrs["created"] = _now()
+            f.attrs["stage"] = "running"
+            for d in self.datasets:
+                dcpl = h5p.create(h5p.DATASET_CREATE)
+                dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)  # no metadata changes while writing
+                ds = f.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d), dcpl=dcpl)
+                _set_meta(ds, d)
+            sp = f.create_dataset("points/speed", data=self.spec.speed_grid())
+            sp.attrs["units"], sp.attrs["meaning"] = "m/s", "forward speed of each point column"
+            for name, dtype in (("complete", "u1"), ("seconds", "f8")):
+                dcpl = h5p.create(h5p.DATASET_CREATE)
+                dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)
+                f.create_dataset(f"chunks/{name}", shape=(self.spec.n_chunks,), dtype=dtype, dcpl=dcpl,
+                                 fillvalue=0)  # fmt: skip
+            f["chunks/complete"].attrs["meaning"] = "1 once the chunk's rows are written and flushed"
+            f["chunks/seconds"].attrs["units"] = "s"
+        os.replace(tmp, self.path)  # the file appears only once its layout is complete
+        self.done = np.zeros(self.spec.n_chunks, bool)
+        self._open()
+
+    def _reopen(self):
+        try:
+            with h5py.File(self.path, "r") as f:
+                stored = f.attrs["survey"]
+                stage = f.attrs["stage"]
+                done = f["chunks/complete"][:].astype(bool)
+        except (OSError, KeyError) as exc:
+            raise RuntimeError(f"cannot resume {self.path}: it is not a readable jaxmoto survey file ({exc})") from exc
+        if json.loads(stored) != json.loads(self.spec.to_json()):
+            raise ValueError(
+                f"cannot resume {self.path}: it was written for a different survey definition "
+                "(compare its 'survey' attribute); use the same spec or another --out"
+            )
+        self.done = done
+        if stage == "complete":
+            self.already_complete = True
+            self.f = None
+            return
+        self._open()
+
+    def _open(self):
+        self.f = h5py.File(self.path, "r+")
+        self.h = {d.path: self.f[d.path] for d in self.datasets}
+
+    # -- writing -----------------------------------------------------------------------
+    def pending(self) -> list[int]:
+        return [int(k) for k in np.flatnonzero(~self.done)]
+
+    def write_chunk(self, k: int, rows: dict[str, np.ndarray], seconds: float):
+        """Write chunk ``k`` (``rows`` maps dataset paths to arrays), flush, then mark it complete."""
+        lo = k * self.spec.chunk
+        for path, arr in rows.items():
+            self.h[path][lo : lo + arr.shape[0]] = arr
+        self.f.flush()  # the data is in the file before the flag says so
+        self.f["chunks/seconds"][k] = seconds
+        self.f["chunks/complete"][k] = 1
+        self.f.flush()
+        self.done[k] = True
+
+    def close(self):
+        if self.f is not None:
+            self.f.close()
+            self.f = None
+
+    def finalize(self):
+        """Rewrite the completed file chunked and compressed, atomically (stage "complete")."""
+        self.close()
+        if self.already_complete:
+            return
+        tmp = Path(str(self.path) + ".finalizing")
+        rows_per_chunk = self.spec.chunk
+        with h5py.File(self.path, "r") as src, h5py.File(tmp, "w") as dst:
+            for k, v in src.attrs.items():
+                dst.attrs[k] = v
+            dst.attrs["stage"] = "complete"
+            dst.attrs["finished"] = _now()
+            for d in self.datasets:
+                s = src[d.path]
+                ds = dst.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d),
+                                        chunks=_chunk_shape(d.shape, s.dtype.itemsize, rows_per_chunk),
+                                        compression="gzip", compression_opts=4, shuffle=True)  # fmt: skip
+                for lo in range(0, d.shape[0], rows_per_chunk):
+                    ds[lo : lo + rows_per_chunk] = s[lo : lo + rows_per_chunk]
+                for k, v in s.attrs.items():
+                    ds.attrs[k] = v
+            for name in ("points/speed", "chunks/complete", "chunks/seconds"):
+                src.copy(src[name], dst, name=name)
+        os.replace(tmp, self.path)
+
+
+def _fill(d: DatasetSpec):
+    if d.dtype == "c16":
+        return np.complex128(complex(np.nan, np.nan))
+    return np.array(d.fill, dtype=d.dtype)[()]
+
+
+def _chunk_shape(shape, itemsize, rows, target=1 << 20):
+    """HDF5 chunk: whole rows beyond the first axis, a divisor of the survey chunk along it,
+    about ``target`` bytes, so that each survey chunk maps onto its own HDF5 chunks."""
+    per_row = itemsize * int(np.prod(shape[1:], dtype=np.int64))
+    r = rows
+    while r > 1 and r * per_row > target and r % 2 == 0:
+        r //= 2
+    return (max(1, min(r, shape[0])), *shape[1:])
+
+
+# ---------------------------------------------------------------------------------------
+# Reading
+
+
+@dataclasses.dataclass
+class SurveyResult:
+    """A survey file read back into NumPy arrays (see :func:`open_survey`)."""
+
+    path: Path
+    attrs: dict
+    designs: dict  #: parameter -> (D,), plus "valid", "critical_speed" {...}, "strategy_case", ...
+    points: dict  #: "speed" (S,), "class" {control: (D, S)}, "max_real", "eigenvalues", "gains"
+    complete: np.ndarray  #: (C,) bool, chunk completion record
+
+    @property
+    def survey(self) -> dict:
+        """The survey definition the file was written from."""
+        return json.loads(self.attrs["survey"])
+
+    def to_xarray(self):
+        """The per-point and per-design arrays as an :class:`xarray.Dataset` (needs xarray)."""
+        try:
+            import xarray as xr
+        except ImportError as exc:
+            raise ImportError("SurveyResult.to_xarray needs xarray: pip install xarray") from exc
+        speed = self.points["speed"]
+        data = {}
+        for name in self.attrs["parameter_names"]:
+            data[name] = ("design", self.designs[name])
+        data["valid"] = ("design", self.designs["valid"])
+        for k, v in self.designs.get("critical_speed", {}).items():
+            data[f"critical_speed_{k}"] = ("design", v)
+        if "strategy_case" in self.designs:
+            data["strategy_case"] = ("design", self.designs["strategy_case"])
+        for group in ("class", "max_real"):
+            for c, v in self.points.get(group, {}).items():
+                data[f"{group}_{c}"] = (("design", "speed"), v)
+        for c, v in self.points.get("eigenvalues", {}).items():
+            data[f"eigenvalues_{c}"] = (("design", "speed", f"mode_{c}"), v)
+        ds = xr.Dataset(data, coords={"speed": speed, "design": np.arange(len(self.designs["valid"]))})
+        ds.attrs.update({k: v for k, v in self.attrs.items() if isinstance(v, (str, int, float))})
+        return ds
+
+
+def _read_group(g) -> dict:
+    out = {}
+    for k, v in g.items():
+        out[k] = _read_group(v) if isinstance(v, h5py.Group) else v[()]
+    return out
+
+
+def open_survey(path, *, xarray: bool = False):
+    """Read a survey file into NumPy arrays.
+
+    Parameters
+    ----------
+    path : str or Path
+        An HDF5 file written by ``python -m jaxmoto survey``.
+    xarray : bool
+        Return an :class:`xarray.Dataset` instead (requires xarray).
+
+    Returns
+    -------
+    SurveyResult (or xarray.Dataset).  Plain h5py reads the same file; see the layout in
+    :mod:`jaxmoto.store`.  Rows of chunks not marked complete hold fill values.
+    """
+    path = Path(path)
+    with h5py.File(path, "r") as f:
+        attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
+        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}
+        res = SurveyResult(path, attrs, _read_group(f["designs"]), _read_group(f["points"]),
+                           f["chunks/complete"][:].astype(bool))  # fmt: skip
+    return res.to_xarray() if xarray else res
