@@ -36,6 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import as_float64, check_choice
+from .hurwitz import charpoly, routh_count
 from .model import CONTROLS, _checked, state_space_kernel
 from .params import Params, as_float64_params
 from .steady import curvature_coefficients_kernel
@@ -152,9 +153,12 @@ def classify_kernel(p: Params, U, control: str):
 
 
 def rhp_count_of_matrix(A):
-    """Number of eigenvalues of ``A`` with strictly positive real part (no tolerance)."""
-    lam = jnp.linalg.eigvals(A)
-    return jnp.sum(lam.real > 0)
+    """Number of eigenvalues of ``A`` with strictly positive real part (no tolerance).
+
+    Routh-Hurwitz on the characteristic polynomial (:mod:`jaxmoto.hurwitz`), not LAPACK: it is
+    used inside bisection loops, where the ``geev`` custom call can hang XLA's CPU runtime.
+    """
+    return routh_count(charpoly(A))
 
 
 def rhp_count_kernel(p: Params, U, control: str):
@@ -197,6 +201,27 @@ def boundaries_from_count(count, grid, *, n_grid=None, max_boundaries=MAX_BOUNDA
     kind = jnp.where(used, kind, BoundaryKind.NONE).astype(jnp.int8)
     direction = jnp.where(used, jnp.sign(jump), 0).astype(jnp.int8)
     return speed, kind, direction
+
+
+def intervals_from_grid(grid, n_grid, speed, max_intervals):
+    """Stable speed intervals ``(max_intervals, 2)`` (NaN-padded) from boundary speeds and the
+    right-half-plane counts on the bracketing grid, without evaluating the model again.
+
+    Each boundary was found in its own grid cell, so the count on the piece after a boundary is
+    the grid count at the right end of that boundary's cell.
+    """
+    finite = jnp.isfinite(speed)
+    b = jnp.sort(jnp.where(finite, speed, jnp.inf))
+    nb = jnp.sum(finite)
+    cell = jnp.clip(jnp.searchsorted(grid, b) - 1, 0, grid.size - 2)
+    after = n_grid[cell + 1]
+    lo = jnp.concatenate([grid[:1], b])
+    hi = jnp.concatenate([b, grid[-1:]])
+    hi = jnp.where(jnp.arange(hi.size) == nb, grid[-1], hi)
+    counts = jnp.concatenate([n_grid[:1], after])
+    stable = (jnp.arange(lo.size) <= nb) & (counts == 0)
+    order = jnp.argsort(~stable, stable=True)[:max_intervals]
+    return jnp.where(stable[order][:, None], jnp.stack([lo[order], hi[order]], axis=1), jnp.nan)
 
 
 def boundaries_kernel(p: Params, grid, control: str):
