@@ -1,10 +1,11 @@
 """Models the survey engine can run, and their per-design survey kernels.
 
 The engine (:mod:`jaxmoto.survey`) is generic: a :class:`SurveyModel` supplies its parameter
-pytree and metadata, named base parameter sets, its controls and state matrices, and a
-*design kernel* -- a pure-jnp function of one design and the speed grid returning every
-per-point and per-design output.  The engine vmaps that kernel over the designs of a chunk
-and jit-compiles it once.
+pytree and metadata, named base parameter sets, its controls, state matrices, validity check,
+steady state and how its named critical speeds follow from the stability boundaries.  The
+kernels here (:func:`point_kernel`, :func:`summary_kernel`) are pure-jnp functions of one
+design and the speed grid; the engine vmaps them over the designs of a chunk and jit-compiles
+them once.
 
 Shipped: ``"yeh_chen_1990"`` (fixed and free control, :mod:`jaxmoto.model`) and
 ``"whipple_meijaard_2007"`` (the Whipple bicycle benchmark, :mod:`jaxmoto.whipple`, control
@@ -36,13 +37,14 @@ from .stability import (
     class_from_counts,
     closed_form_critical_speeds_kernel,
     counts_from_eigenvalues,
+    intervals_from_grid,
     rhp_count_of_matrix,
     sorted_eigenvalues,
     strategy_kernel,
 )
 from .steady import OUTPUTS, steady_state_kernel
 
-__all__ = ["MODELS", "SurveyModel", "get_model"]
+__all__ = ["MODELS", "SurveyModel", "get_model", "point_kernel", "summary_kernel"]
 
 #: Most boundaries kept per design and control in a survey (the grid count of sign changes
 #: is stored too, so truncation is visible).
@@ -69,6 +71,7 @@ class SurveyModel:
     gains: dict[str, dict[str, tuple[str, ...]]] | None  #: control -> input -> outputs, or None
     consistent_fields: tuple[str, ...]  #: fields ``consistent`` may recompute
     state_space: Callable  #: (p, U, control) -> (A, B), unchecked kernel
+    design_speeds: Callable  #: (p, boundaries per control, lo, hi) -> {"critical_speed": {...}[, "strategy_case"]}
     validity: Callable  #: (p) -> int8 code, unchecked kernel
     steady_state: Callable | None  #: (p, U, control) -> {input: {output: gain}}
     make_consistent: Callable | None  #: (p, fields) -> p
@@ -81,56 +84,41 @@ class SurveyModel:
         return len(self.states[control])
 
 
-def _control_outputs(model: SurveyModel, p, base, speeds, control: str, opts: dict):
-    """Per-point arrays and boundaries of one valid-or-replaced design for one control."""
+def _point_outputs(model: SurveyModel, p, speeds, control: str, opts: dict):
+    """Per-point arrays of one (valid or substituted) design and control on the stored grid."""
     lam = jax.vmap(lambda U: sorted_eigenvalues(model.state_space(p, U, control)[0]))(speeds)
-    n_real, n_cplx = jax.vmap(counts_from_eigenvalues)(lam)
-    cls = class_from_counts(n_real, n_cplx)
-    strict = jnp.sum(lam.real > 0, axis=-1)
-
-    def count(U):
-        return rhp_count_of_matrix(model.state_space(p, U, control)[0])
-
-    speed, kind, direction = boundaries_from_count(count, speeds, n_grid=strict, max_boundaries=MAX_BOUNDARIES)
-    n_changes = jnp.sum(strict[1:] != strict[:-1])
-    # Stable intervals: the pieces between consecutive edges whose midpoint has no
-    # right-half-plane eigenvalue (boundaries are sign changes of the count, so two stable
-    # pieces are never adjacent).
-    finite = jnp.isfinite(speed)
-    inner = jnp.sort(jnp.where(finite, speed, jnp.inf))
-    edges = jnp.concatenate([speeds[:1], inner, jnp.full((1,), jnp.inf)])
-    n_edges = 2 + jnp.sum(finite)
-    edges = jnp.where(jnp.arange(edges.size) == n_edges - 1, speeds[-1], edges)
-    lo, hi = edges[:-1], edges[1:]
-    piece = jnp.arange(lo.size) < n_edges - 1
-    mid = jnp.where(piece, 0.5 * (lo + jnp.where(jnp.isfinite(hi), hi, lo)), speeds[0])
-    stable_piece = piece & (jax.vmap(count)(mid) == 0)
-    order = jnp.argsort(~stable_piece, stable=True)[:MAX_INTERVALS]
-    keep = stable_piece[order]
-    intervals = jnp.where(keep[:, None], jnp.stack([lo[order], hi[order]], axis=1), jnp.nan)
-    out = {
-        "class": cls,
-        "boundary_speed": speed,
-        "boundary_kind": kind,
-        "boundary_direction": direction,
-        "boundary_count": n_changes.astype(jnp.int16),
-        "stable_intervals": intervals,
-    }
+    out = {"class": class_from_counts(*jax.vmap(counts_from_eigenvalues)(lam))}
     if opts.get("max_real") or opts.get("eigenvalues"):
         out["max_real"] = lam[:, 0].real
     if opts.get("eigenvalues"):
         out["eigenvalues"] = lam
     if opts.get("gains") and model.steady_state is not None:
-        gains = jax.vmap(lambda U: model.steady_state(p, U, control))(speeds)
-        out["gains"] = gains
+        out["gains"] = jax.vmap(lambda U: model.steady_state(p, U, control))(speeds)
     return out
+
+
+def _summary_outputs(model: SurveyModel, p, bracket, control: str):
+    """Boundaries and stable intervals of one design and control (Routh counts only, no LAPACK)."""
+
+    def count(U):
+        return rhp_count_of_matrix(model.state_space(p, U, control)[0])
+
+    strict = jax.vmap(count)(bracket)
+    speed, kind, direction = boundaries_from_count(count, bracket, n_grid=strict, max_boundaries=MAX_BOUNDARIES)
+    return {
+        "boundary_speed": speed,
+        "boundary_kind": kind,
+        "boundary_direction": direction,
+        "boundary_count": jnp.sum(strict[1:] != strict[:-1]).astype(jnp.int16),
+        "stable_intervals": intervals_from_grid(bracket, strict, speed, MAX_INTERVALS),
+    }
 
 
 def _mask_invalid(tree, valid):
     """Outputs of an invalid design: class -1, NaN floating values, zero integer codes."""
 
     def one(path, x):
-        if getattr(path[-1], "key", None) == "class":
+        if getattr(path[-1], "key", None) in ("class", "strategy_case"):
             return jnp.where(valid, x, jnp.int8(StabilityClass.INVALID))
         if jnp.issubdtype(x.dtype, jnp.inexact):
             return jnp.where(valid, x, jnp.nan)
@@ -139,35 +127,34 @@ def _mask_invalid(tree, valid):
     return jax.tree_util.tree_map_with_path(one, tree)
 
 
-def design_kernel(model: SurveyModel, p, base, speeds, opts: dict):
-    """All survey outputs of one design on the speed grid (pure jnp; vmapped by the engine).
-
-    ``opts`` is static: ``{"max_real": bool, "eigenvalues": bool, "gains": bool}``.
-    """
+def _substitute_invalid(model: SurveyModel, p, base):
     code = model.validity(p)
-    valid = code == 0
-    # Never hand LAPACK a non-physical matrix: substitute the (valid) base design.
-    safe = jax.tree_util.tree_map(lambda x, b: jnp.where(valid, x, b), p, base)
-    controls = {c: _control_outputs(model, safe, base, speeds, c, opts) for c in model.controls}
-    lo, hi = speeds[0], speeds[-1]
-    crit = {}
-    if model.name == "yeh_chen_1990":
-        Uc, Ucp = closed_form_critical_speeds_kernel(safe)
-        crit["fixed"] = jnp.where((Uc >= lo) & (Uc <= hi), Uc, jnp.nan)
-        crit["free_divergence"] = jnp.where((Ucp >= lo) & (Ucp <= hi), Ucp, jnp.nan)
-        free = controls["free"]
-        crit["free_oscillatory"] = _first(free, BoundaryKind.OSCILLATORY, None)
-        strategy = strategy_kernel(Uc, Ucp)
-    else:  # whipple_meijaard_2007
-        free = controls["free"]
-        crit["weave"] = _first(free, BoundaryKind.OSCILLATORY, -1)
-        crit["capsize"] = _first(free, BoundaryKind.DIVERGENCE, +1)
-        strategy = None
-    out = _mask_invalid({"design": {"critical_speed": crit}, "controls": controls}, valid)
+    # Never hand the solvers a non-physical design: substitute the (valid) base design.
+    return code, jax.tree_util.tree_map(lambda x, b: jnp.where(code == 0, x, b), p, base)
+
+
+def point_kernel(model: SurveyModel, p, base, speeds, opts: dict):
+    """Per-point outputs of one design (vmapped by the engine): validity, classes, optionally
+    the largest real parts, eigenvalues and gains.  ``opts`` is static:
+    ``{"max_real": bool, "eigenvalues": bool, "gains": bool}``.
+
+    Kept apart from :func:`summary_kernel`: XLA's CPU runtime has hung (all threads idle)
+    when LAPACK ``geev`` runs in the same program as a ``while_loop``.
+    """
+    code, safe = _substitute_invalid(model, p, base)
+    controls = {c: _point_outputs(model, safe, speeds, c, opts) for c in model.controls}
+    out = _mask_invalid({"controls": controls}, code == 0)
     out["valid"] = code
-    if strategy is not None:
-        out["design"]["strategy_case"] = jnp.where(valid, strategy, jnp.int8(StabilityClass.INVALID))
     return out
+
+
+def summary_kernel(model: SurveyModel, p, base, speeds, bracket):
+    """Per-design outputs of one design (vmapped by the engine): stability boundaries bracketed on
+    ``bracket`` and bisected, stable intervals, the model's critical speeds and strategy case."""
+    code, safe = _substitute_invalid(model, p, base)
+    controls = {c: _summary_outputs(model, safe, bracket, c) for c in model.controls}
+    design = model.design_speeds(safe, controls, speeds[0], speeds[-1])
+    return _mask_invalid({"design": design, "controls": controls}, code == 0)
 
 
 def _first(ctrl, kind, direction):
@@ -176,6 +163,25 @@ def _first(ctrl, kind, direction):
     if direction is not None:
         ok = ok & (ctrl["boundary_direction"] == direction)
     return jnp.where(jnp.any(ok), jnp.min(jnp.where(ok, ctrl["boundary_speed"], jnp.inf)), jnp.nan)
+
+
+def _yeh_chen_design_speeds(p, controls, lo, hi):
+    """U_c and U_c' in closed form (eqs (10), (20)) if within [lo, hi]; U_c'' from the boundaries."""
+    Uc, Ucp = closed_form_critical_speeds_kernel(p)
+    crit = {
+        "fixed": jnp.where((Uc >= lo) & (Uc <= hi), Uc, jnp.nan),
+        "free_divergence": jnp.where((Ucp >= lo) & (Ucp <= hi), Ucp, jnp.nan),
+        "free_oscillatory": _first(controls["free"], BoundaryKind.OSCILLATORY, None),
+    }
+    return {"critical_speed": crit, "strategy_case": strategy_kernel(Uc, Ucp)}
+
+
+def _whipple_design_speeds(p, controls, lo, hi):
+    """Weave: the lowest stabilising oscillatory boundary; capsize: the lowest destabilising divergence."""
+    del p, lo, hi
+    free = controls["free"]
+    crit = {"weave": _first(free, BoundaryKind.OSCILLATORY, -1), "capsize": _first(free, BoundaryKind.DIVERGENCE, +1)}
+    return {"critical_speed": crit}
 
 
 def _yeh_chen_validity(p):
@@ -208,6 +214,7 @@ YEH_CHEN = SurveyModel(
     gains={c: {i: OUTPUTS[c] for i in INPUTS[c]} for c in ("fixed", "free")},
     consistent_fields=("H", "j", "Z1", "c1"),
     state_space=state_space_kernel,
+    design_speeds=_yeh_chen_design_speeds,
     validity=_yeh_chen_validity,
     steady_state=steady_state_kernel,
     make_consistent=_yeh_chen_consistent,
@@ -241,6 +248,7 @@ WHIPPLE = SurveyModel(
     gains=None,
     consistent_fields=(),
     state_space=_whipple_state_space,
+    design_speeds=_whipple_design_speeds,
     validity=whipple.validity_kernel,
     steady_state=None,
     make_consistent=None,

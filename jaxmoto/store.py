@@ -231,7 +231,7 @@ class SurveyWriter:
                 done = f["chunks/complete"][:].astype(bool)
         except (OSError, KeyError) as exc:
             raise RuntimeError(f"cannot resume {self.path}: it is not a readable jaxmoto survey file ({exc})") from exc
-        if json.loads(stored) != json.loads(self.spec.to_json()):
+        if stored != self.spec.to_json():
             raise ValueError(
                 f"cannot resume {self.path}: it was written for a different survey definition "
                 "(compare its 'survey' attribute); use the same spec or another --out"

@@ -59,7 +59,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import require_x64
-from .models import SurveyModel, design_kernel, get_model
+from .models import SurveyModel, get_model, point_kernel, summary_kernel
 
 __all__ = ["SpecError", "SurveySpec", "compute_chunk", "design_values", "run_survey"]
 
@@ -91,11 +91,16 @@ class Axis:
 
 @dataclasses.dataclass(frozen=True)
 class Speeds:
-    """Speed grid: ``count`` speeds from ``start`` to ``stop`` m/s inclusive."""
+    """Speed grid: ``count`` speeds from ``start`` to ``stop`` m/s inclusive.
+
+    Stability boundaries are bracketed on a grid over the same range with spacing at most
+    ``bracket_step`` m/s (crossings closer together than that are not separated), then bisected.
+    """
 
     start: float
     stop: float
     count: int
+    bracket_step: float = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,7 +162,7 @@ class SurveySpec:
         for key in ("name", "model", "speeds"):
             if key not in data:
                 raise SpecError(f"survey spec is missing the required key {key!r}")
-        speeds = _table(data, "speeds", {"start", "stop", "count"})
+        speeds = _table(data, "speeds", {"start", "stop", "count", "bracket_step"})
         sampling = _table(data, "sampling", {"method", "count", "seed"})
         store = _table(data, "store", {"eigenvalues", "max_real", "gains"})
         rerun = _table(data, "rerun", {"map", "root_loci"})
@@ -179,11 +184,12 @@ class SurveySpec:
         spec = cls(
             name=_str(data, "name"),
             model=_str(data, "model"),
-            base=data.get("base"),
+            base=data.get("base") or _default_base(data["model"]),
             speeds=Speeds(
                 _num(speeds, "start", "speeds"),
                 _num(speeds, "stop", "speeds"),
                 _int(speeds, "count", "speeds"),
+                _default(_num(speeds, "bracket_step", "speeds"), 0.1),
             ),
             parameters=tuple(axes),
             sampling=Sampling(
@@ -194,7 +200,7 @@ class SurveySpec:
             overrides=tuple(sorted((k, _num(overrides, k, "overrides")) for k in overrides)),
             consistent=tuple(data.get("consistent", ())),
             store=Store(**{k: _bool(store, k, "store") for k in store}),
-            chunk=_int(data, "chunk", "") or DEFAULT_CHUNK,
+            chunk=_default(_int(data, "chunk", ""), DEFAULT_CHUNK),
             rerun=RerunOptions(
                 tuple(rerun["map"]) if "map" in rerun else None,
                 tuple(int(i) for i in rerun.get("root_loci", (0,))),
@@ -233,8 +239,9 @@ class SurveySpec:
         return d
 
     def to_json(self) -> str:
-        """Canonical JSON of :meth:`to_dict` (stored in the HDF5 file)."""
-        return json.dumps(self.to_dict(), sort_keys=True)
+        """JSON of :meth:`to_dict` (stored in the HDF5 file).  Key order is kept, not sorted:
+        the order of ``parameters`` is the order of the grid axes."""
+        return json.dumps(self.to_dict())
 
     # -- derived -----------------------------------------------------------------------
     @property
@@ -270,6 +277,12 @@ class SurveySpec:
     def speed_grid(self) -> np.ndarray:
         return np.linspace(self.speeds.start, self.speeds.stop, self.speeds.count)
 
+    def bracket_grid(self) -> np.ndarray:
+        """Grid on which boundaries are bracketed: spacing at most ``speeds.bracket_step``."""
+        s = self.speeds
+        n = max(s.count, math.ceil((s.stop - s.start) / s.bracket_step) + 1)
+        return np.linspace(s.start, s.stop, n)
+
     def base_params(self):
         """The base parameter set with the overrides applied (and made consistent)."""
         model = self.model_info
@@ -303,6 +316,8 @@ class SurveySpec:
             raise SpecError(f"speeds: need 0 < start < stop, got start = {s.start}, stop = {s.stop}")
         if s.count is None or s.count < 2:
             raise SpecError(f"speeds.count must be >= 2, got {s.count}")
+        if not (math.isfinite(s.bracket_step) and s.bracket_step > 0):
+            raise SpecError(f"speeds.bracket_step must be > 0 m/s, got {s.bracket_step}")
         m = self.sampling.method
         if m not in METHODS:
             raise SpecError(f"sampling.method: unknown {m!r}; expected one of {', '.join(METHODS)}")
@@ -362,6 +377,17 @@ class SurveySpec:
 
             raise SpecError(f"overrides: the base design {self.base_name} with these overrides is non-physical "
                             f"({Validity(code).name})")  # fmt: skip
+
+
+def _default_base(model: str):
+    try:
+        return get_model(model).default_base
+    except ValueError as exc:
+        raise SpecError(f"model: {exc}") from None
+
+
+def _default(value, default):
+    return default if value is None else value
 
 
 def _unknown(d: dict, allowed: set, prefix: str):
@@ -462,20 +488,29 @@ def design_values(spec: SurveySpec, lo: int, hi: int) -> dict[str, np.ndarray]:
 # The chunk kernel: defined once, jit-compiled once per (model, options, chunk shape).
 
 
-def _chunk_kernel(varied, base, speeds, *, model_name, consistent_fields, opts):
-    model = get_model(model_name)
-    opts = dict(opts)
-
+def _chunk_params(varied, base, model, consistent_fields):
     def one(values):
         p = dataclasses.replace(base, **values)
-        if consistent_fields:
-            p = model.make_consistent(p, consistent_fields)
-        return p, design_kernel(model, p, base, speeds, opts)
+        return model.make_consistent(p, consistent_fields) if consistent_fields else p
 
     return jax.vmap(one)(varied)
 
 
-_chunk_jit = jax.jit(_chunk_kernel, static_argnames=("model_name", "consistent_fields", "opts"))
+def _points_kernel(varied, base, speeds, *, model_name, consistent_fields, opts):
+    model = get_model(model_name)
+    p = _chunk_params(varied, base, model, consistent_fields)
+    return p, jax.vmap(lambda q: point_kernel(model, q, base, speeds, dict(opts)))(p)
+
+
+def _summary_kernel(varied, base, speeds, bracket, *, model_name, consistent_fields):
+    model = get_model(model_name)
+    p = _chunk_params(varied, base, model, consistent_fields)
+    return jax.vmap(lambda q: summary_kernel(model, q, base, speeds, bracket))(p)
+
+
+# Two programs, not one: XLA's CPU runtime has hung when LAPACK eig and a while_loop share one.
+_points_jit = jax.jit(_points_kernel, static_argnames=("model_name", "consistent_fields", "opts"))
+_summary_jit = jax.jit(_summary_kernel, static_argnames=("model_name", "consistent_fields"))
 
 
 def _opts(spec: SurveySpec):
@@ -500,15 +535,20 @@ def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], floa
     speeds = jnp.asarray(spec.speed_grid())
     if not varied:  # a survey of the base design alone: vmap needs one mapped leaf
         varied = {model.parameter_names[0]: jnp.full(spec.chunk, getattr(base, model.parameter_names[0]))}
-    p, out = _chunk_jit(varied, base, speeds, model_name=model.name, consistent_fields=tuple(spec.consistent),
-                        opts=_opts(spec))  # fmt: skip
+    bracket = jnp.asarray(spec.bracket_grid())
+    static = {"model_name": model.name, "consistent_fields": tuple(spec.consistent)}
+    p, pts = _points_jit(varied, base, speeds, opts=_opts(spec), **static)
+    # Finish the LAPACK program before starting the looping one: never run both at once.
+    jax.block_until_ready(pts)
+    summ = _summary_jit(varied, base, speeds, bracket, **static)
     n = hi - lo
     rows = {f"designs/{name}": np.asarray(getattr(p, name))[:n] for name in model.parameter_names}
-    rows["designs/valid"] = np.asarray(out["valid"])[:n]
-    for name, v in out["design"]["critical_speed"].items():
+    rows["designs/valid"] = np.asarray(pts["valid"])[:n]
+    for name, v in summ["design"]["critical_speed"].items():
         rows[f"designs/critical_speed/{name}"] = np.asarray(v)[:n]
     if model.has_strategy:
-        rows["designs/strategy_case"] = np.asarray(out["design"]["strategy_case"])[:n]
+        rows["designs/strategy_case"] = np.asarray(summ["design"]["strategy_case"])[:n]
+    out = {"controls": {c: {**pts["controls"][c], **summ["controls"][c]} for c in model.controls}}
     for c, o in out["controls"].items():
         rows[f"designs/stable_intervals/{c}"] = np.asarray(o["stable_intervals"])[:n]
         for key in ("speed", "kind", "direction", "count"):
