@@ -1,0 +1,158 @@
+"""Command line: ``python -m jaxmoto {survey,inspect,bench} ...``.
+
+``survey SPEC.toml [--out PATH] [--resume] [--overwrite] [--rerun save|spawn|connect [ADDR]]
+[--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]``
+runs a survey into HDF5 with a progress bar; Ctrl-C stops after the current chunk with the file
+consistent.  ``inspect FILE.h5`` summarises a result.  ``bench`` measures throughput.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m jaxmoto", description="jaxmoto: motorcycle design-space surveys")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("survey", help="run a survey definition (TOML) into an HDF5 file")
+    s.add_argument("spec", type=Path, help="survey definition, TOML")
+    s.add_argument("--out", type=Path, help="output HDF5 file (default results/<name>/<name>.h5)")
+    s.add_argument("--resume", action="store_true", help="continue an interrupted run from its first incomplete chunk")
+    s.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    s.add_argument("--rerun", nargs="+", metavar="MODE", help="stream to rerun: save | spawn | connect ADDR")
+    s.add_argument("--chunk", type=int, help="designs per chunk (memory is bounded by it)")
+    s.add_argument("--workers", type=int, default=1, help="worker processes (local: one per core; dask: LocalCluster)")
+    s.add_argument("--executor", choices=("local", "dask"), default="local", help="where chunks are computed")
+    s.add_argument("--scheduler", help="dask scheduler address (default: a LocalCluster of --workers processes)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    i = sub.add_parser("inspect", help="summarise a survey result file")
+    i.add_argument("file", type=Path)
+    i.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+    b = sub.add_parser("bench", help="throughput of jaxmoto against the NumPy baseline")
+    b.add_argument("--points", type=int, default=1_000_000, help="design/speed points (default 1e6)")
+    b.add_argument("--json", action="store_true", help="also print the results as one JSON line")
+    b.add_argument("--scaling", action="store_true", help="also run N = 1e5, 1e6, 1e7 for jaxmoto alone")
+    b.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    return ap
+
+
+def main(argv=None) -> int:
+    """Entry point of ``python -m jaxmoto`` (enables float64; the library itself never does)."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "survey":
+            return _survey(args)
+        if args.command == "inspect":
+            return _inspect(args)
+        if args.command == "bench":
+            from .bench import main as bench_main
+
+            return bench_main(points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers)
+    except (ValueError, FileExistsError, RuntimeError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 1
+
+
+def _survey(args) -> int:
+    from .survey import SurveySpec, default_output, run_survey
+
+    spec = SurveySpec.from_toml(args.spec)
+    out = args.out or default_output(spec)
+    stream = None
+    if args.rerun:
+        from .stream import SurveyStream
+
+        mode, *rest = args.rerun
+        if mode not in ("save", "spawn", "connect") or len(rest) > 1 or (mode != "connect" and rest):
+            raise ValueError("--rerun takes save, spawn, or connect ADDR")
+        stream = SurveyStream(mode, rest[0] if rest else None)
+    workers = max(1, args.workers)
+    print(
+        f"survey {spec.name}: {spec.n_designs} designs x {spec.speeds.count} speeds = {spec.n_points:,} points, "
+        f"{spec.n_chunks} chunks of {args.chunk or spec.chunk} -> {out}",
+        file=sys.stderr,
+    )
+    run_survey(spec, out, resume=args.resume, overwrite=args.overwrite, chunk=args.chunk, workers=workers,
+               progress=not args.no_progress, stream=stream, executor=args.executor,
+               scheduler=args.scheduler)  # fmt: skip
+    return 0
+
+
+def summarise(path) -> dict:
+    """Sizes, class fractions and critical-speed ranges of a survey file (``inspect``)."""
+    import numpy as np
+
+    from .store import open_survey
+
+    r = open_survey(path)
+    a = r.attrs
+    valid = r.designs["valid"]
+    out = {
+        "file": str(path),
+        "bytes": os.path.getsize(path),
+        "stage": a["stage"],
+        "model": a["model"],
+        "survey": json.loads(a["survey"])["name"],
+        "designs": int(a["n_designs"]),
+        "speeds": int(a["n_speeds"]),
+        "points": int(a["n_designs"]) * int(a["n_speeds"]),
+        "chunks_complete": f"{int(r.complete.sum())}/{r.complete.size}",
+        "valid_designs": int(np.sum(valid == 0)),
+        "speed_range": [float(r.points["speed"][0]), float(r.points["speed"][-1])],
+        "class_fractions": {},
+        "critical_speeds": {},
+    }
+    names = {-2: "not computed", -1: "invalid", 0: "stable", 1: "divergent", 2: "oscillatory", 3: "both"}
+    for c, cls in r.points["class"].items():
+        counts = {names[int(k)]: int(n) for k, n in zip(*np.unique(cls, return_counts=True), strict=True)}
+        out["class_fractions"][c] = {k: round(n / cls.size, 6) for k, n in counts.items()}
+    for name, v in r.designs.get("critical_speed", {}).items():
+        fin = v[np.isfinite(v)]
+        out["critical_speeds"][name] = {
+            "exists": f"{fin.size}/{v.size}",
+            **({"min": float(fin.min()), "median": float(np.median(fin)), "max": float(fin.max())} if fin.size else {}),
+        }
+    if "strategy_case" in r.designs:
+        codes = json.loads(_attr_codes(path, "designs/strategy_case"))
+        u, n = np.unique(r.designs["strategy_case"], return_counts=True)
+        out["strategy_cases"] = {codes[str(int(k))]: int(c) for k, c in zip(u, n, strict=True)}
+    return out
+
+
+def _attr_codes(path, name) -> str:
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return f[name].attrs["codes"]
+
+
+def _inspect(args) -> int:
+    s = summarise(args.file)
+    if args.json:
+        print(json.dumps(s))
+        return 0
+    print(f"{s['file']}: {s['survey']} ({s['model']}), {s['stage']}, {s['bytes'] / 1e6:.2f} MB")
+    print(f"  {s['designs']:,} designs x {s['speeds']} speeds = {s['points']:,} points; "
+          f"chunks complete {s['chunks_complete']}; valid designs {s['valid_designs']:,}")  # fmt: skip
+    print(f"  speeds {s['speed_range'][0]:g}-{s['speed_range'][1]:g} m/s")
+    for c, fr in s["class_fractions"].items():
+        print(f"  class fractions ({c}): " + ", ".join(f"{k} {v:.4f}" for k, v in fr.items()))
+    for name, d in s["critical_speeds"].items():
+        rng = f", min {d['min']:.4g} / median {d['median']:.4g} / max {d['max']:.4g} m/s" if "min" in d else ""
+        print(f"  critical speed {name}: exists for {d['exists']} designs{rng}")
+    if "strategy_cases" in s:
+        print("  strategy cases: " + ", ".join(f"{k} {v}" for k, v in s["strategy_cases"].items()))
+    return 0

@@ -1,0 +1,170 @@
+"""Survey engine: definitions, sampling, point-by-point agreement with the single-point API."""
+
+import math
+
+import numpy as np
+import pytest
+
+import jaxmoto
+from jaxmoto.store import open_survey
+from jaxmoto.survey import SpecError, SurveySpec, design_values, run_survey
+
+GRID = {
+    "name": "small_grid",
+    "model": "yeh_chen_1990",
+    "consistent": ["H", "j", "Z1"],
+    "chunk": 4,
+    "overrides": {"B": 0.8},
+    "speeds": {"start": 1.0, "stop": 40.0, "count": 14},
+    "sampling": {"method": "grid"},
+    "parameters": {"t": {"min": 0.05, "max": 0.11, "count": 3}, "m1": {"values": [-1.0, 18.0, 26.0]}},
+    "store": {"eigenvalues": True, "gains": True},
+}
+
+
+@pytest.fixture(scope="module")
+def grid_result(tmp_path_factory):
+    spec = SurveySpec.from_dict(GRID)
+    path = run_survey(spec, tmp_path_factory.mktemp("grid") / "g.h5", progress=False)
+    return spec, open_survey(path)
+
+
+def single_design(spec, r, i):
+    values = {name: float(r.designs[name][i]) for name in spec.model_info.parameter_names}
+    return jaxmoto.Params(**values)
+
+
+def test_grid_designs_are_the_cartesian_product_in_c_order(grid_result):
+    spec, r = grid_result
+    assert spec.n_designs == 9 and spec.n_chunks == 3
+    np.testing.assert_array_equal(r.designs["t"], np.repeat([0.05, 0.08, 0.11], 3))
+    np.testing.assert_array_equal(r.designs["m1"], np.tile([-1.0, 18.0, 26.0], 3))
+    # Fixed parameters are stored too; consistent ones recomputed per design.
+    np.testing.assert_array_equal(r.designs["B"], 0.8)
+    assert r.designs["Z1"][1] != r.designs["Z1"][2]
+
+
+def test_invalid_designs_get_a_code_and_invalid_points_without_crashing(grid_result):
+    _, r = grid_result
+    bad = r.designs["m1"] < 0
+    assert np.all(r.designs["valid"][bad] == jaxmoto.Validity.NONPOSITIVE_MASS)
+    assert np.all(r.designs["valid"][~bad] == 0)
+    for c in ("fixed", "free"):
+        assert np.all(r.points["class"][c][bad] == -1)
+        assert np.all(np.isnan(r.points["max_real"][c][bad]))
+    assert np.all(r.designs["strategy_case"][bad] == -1)
+    assert all(np.all(np.isnan(v[bad])) for v in r.designs["critical_speed"].values())
+
+
+def test_every_point_matches_the_single_point_api(grid_result):
+    spec, r = grid_result
+    speeds = r.points["speed"]
+    lo, hi = spec.speeds.start, spec.speeds.stop
+    for i in np.flatnonzero(r.designs["valid"] == 0):
+        p = single_design(spec, r, i)
+        for c in ("fixed", "free"):
+            for j, U in enumerate(speeds):
+                assert r.points["class"][c][i, j] == jaxmoto.classify(p, float(U), c)
+                np.testing.assert_allclose(r.points["eigenvalues"][c][i, j], jaxmoto.eigenvalues(p, float(U), c),
+                                           rtol=1e-10, atol=1e-10)  # fmt: skip
+            g = jaxmoto.steady_state(p, float(speeds[5]), c)
+            for inp, outs in g.items():
+                for name, v in outs.items():
+                    assert r.points["gains"][c][inp][name][i, 5] == pytest.approx(float(v), rel=1e-10)
+        crit = jaxmoto.critical_speeds(p, (lo, hi))
+        for name, v in crit.items():
+            got = r.designs["critical_speed"][name][i]
+            # The survey brackets on its 3 m/s grid, the API on 0.05 m/s; both bisect to ~1e-12.
+            assert (math.isnan(v) and math.isnan(got)) or got == pytest.approx(v, abs=1e-9), name
+        for c in ("fixed", "free"):
+            want = jaxmoto.stable_intervals(p, c, (lo, hi))
+            got = [tuple(x) for x in r.designs["stable_intervals"][c][i] if np.isfinite(x[0])]
+            assert len(got) == len(want)
+            np.testing.assert_allclose(got, want, atol=1e-9)
+        assert r.designs["strategy_case"][i] == int(getattr(jaxmoto.StrategyCase, jaxmoto.strategy_case(p).upper()))
+
+
+@pytest.mark.parametrize("method", ["sobol", "lhs", "uniform"])
+def test_designs_do_not_depend_on_the_chunk_size(method):
+    d = dict(GRID, sampling={"method": method, "count": 37, "seed": 3},
+             parameters={"t": {"min": 0.05, "max": 0.11}, "m1": {"min": 15.0, "max": 30.0}})  # fmt: skip
+    spec = SurveySpec.from_dict(d)
+    whole = design_values(spec, 0, 37)
+    parts = [design_values(spec, lo, min(37, lo + 5)) for lo in range(0, 37, 5)]
+    for name in ("t", "m1"):
+        np.testing.assert_array_equal(whole[name], np.concatenate([p[name] for p in parts]))
+        assert whole[name].min() >= d["parameters"][name]["min"] and whole[name].max() <= d["parameters"][name]["max"]
+    assert len(np.unique(whole["t"])) == 37
+
+
+def test_lhs_puts_one_sample_in_each_stratum():
+    d = dict(GRID, sampling={"method": "lhs", "count": 20, "seed": 1},
+             parameters={"t": {"min": 0.0 + 0.05, "max": 0.15}})  # fmt: skip
+    t = design_values(SurveySpec.from_dict(d), 0, 20)["t"]
+    np.testing.assert_array_equal(np.sort(np.floor((t - 0.05) / 0.005).astype(int)), np.arange(20))
+
+
+BAD_SPECS = [
+    ({"colour": "red"}, "unknown key 'colour'"),
+    ({"speeds": {"start": 1.0, "stop": 40.0, "count": 10, "step": 1}}, "speeds.'step'|'step'"),
+    ({"parameters": {"rake": {"min": 0.1, "max": 0.2, "count": 2}}}, "parameters.rake"),
+    ({"parameters": {"t": {"min": 0.2, "max": 0.1, "count": 2}}}, "inverted range"),
+    ({"parameters": {"t": {"values": []}}}, "parameters.t.values"),
+    ({"parameters": {"t": {"min": 0.1, "max": 0.2}}}, "parameters.t.count"),
+    ({"speeds": {"start": 0.0, "stop": 40.0, "count": 10}}, "speeds"),
+    ({"speeds": {"start": 5.0, "stop": 4.0, "count": 10}}, "speeds"),
+    ({"sampling": {"method": "halton"}}, "sampling.method"),
+    ({"sampling": {"method": "sobol"}}, "sampling.count"),
+    ({"overrides": {"m1": -3.0}}, "overrides"),
+    ({"overrides": {"tyre": 1.0}}, "overrides.tyre"),
+    ({"consistent": ["m2"]}, "consistent"),
+    ({"model": "kart"}, "model"),
+    ({"store": {"eigenvalues": "yes"}}, "store.eigenvalues"),
+    ({"chunk": 0}, "chunk"),
+    ({"parameters": {"t": {"min": 0.05, "max": 0.1, "count": 2, "width": 1}}}, "parameters.t.'width'|'width'"),
+]
+
+
+@pytest.mark.parametrize(("change", "message"), BAD_SPECS)
+def test_bad_specs_are_rejected_with_a_message_naming_the_key(change, message):
+    with pytest.raises(SpecError, match=message):
+        SurveySpec.from_dict({**GRID, **change})
+
+
+def test_spec_round_trips_through_its_stored_json(grid_result):
+    spec, r = grid_result
+    assert SurveySpec.from_dict(r.survey) == spec
+
+
+def test_toml_spec_from_the_issue_loads(tmp_path):
+    text = (tmp_path / "rt.toml")
+    text.write_text(
+        'name = "rake_trail"\nmodel = "yeh_chen_1990"\nconsistent = ["H", "j", "Z1"]\n[overrides]\nB = 1.5\n'
+        "[speeds]\nstart = 1.0\nstop = 40.0\ncount = 200\n[sampling]\nmethod = \"sobol\"\ncount = 4096\nseed = 7\n"
+        "[parameters]\neps = { min = 0.35, max = 0.60 }\nt = { min = 0.04, max = 0.12 }\nm1 = { min = 15.0, max = 30.0 }\n"
+        "[store]\neigenvalues = true\ngains = false\n"
+    )
+    spec = SurveySpec.from_toml(text)
+    assert (spec.n_designs, spec.speeds.count, spec.varied) == (4096, 200, ("eps", "t", "m1"))
+
+
+def test_whipple_survey_reproduces_the_benchmark_speeds(tmp_path):
+    spec = SurveySpec.from_dict({"name": "whipple", "model": "whipple_meijaard_2007", "speeds": {
+        "start": 0.5, "stop": 10.0, "count": 96}, "store": {"eigenvalues": True}})  # fmt: skip
+    r = open_survey(run_survey(spec, tmp_path / "w.h5", progress=False))
+    assert r.designs["critical_speed"]["weave"][0] == pytest.approx(4.29238253634111, abs=1e-8)
+    assert r.designs["critical_speed"]["capsize"][0] == pytest.approx(6.02426201538837, abs=1e-8)
+    p = jaxmoto.whipple.meijaard_2007()
+    for j, v in enumerate(r.points["speed"]):
+        assert r.points["class"]["free"][0, j] == jaxmoto.whipple.classify(p, float(v))
+    assert "strategy_case" not in r.designs
+
+
+def test_two_worker_processes_give_identical_results(tmp_path, grid_result):
+    spec, ref = grid_result
+    r = open_survey(run_survey(spec, tmp_path / "w2.h5", workers=2, progress=False))
+    for c in ("fixed", "free"):
+        np.testing.assert_array_equal(r.points["class"][c], ref.points["class"][c])
+        np.testing.assert_array_equal(r.points["eigenvalues"][c], ref.points["eigenvalues"][c])
+    for name, v in ref.designs["critical_speed"].items():
+        np.testing.assert_array_equal(r.designs["critical_speed"][name], v)
