@@ -57,6 +57,7 @@ __all__ = [
     "INPUTS",
     "STATES",
     "EquationsOfMotion",
+    "SpeedTerms",
     "check_valid",
     "equations_of_motion",
     "input_matrix",
@@ -96,13 +97,28 @@ class EquationsOfMotion(NamedTuple):
     F: jax.Array  #: (n, 2) input matrix
 
 
-def _free_eom(p: Params, U) -> EquationsOfMotion:
-    """Free-control coefficients for one design and speed (pure jnp, vmap-able)."""
+class SpeedTerms(NamedTuple):
+    """Eqs (1)-(4) split by their dependence on speed: ``C(U) = Cm1/U + C0 + C1 U``.
+
+    The tyre forces give the ``1/U`` terms, the steering damper the constant one, the
+    centripetal and gyroscopic terms the ``U`` terms; M, K and F do not depend on U.
+    """
+
+    M: jax.Array
+    Cm1: jax.Array
+    C0: jax.Array
+    C1: jax.Array
+    K: jax.Array
+    F: jax.Array
+
+
+def free_speed_terms(p: Params) -> SpeedTerms:
+    """Free-control coefficients of one design, split by speed dependence (pure jnp, vmap-able)."""
     s, c = jnp.sin(p.eps), jnp.cos(p.eps)
     M = p.m1 + p.m2
     MH = M * p.H
-    S1 = p.iyy1 * U / p.Rf
-    S2 = (p.iyy2 + p.xi * p.iyy3) * U / p.Rr
+    sg1 = p.iyy1 / p.Rf  # spin angular momentum per unit speed: S1 = sg1 U
+    sg2 = (p.iyy2 + p.xi * p.iyy3) / p.Rr  # S2 = sg2 U (rear wheel and flywheel)
     Ixx = p.Ix + p.Ixx1 * c**2 + p.Izz1 * s**2 + p.m1 * p.h1**2 + p.m2 * p.h2**2
     Izz = p.Iz + p.Ixx1 * s**2 + p.Izz1 * c**2 + p.m1 * p.k**2
     Cxz = p.Ixz - p.Ixx1 * s * c + p.Izz1 * s * c + p.m1 * p.k * p.h1
@@ -112,6 +128,7 @@ def _free_eom(p: Params, U) -> EquationsOfMotion:
     a, b, t = p.a, p.b, p.t
     gz = p.t * p.Z1 - p.m1 * p.g * p.c1  # normal-load and gravity moment about the steer axis
     Kd = Ca1 * c + Cg1 * s  # side force per unit steer angle at the front contact
+    z = 0.0 * M  # a zero of the right dtype under vmap
 
     mass = jnp.array(
         [
@@ -121,17 +138,23 @@ def _free_eom(p: Params, U) -> EquationsOfMotion:
             [p.m1 * p.c1, Myd, Mrd, p.Izz1 + p.m1 * p.c1**2],
         ]
     )
-    vel = jnp.array(
+    # Tyre side forces through the contact velocities (v + a r - t delta')/U and (v - b r)/U.
+    tyre = jnp.array(
         [
-            [(Ca1 + Ca2) / U, M * U + (a * Ca1 - b * Ca2) / U, 0.0, -t * Ca1 / U],
-            [
-                (a * Ca1 - b * Ca2) / U,
-                p.m1 * p.k * U + (a**2 * Ca1 + b**2 * Ca2) / U,
-                -(S1 + S2),
-                -(S1 * s + a * t * Ca1 / U),
-            ],
-            [0.0, MH * U + S1 + S2, 0.0, S1 * c],
-            [-t * Ca1 / U, p.m1 * p.c1 * U + S1 * s - a * t * Ca1 / U, -S1 * c, p.B + t**2 * Ca1 / U],
+            [Ca1 + Ca2, a * Ca1 - b * Ca2, z, -t * Ca1],
+            [a * Ca1 - b * Ca2, a**2 * Ca1 + b**2 * Ca2, z, -a * t * Ca1],
+            [z, z, z, z],
+            [-t * Ca1, -a * t * Ca1, z, t**2 * Ca1],
+        ]
+    )
+    damper = jnp.array([[z, z, z, z], [z, z, z, z], [z, z, z, z], [z, z, z, p.B]])
+    # Centripetal (U r) and gyroscopic terms.
+    per_speed = jnp.array(
+        [
+            [z, M, z, z],
+            [z, p.m1 * p.k, -(sg1 + sg2), -sg1 * s],
+            [z, MH + sg1 + sg2, z, sg1 * c],
+            [z, p.m1 * p.c1 + sg1 * s, -sg1 * c, z],
         ]
     )
     stiff = jnp.array(
@@ -144,13 +167,54 @@ def _free_eom(p: Params, U) -> EquationsOfMotion:
     )
     forcing = jnp.array(  # columns (tau, theta)
         [
-            [0.0, Cg1],
-            [0.0, a * Cg1],
-            [0.0, -(p.m1 * p.g * p.j + p.hb * p.Z1)],
-            [1.0, -(t * Cg1 + gz)],
+            [z, Cg1],
+            [z, a * Cg1],
+            [z, -(p.m1 * p.g * p.j + p.hb * p.Z1)],
+            [1.0 + z, -(t * Cg1 + gz)],
         ]
     )
-    return EquationsOfMotion(mass, vel, stiff, forcing)
+    return SpeedTerms(mass, tyre, damper, per_speed, stiff, forcing)
+
+
+def _free_eom(p: Params, U) -> EquationsOfMotion:
+    """Free-control coefficients for one design and speed (pure jnp, vmap-able)."""
+    t = free_speed_terms(p)
+    return EquationsOfMotion(t.M, t.Cm1 / U + t.C0 + t.C1 * U, t.K, t.F)
+
+
+def speed_terms_kernel(p: Params, control: str) -> SpeedTerms:
+    """:class:`SpeedTerms` of one control (fixed: the first three equations, delta an input)."""
+    t = free_speed_terms(p)
+    if control == "free":
+        return t
+    F = jnp.stack([-t.K[:3, 1], t.F[:3, 1]], axis=1)
+    return SpeedTerms(t.M[:3, :3], t.Cm1[:3, :3], t.C0[:3, :3], t.C1[:3, :3], t.K[:3, :1], F)
+
+
+def poly_matrix_kernel(p: Params, control: str):
+    """``E[i, j, a, b]``: coefficient of ``lambda^a U^b`` in entry (i, j) of ``U P(lambda, U)``.
+
+    ``P(lambda)`` is eqs (1)-(4) in the Laplace variable on (v, r, phi[, delta]):
+    ``M_j lambda + C_j`` in the velocity columns, ``(M_j lambda + C_j) lambda + K_j`` in the
+    angle columns, so ``det P = det(M) det(lambda I - A)``.  Multiplying by U clears the 1/U tyre
+    terms: ``det E = U^n det(M) det(lambda I - A)``, a polynomial in lambda and U whose
+    coefficients are positive multiples of the characteristic polynomial's (see
+    :func:`jaxmoto.hurwitz.poly_det`).  No matrix inverse: usable on any backend.
+    """
+    t = speed_terms_kernel(p, control)
+    n = t.M.shape[0]
+    nq = t.K.shape[1]
+    E = jnp.zeros((n, n, 3, 3), t.M.dtype)
+    for j in range(n):
+        if j < n - nq:  # velocity column (v, r): U (M lambda + C)
+            E = E.at[:, j, 1, 1].set(t.M[:, j])
+            E = E.at[:, j, 0, 0].set(t.Cm1[:, j]).at[:, j, 0, 1].set(t.C0[:, j]).at[:, j, 0, 2].set(t.C1[:, j])
+        else:  # angle column: U ((M lambda + C) lambda + K)
+            q = j - (n - nq)
+            E = E.at[:, j, 2, 1].set(t.M[:, j])
+            E = E.at[:, j, 1, 0].set(t.Cm1[:, j]).at[:, j, 1, 1].set(t.C0[:, j]).at[:, j, 1, 2].set(t.C1[:, j])
+            E = E.at[:, j, 0, 1].set(t.K[:, q])
+    return E
 
 
 def _fixed_eom(p: Params, U) -> EquationsOfMotion:
@@ -158,6 +222,35 @@ def _fixed_eom(p: Params, U) -> EquationsOfMotion:
     e = _free_eom(p, U)
     forcing = jnp.stack([-e.K[:3, 1], e.F[:3, 1]], axis=1)
     return EquationsOfMotion(e.M[:3, :3], e.C[:3, :3], e.K[:3, :1], forcing)
+
+
+def det_small(A):
+    """Determinant of a small (n <= 4) matrix by cofactor expansion: pure arithmetic, no LAPACK."""
+    n = A.shape[-1]
+    if n == 1:
+        return A[..., 0, 0]
+    total = 0.0
+    for j in range(n):
+        minor = jnp.delete(jnp.delete(A, 0, axis=-2), j, axis=-1)
+        total = total + (-1) ** j * A[..., 0, j] * det_small(minor)
+    return total
+
+
+def solve_small(A, B):
+    """``A^-1 B`` for a small matrix via the adjugate.
+
+    LAPACK-free on purpose: the ``getrf``/``geev`` custom calls have hung XLA's CPU runtime inside
+    larger programs, and this keeps the kernels portable to GPUs.  For the positive-definite
+    mass matrices here (condition number ~1e3) the adjugate loses only ~cond * eps.
+    """
+    n = A.shape[-1]
+    cof = jnp.stack(
+        [
+            jnp.stack([(-1) ** (i + j) * det_small(jnp.delete(jnp.delete(A, i, 0), j, 1)) for j in range(n)])
+            for i in range(n)
+        ]
+    )
+    return (cof.T @ B) / det_small(A)
 
 
 def _first_order(e: EquationsOfMotion):
@@ -168,7 +261,7 @@ def _first_order(e: EquationsOfMotion):
     """
     n = e.M.shape[0]
     nq = e.K.shape[1]
-    rhs = jnp.linalg.solve(e.M, jnp.concatenate([-e.C, -e.K, e.F], axis=1))
+    rhs = solve_small(e.M, jnp.concatenate([-e.C, -e.K, e.F], axis=1))
     Wv, Wq, Wu = rhs[:, :n], rhs[:, n : n + nq], rhs[:, n + nq :]
     # velocity rows: w index -> state index; angle i sits just before its rate.
     w_state = [0, 1] + [3 + 2 * i for i in range(nq)]  # v, r, phi', delta'
@@ -208,7 +301,7 @@ def validity_kernel(p: Params, U=None):
     Mm = mass_matrix_kernel(p)
     minors_ok = jnp.ones(code.shape, bool)
     for k in range(1, 5):
-        minors_ok = minors_ok & (jnp.linalg.det(Mm[..., :k, :k]) > 0)
+        minors_ok = minors_ok & (det_small(Mm[..., :k, :k]) > 0)
     code = jnp.where((code == 0) & ~minors_ok, jnp.int8(Validity.INERTIA_NOT_POSITIVE_DEFINITE), code)
     if U is not None:
         code = jnp.broadcast_to(code, jnp.broadcast_shapes(code.shape, jnp.shape(U)))

@@ -36,8 +36,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import as_float64, check_choice
-from .hurwitz import charpoly, routh_count
-from .model import CONTROLS, _checked, state_space_kernel
+from .hurwitz import charpoly, charpoly_at_speed, poly_det, routh_count
+from .model import CONTROLS, STATES, _checked, poly_matrix_kernel, state_space_kernel
 from .params import Params, as_float64_params
 from .steady import curvature_coefficients_kernel
 
@@ -224,9 +224,19 @@ def intervals_from_grid(grid, n_grid, speed, max_intervals):
     return jnp.where(stable[order][:, None], jnp.stack([lo[order], hi[order]], axis=1), jnp.nan)
 
 
+def poly_kernel(p: Params, control: str):
+    """Characteristic polynomial of one design as a polynomial in lambda and U (``Q[a, b]``)."""
+    return poly_det(poly_matrix_kernel(p, control), len(STATES[control]))
+
+
 def boundaries_kernel(p: Params, grid, control: str):
-    """Stability boundaries of one Yeh & Chen design and control (see :func:`boundaries_from_count`)."""
-    return boundaries_from_count(lambda U: rhp_count_kernel(p, U, control), grid)
+    """Stability boundaries of one Yeh & Chen design and control (see :func:`boundaries_from_count`).
+
+    The count at each speed is the Routh count of the characteristic polynomial evaluated from
+    its closed form in U (:func:`poly_kernel`): no matrix work inside the bisection loop.
+    """
+    Q = poly_kernel(p, control)
+    return boundaries_from_count(lambda U: routh_count(charpoly_at_speed(Q, U)), grid)
 
 
 def boundaries_to_list(speed, kind, direction) -> list[Boundary]:

@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import as_float64
-from .model import INPUTS, _checked, eom_kernel
+from .model import INPUTS, _checked, eom_kernel, solve_small
 from .params import Params, as_float64_params
 
 __all__ = [
@@ -147,7 +147,7 @@ def steady_state_kernel(p: Params, U, control: str):
     e = eom_kernel(p, U, control)
     # Unknowns: v, r (velocity columns 0, 1 of C) and the angles (phi[, delta]).
     lhs = jnp.concatenate([e.C[:, :2], e.K], axis=1)
-    sol = jnp.linalg.solve(lhs, e.F)  # rows: v, r, phi[, delta]; columns: inputs
+    sol = solve_small(lhs, e.F)  # rows: v, r, phi[, delta]; columns: inputs (LAPACK-free)
     out = {}
     for i, name in enumerate(INPUTS[control]):
         g = {"curvature": sol[1, i] / U, "roll": sol[2, i], "sideslip": sol[0, i] / U}

@@ -49,6 +49,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import as_float64, is_traced
+from .hurwitz import charpoly_at_speed, poly_det, routh_count
+from .model import solve_small
 from .params import ParamInfo, Validity
 from .stability import (
     GRID_STEP,
@@ -323,11 +325,22 @@ def state_space_kernel(p: WhippleParams, v):
     """
     m = canonical_matrices_kernel(p)
     K = p.g * m.K0 + v**2 * m.K2
-    rhs = jnp.linalg.solve(m.M, jnp.concatenate([-K, -v * m.C1, jnp.eye(2, dtype=m.M.dtype)], axis=1))
+    rhs = solve_small(m.M, jnp.concatenate([-K, -v * m.C1, jnp.eye(2, dtype=m.M.dtype)], axis=1))
     zeros, eye = jnp.zeros((2, 2), dtype=rhs.dtype), jnp.eye(2, dtype=rhs.dtype)
     A = jnp.block([[zeros, eye], [rhs[:, :2], rhs[:, 2:4]]])
     B = jnp.concatenate([zeros, rhs[:, 4:]], axis=0)
     return A, B
+
+
+def poly_matrix_kernel(p: WhippleParams):
+    """``E[i, j, a, b]``: coefficient of ``s^a v^b`` in ``M s^2 + v C1 s + g K0 + v^2 K2``.
+
+    Its determinant is ``det(M)`` times the characteristic polynomial of the state matrix (see
+    :func:`jaxmoto.hurwitz.poly_det`).
+    """
+    m = canonical_matrices_kernel(p)
+    E = jnp.zeros((2, 2, 3, 3), m.M.dtype)
+    return E.at[:, :, 2, 0].set(m.M).at[:, :, 1, 1].set(m.C1).at[:, :, 0, 0].set(p.g * m.K0).at[:, :, 0, 2].set(m.K2)
 
 
 def eigenvalues_kernel(p: WhippleParams, v):
@@ -350,7 +363,8 @@ def boundaries_kernel(p: WhippleParams, grid):
 
     See :func:`jaxmoto.stability.boundaries_from_count`.
     """
-    return boundaries_from_count(lambda v: rhp_count_kernel(p, v), grid)
+    Q = poly_det(poly_matrix_kernel(p), 4)
+    return boundaries_from_count(lambda v: routh_count(charpoly_at_speed(Q, v)), grid)
 
 
 _BAD = {

@@ -86,7 +86,14 @@ def test_vmap_over_speeds_and_designs_equals_single_point_calls(control):
     U = jnp.array([2.0, 11.0, 33.0])
     A = jax.vmap(lambda p, u: jaxmoto.state_matrix(p, u, control))(stacked, U)
     for i in range(3):
-        np.testing.assert_array_equal(A[i], jaxmoto.state_matrix(designs[i], float(U[i]), control))
+        # Batched and single-point programs may contract multiply-adds differently: last-bit
+        # differences only.
+        np.testing.assert_allclose(
+            A[i],
+            jaxmoto.state_matrix(designs[i], float(U[i]), control),
+            rtol=1e-13,
+            atol=1e-13 * float(np.abs(A[i]).max()),
+        )
 
 
 def test_state_matrix_is_jittable_and_differentiable_in_speed():
