@@ -47,6 +47,20 @@ from .steady import (
 
 __version__ = "0.1.0"
 
+# Survey and storage are loaded on first use, so that ``import jaxmoto`` stays light (no h5py,
+# scipy or tqdm until needed; matplotlib and rerun are only ever imported by plots and stream).
+_LAZY = {"open_survey": "store", "SurveyResult": "store", "SurveySpec": "survey", "SpecError": "survey",
+         "run_survey": "survey"}  # fmt: skip
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module 'jaxmoto' has no attribute {name!r}")
+
+
 __all__ = [
     "CONTROLS",
     "INPUTS",
@@ -58,8 +72,11 @@ __all__ = [
     "HandlingDiagram",
     "ParamInfo",
     "Params",
+    "SpecError",
     "StabilityClass",
     "StrategyCase",
+    "SurveyResult",
+    "SurveySpec",
     "Validity",
     "__version__",
     "check_valid",
@@ -74,8 +91,10 @@ __all__ = [
     "free_control_terms",
     "handling_diagram",
     "input_matrix",
+    "open_survey",
     "response_sweep",
     "roll_ratio_zero_speed",
+    "run_survey",
     "semi_direct_steering",
     "sideslip_zero_speed",
     "stability_boundaries",

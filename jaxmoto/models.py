@@ -1,19 +1,20 @@
 """Models the survey engine can run, and their per-design survey kernels.
 
 The engine (:mod:`jaxmoto.survey`) is generic: a :class:`SurveyModel` supplies its parameter
-pytree and metadata, named base parameter sets, its controls, state matrices, validity check,
-steady state and how its named critical speeds follow from the stability boundaries.  The
-kernels here (:func:`point_kernel`, :func:`summary_kernel`) are pure-jnp functions of one
-design and the speed grid; the engine vmaps them over the designs of a chunk and jit-compiles
-them once.
+pytree and metadata, named base parameter sets, its controls, state matrices, a polynomial
+matrix whose determinant is (a positive multiple of) its characteristic polynomial, validity
+check, steady state and how its named critical speeds follow from the stability boundaries.
+:func:`design_kernel` is a pure-jnp function of one design and the speed grid; the engine vmaps
+it over the designs of a chunk and jit-compiles it once.
 
 Shipped: ``"yeh_chen_1990"`` (fixed and free control, :mod:`jaxmoto.model`) and
 ``"whipple_meijaard_2007"`` (the Whipple bicycle benchmark, :mod:`jaxmoto.whipple`, control
 ``"free"``: hands-off, steer free), the engine's outside check.
 
-Per design and control the kernel computes, on the survey's speed grid: the eigenvalues, the
-class of each point (:class:`jaxmoto.StabilityClass`), optionally the largest real part and the
-steady-state gains; the stability boundaries (bracketed on the grid, bisected to far below
+Per design and control the kernel computes, on the survey's speed grid: the class of each point
+(:class:`jaxmoto.StabilityClass`, from Routh and Sturm counts of the characteristic polynomial),
+optionally the state matrices (whose eigenvalues the engine computes on the host with NumPy) and
+the steady-state gains; the stability boundaries (bracketed on a fine grid, bisected to far below
 1e-6 m/s), the stable speed intervals, and the model's named critical speeds.  An invalid
 design is replaced by the base design inside the kernel (so LAPACK never sees NaN) and its
 outputs are masked: class ``-1``, NaN speeds, strategy ``-1``.
@@ -28,7 +29,8 @@ import jax
 import jax.numpy as jnp
 
 from . import whipple
-from .model import INPUTS, STATES, state_space_kernel, validity_kernel
+from .hurwitz import charpoly_at_speed, poly_det, rhp_counts, routh_count
+from .model import INPUTS, STATES, poly_matrix_kernel, state_space_kernel, validity_kernel
 from .params import PARAMETERS, ParamInfo, Params, consistent, weir_125cc
 from .stability import (
     BoundaryKind,
@@ -36,15 +38,12 @@ from .stability import (
     boundaries_from_count,
     class_from_counts,
     closed_form_critical_speeds_kernel,
-    counts_from_eigenvalues,
     intervals_from_grid,
-    rhp_count_of_matrix,
-    sorted_eigenvalues,
     strategy_kernel,
 )
 from .steady import OUTPUTS, steady_state_kernel
 
-__all__ = ["MODELS", "SurveyModel", "get_model", "point_kernel", "summary_kernel"]
+__all__ = ["MODELS", "SurveyModel", "design_kernel", "get_model"]
 
 #: Most boundaries kept per design and control in a survey (the grid count of sign changes
 #: is stored too, so truncation is visible).
@@ -71,6 +70,7 @@ class SurveyModel:
     gains: dict[str, dict[str, tuple[str, ...]]] | None  #: control -> input -> outputs, or None
     consistent_fields: tuple[str, ...]  #: fields ``consistent`` may recompute
     state_space: Callable  #: (p, U, control) -> (A, B), unchecked kernel
+    poly_matrix: Callable  #: (p, control) -> E[i, j, a, b] with det E a positive multiple of det(lambda I - A)
     design_speeds: Callable  #: (p, boundaries per control, lo, hi) -> {"critical_speed": {...}[, "strategy_case"]}
     validity: Callable  #: (p) -> int8 code, unchecked kernel
     steady_state: Callable | None  #: (p, U, control) -> {input: {output: gain}}
@@ -84,41 +84,46 @@ class SurveyModel:
         return len(self.states[control])
 
 
-def _point_outputs(model: SurveyModel, p, speeds, control: str, opts: dict):
-    """Per-point arrays of one (valid or substituted) design and control on the stored grid."""
-    lam = jax.vmap(lambda U: sorted_eigenvalues(model.state_space(p, U, control)[0]))(speeds)
-    out = {"class": class_from_counts(*jax.vmap(counts_from_eigenvalues)(lam))}
-    if opts.get("max_real") or opts.get("eigenvalues"):
-        out["max_real"] = lam[:, 0].real
-    if opts.get("eigenvalues"):
-        out["eigenvalues"] = lam
-    if opts.get("gains") and model.steady_state is not None:
-        out["gains"] = jax.vmap(lambda U: model.steady_state(p, U, control))(speeds)
-    return out
+def _control_outputs(model: SurveyModel, p, speeds, bracket, control: str, opts: dict):
+    """Every output of one (valid or substituted) design and control -- LAPACK-free.
 
-
-def _summary_outputs(model: SurveyModel, p, bracket, control: str):
-    """Boundaries and stable intervals of one design and control (Routh counts only, no LAPACK)."""
+    The characteristic polynomial is computed once as a polynomial in lambda and U
+    (:func:`jaxmoto.hurwitz.poly_det`); at each speed its coefficients are a Horner evaluation,
+    classified by a Routh count (right-half-plane roots) and a Sturm count (positive real
+    roots).  Boundaries are bracketed on ``bracket`` with the Routh count and bisected.
+    """
+    Q = poly_det(model.poly_matrix(p, control), model.n_states(control))
+    coeffs = jax.vmap(lambda U: charpoly_at_speed(Q, U))(speeds)
+    n_rhp, n_real = jax.vmap(rhp_counts)(coeffs)
+    out = {"class": class_from_counts(n_real, n_rhp - n_real)}
 
     def count(U):
-        return rhp_count_of_matrix(model.state_space(p, U, control)[0])
+        return routh_count(charpoly_at_speed(Q, U))
 
     strict = jax.vmap(count)(bracket)
     speed, kind, direction = boundaries_from_count(count, bracket, n_grid=strict, max_boundaries=MAX_BOUNDARIES)
-    return {
-        "boundary_speed": speed,
-        "boundary_kind": kind,
-        "boundary_direction": direction,
-        "boundary_count": jnp.sum(strict[1:] != strict[:-1]).astype(jnp.int16),
-        "stable_intervals": intervals_from_grid(bracket, strict, speed, MAX_INTERVALS),
-    }
+    out.update(
+        boundary_speed=speed,
+        boundary_kind=kind,
+        boundary_direction=direction,
+        boundary_count=jnp.sum(strict[1:] != strict[:-1]).astype(jnp.int16),
+        stable_intervals=intervals_from_grid(bracket, strict, speed, MAX_INTERVALS),
+    )
+    if opts.get("matrices"):  # for eigenvalues computed on the host (NumPy/LAPACK)
+        out["state_matrix"] = jax.vmap(lambda U: model.state_space(p, U, control)[0])(speeds)
+    if opts.get("gains") and model.steady_state is not None:
+        out["gains"] = jax.vmap(lambda U: model.steady_state(p, U, control))(speeds)
+    return out
 
 
 def _mask_invalid(tree, valid):
     """Outputs of an invalid design: class -1, NaN floating values, zero integer codes."""
 
     def one(path, x):
-        if getattr(path[-1], "key", None) in ("class", "strategy_case"):
+        key = getattr(path[-1], "key", None)
+        if key == "state_matrix":  # of the substituted design: the host masks its eigenvalues
+            return x
+        if key in ("class", "strategy_case"):
             return jnp.where(valid, x, jnp.int8(StabilityClass.INVALID))
         if jnp.issubdtype(x.dtype, jnp.inexact):
             return jnp.where(valid, x, jnp.nan)
@@ -127,34 +132,23 @@ def _mask_invalid(tree, valid):
     return jax.tree_util.tree_map_with_path(one, tree)
 
 
-def _substitute_invalid(model: SurveyModel, p, base):
-    code = model.validity(p)
-    # Never hand the solvers a non-physical design: substitute the (valid) base design.
-    return code, jax.tree_util.tree_map(lambda x, b: jnp.where(code == 0, x, b), p, base)
+def design_kernel(model: SurveyModel, p, base, speeds, bracket, opts: dict):
+    """All survey outputs of one design on the speed grid (pure jnp, no LAPACK; vmapped by the engine).
 
-
-def point_kernel(model: SurveyModel, p, base, speeds, opts: dict):
-    """Per-point outputs of one design (vmapped by the engine): validity, classes, optionally
-    the largest real parts, eigenvalues and gains.  ``opts`` is static:
-    ``{"max_real": bool, "eigenvalues": bool, "gains": bool}``.
-
-    Kept apart from :func:`summary_kernel`: XLA's CPU runtime has hung (all threads idle)
-    when LAPACK ``geev`` runs in the same program as a ``while_loop``.
+    ``speeds``: the stored grid; ``bracket``: the grid boundaries are bracketed on; ``opts`` is
+    static: ``{"matrices": bool, "gains": bool}`` (state matrices for host-side eigenvalues,
+    steady-state gains).  No LAPACK custom call: XLA's CPU runtime has hung when ``geev`` shared
+    a program with a ``while_loop``, and the same program runs on a GPU.
     """
-    code, safe = _substitute_invalid(model, p, base)
-    controls = {c: _point_outputs(model, safe, speeds, c, opts) for c in model.controls}
-    out = _mask_invalid({"controls": controls}, code == 0)
+    code = model.validity(p)
+    valid = code == 0
+    # Never hand the solvers a non-physical design: substitute the (valid) base design.
+    safe = jax.tree_util.tree_map(lambda x, b: jnp.where(valid, x, b), p, base)
+    controls = {c: _control_outputs(model, safe, speeds, bracket, c, opts) for c in model.controls}
+    design = model.design_speeds(safe, controls, speeds[0], speeds[-1])
+    out = _mask_invalid({"design": design, "controls": controls}, valid)
     out["valid"] = code
     return out
-
-
-def summary_kernel(model: SurveyModel, p, base, speeds, bracket):
-    """Per-design outputs of one design (vmapped by the engine): stability boundaries bracketed on
-    ``bracket`` and bisected, stable intervals, the model's critical speeds and strategy case."""
-    code, safe = _substitute_invalid(model, p, base)
-    controls = {c: _summary_outputs(model, safe, bracket, c) for c in model.controls}
-    design = model.design_speeds(safe, controls, speeds[0], speeds[-1])
-    return _mask_invalid({"design": design, "controls": controls}, code == 0)
 
 
 def _first(ctrl, kind, direction):
@@ -214,11 +208,17 @@ YEH_CHEN = SurveyModel(
     gains={c: {i: OUTPUTS[c] for i in INPUTS[c]} for c in ("fixed", "free")},
     consistent_fields=("H", "j", "Z1", "c1"),
     state_space=state_space_kernel,
+    poly_matrix=poly_matrix_kernel,
     design_speeds=_yeh_chen_design_speeds,
     validity=_yeh_chen_validity,
     steady_state=steady_state_kernel,
     make_consistent=_yeh_chen_consistent,
 )
+
+
+def _whipple_poly_matrix(p, control):
+    del control
+    return whipple.poly_matrix_kernel(p)
 
 
 def _whipple_state_space(p, U, control):
@@ -248,6 +248,7 @@ WHIPPLE = SurveyModel(
     gains=None,
     consistent_fields=(),
     state_space=_whipple_state_space,
+    poly_matrix=_whipple_poly_matrix,
     design_speeds=_whipple_design_speeds,
     validity=whipple.validity_kernel,
     steady_state=None,

@@ -16,10 +16,16 @@ from matplotlib.figure import Figure
 
 __all__ = [
     "paper_figures",
+    "plot_critical_speed_histograms",
+    "plot_critical_speed_maps",
     "plot_handling_diagram",
     "plot_ratio",
     "plot_real_parts",
     "plot_responses",
+    "plot_stability_maps",
+    "plot_stable_fraction",
+    "plot_strategy_map",
+    "plot_survey_real_parts",
 ]
 
 _INPUT_LABEL = {"delta": r"steer $\delta$", "theta": r"twist $\theta$", "tau": r"torque $\tau$"}
@@ -293,3 +299,237 @@ def _to_numpy(gains):
 
 def _head(gains, n):
     return {i: {o: v[:n] for o, v in d.items()} for i, d in gains.items()}
+
+
+# ---------------------------------------------------------------------------------------
+# Survey figures (data from jaxmoto.open_survey)
+
+#: Class colours shared with the rerun stream: stable, divergent, oscillatory, both, invalid.
+CLASS_COLOURS = {0: "#2ca02c", 1: "#d62728", 2: "#1f77b4", 3: "#9467bd", -1: "#7f7f7f", -2: "#000000"}
+CLASS_NAMES = {0: "stable", 1: "divergent", 2: "oscillatory", 3: "both", -1: "invalid", -2: "not computed"}
+STRATEGY_COLOURS = {0: "#2ca02c", 1: "#ff7f0e", 2: "#1f77b4", 3: "#bcbd22", 4: "#e377c2", 5: "#8c564b", -1: "#7f7f7f"}
+STRATEGY_NAMES = {0: "A", 1: "B", 2: "C", 3: "fixed understeer", 4: "free understeer", 5: "both understeer",
+                  -1: "invalid"}  # fmt: skip
+
+
+def _grid_axes(result, x, y):
+    """Unique values of two grid parameters and the index of each design in the (y, x) image."""
+    xs, ys = np.unique(result.designs[x]), np.unique(result.designs[y])
+    ix = np.searchsorted(xs, result.designs[x])
+    iy = np.searchsorted(ys, result.designs[y])
+    return xs, ys, ix, iy
+
+
+def plot_stability_maps(result, x, y, *, speeds, title=None) -> Figure:
+    """Class of each control over two grid parameters at a few speeds (rows: controls).
+
+    Parameters
+    ----------
+    result : SurveyResult
+        A grid survey read with :func:`jaxmoto.open_survey`.
+    x, y : str
+        The two varied parameters (abscissa, ordinate).
+    speeds : sequence of float
+        Speeds (m/s) to show; the nearest stored speed is used.
+    title : str, optional
+        Figure title.
+    """
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    codes = [-2, -1, 0, 1, 2, 3]
+    cmap = ListedColormap([CLASS_COLOURS[c] for c in codes])
+    norm = BoundaryNorm(np.arange(-2.5, 4.0, 1.0), cmap.N)
+    xs, ys, ix, iy = _grid_axes(result, x, y)
+    controls = list(result.points["class"])
+    fig = Figure(figsize=(3.0 * len(speeds) + 1.0, 2.8 * len(controls)), layout="constrained")
+    axes = fig.subplots(len(controls), len(speeds), squeeze=False)
+    grid = result.points["speed"]
+    for r, c in enumerate(controls):
+        for k, u in enumerate(speeds):
+            j = int(np.argmin(np.abs(grid - u)))
+            img = np.full((ys.size, xs.size), -2, dtype=int)
+            img[iy, ix] = result.points["class"][c][:, j]
+            ax = axes[r, k]
+            ax.pcolormesh(xs, ys, img, cmap=cmap, norm=norm, shading="nearest")
+            ax.set_title(f"{c} control, U = {grid[j]:.1f} m/s", fontsize=9)
+            ax.set_xlabel(_label(result, x))
+            ax.set_ylabel(_label(result, y))
+    handles = [_patch(CLASS_COLOURS[c], CLASS_NAMES[c]) for c in (0, 1, 2, 3, -1)]
+    fig.legend(handles=handles, loc="outside lower center", ncol=5, fontsize=8)
+    fig.suptitle(title or "Stability regions")
+    return fig
+
+
+def plot_critical_speed_maps(result, x, y, *, title=None) -> Figure:
+    """Each per-design critical speed over two grid parameters (m/s; white where none).
+
+    Parameters
+    ----------
+    result : SurveyResult
+        A grid survey.
+    x, y : str
+        The two varied parameters.
+    title : str, optional
+        Figure title.
+    """
+    xs, ys, ix, iy = _grid_axes(result, x, y)
+    names = list(result.designs["critical_speed"])
+    fig = Figure(figsize=(3.6 * len(names), 3.2), layout="constrained")
+    axes = fig.subplots(1, len(names), squeeze=False)[0]
+    for ax, name in zip(axes, names, strict=True):
+        img = np.full((ys.size, xs.size), np.nan)
+        img[iy, ix] = result.designs["critical_speed"][name]
+        m = ax.pcolormesh(xs, ys, img, shading="nearest", cmap="viridis")
+        fig.colorbar(m, ax=ax, label="m/s")
+        ax.set_title(name.replace("_", " "), fontsize=9)
+        ax.set_xlabel(_label(result, x))
+        ax.set_ylabel(_label(result, y))
+    fig.suptitle(title or "Critical speeds")
+    return fig
+
+
+def plot_strategy_map(result, x, y, *, title=None, max_points=50_000) -> Figure:
+    """Strategy case (section 4.5) of each design over two parameters (grid or scattered samples).
+
+    Parameters
+    ----------
+    result : SurveyResult
+        A Yeh & Chen survey.
+    x, y : str
+        The two parameters.
+    title : str, optional
+        Figure title.
+    max_points : int
+        At most this many designs are drawn (a deterministic subsample).
+    """
+    case = result.designs["strategy_case"]
+    n = case.size
+    take = np.arange(n) if n <= max_points else np.linspace(0, n - 1, max_points).astype(int)
+    fig = Figure(figsize=(6.0, 4.6), layout="constrained")
+    ax = fig.subplots()
+    for code, colour in STRATEGY_COLOURS.items():
+        sel = take[case[take] == code]
+        if sel.size:
+            ax.scatter(result.designs[x][sel], result.designs[y][sel], s=4, color=colour,
+                       label=f"{STRATEGY_NAMES[code]} ({np.mean(case == code):.1%})")  # fmt: skip
+    ax.set_xlabel(_label(result, x))
+    ax.set_ylabel(_label(result, y))
+    ax.legend(fontsize=7, markerscale=3, loc="best")
+    fig.suptitle(title or "Steering strategy case")
+    return fig
+
+
+def plot_stable_fraction(result, *, title=None) -> Figure:
+    """Fraction of valid designs in each class vs speed, per control.
+
+    Parameters
+    ----------
+    result : SurveyResult
+        Any survey.
+    title : str, optional
+        Figure title.
+    """
+    speeds = result.points["speed"]
+    controls = list(result.points["class"])
+    fig = Figure(figsize=(6.4, 2.8 * len(controls)), layout="constrained")
+    axes = fig.subplots(len(controls), 1, sharex=True, squeeze=False)[:, 0]
+    valid = result.designs["valid"] == 0
+    for ax, c in zip(axes, controls, strict=True):
+        cls = result.points["class"][c][valid]
+        bottom = np.zeros(speeds.size)
+        for code in (0, 1, 2, 3):
+            frac = np.mean(cls == code, axis=0) if cls.size else bottom * 0
+            ax.fill_between(speeds, bottom, bottom + frac, color=CLASS_COLOURS[code], label=CLASS_NAMES[code],
+                            step="mid")  # fmt: skip
+            bottom = bottom + frac
+        ax.set_ylim(0, 1)
+        ax.set_ylabel(f"fraction ({c})")
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("SPEED (m/s)")
+    fig.suptitle(title or f"Class fractions of {int(valid.sum()):,} valid designs")
+    return fig
+
+
+def plot_critical_speed_histograms(result, *, title=None, bins=60) -> Figure:
+    """Distributions of the per-design critical speeds (designs where each exists).
+
+    Parameters
+    ----------
+    result : SurveyResult
+        Any survey.
+    title : str, optional
+        Figure title.
+    bins : int
+        Histogram bins over the speed range.
+    """
+    speeds = result.points["speed"]
+    names = list(result.designs["critical_speed"])
+    fig = Figure(figsize=(3.4 * len(names), 3.0), layout="constrained")
+    axes = fig.subplots(1, len(names), squeeze=False)[0]
+    edges = np.linspace(speeds[0], speeds[-1], bins + 1)
+    for ax, name in zip(axes, names, strict=True):
+        v = result.designs["critical_speed"][name]
+        fin = v[np.isfinite(v)]
+        ax.hist(fin, bins=edges, color="tab:blue")
+        ax.set_title(f"{name.replace('_', ' ')}: {fin.size:,}/{v.size:,} designs", fontsize=9)
+        ax.set_xlabel("m/s")
+    axes[0].set_ylabel("designs")
+    fig.suptitle(title or "Critical speeds")
+    return fig
+
+
+def plot_survey_real_parts(result, *, design=0, title=None, ylim=None) -> Figure:
+    """Real (and imaginary) parts of the stored eigenvalues of one design vs speed.
+
+    Parameters
+    ----------
+    result : SurveyResult
+        A survey stored with ``store.eigenvalues = true``.
+    design : int
+        Design index.
+    title : str, optional
+        Figure title.
+    ylim : (float, float), optional
+        y-limits of the real-part panel.
+    """
+    speeds = result.points["speed"]
+    controls = list(result.points["eigenvalues"])
+    fig = Figure(figsize=(6.4, 3.4 * len(controls)), layout="constrained")
+    axes = fig.subplots(len(controls), 1, squeeze=False)[:, 0]
+    for ax, c in zip(axes, controls, strict=True):
+        lam = result.points["eigenvalues"][c][design]
+        re = np.sort(lam.real, axis=1)
+        for k in range(re.shape[1]):
+            ax.plot(speeds, re[:, k], lw=1.1)
+        im = np.abs(lam.imag).max(axis=1)
+        ax.plot(speeds, im, color="0.5", ls=":", lw=1, label="largest |imaginary part|")
+        ax.axhline(0, color="k", lw=0.8)
+        for name, v in result.designs["critical_speed"].items():
+            u = v[design]
+            if np.isfinite(u):
+                ax.axvline(u, color="tab:red", ls="--", lw=0.8)
+                ax.text(u, 0.97, f" {name} {u:.4f}", transform=ax.get_xaxis_transform(), fontsize=7, va="top")
+        if ylim:
+            ax.set_ylim(*ylim)
+        ax.set_ylabel(f"eigenvalues, {c} (1/s)")
+        ax.legend(fontsize=7, loc="lower left")
+    axes[-1].set_xlabel("SPEED (m/s)")
+    fig.suptitle(title or "Eigenvalues vs speed")
+    return fig
+
+
+def _patch(colour, label):
+    from matplotlib.patches import Patch
+
+    return Patch(color=colour, label=label)
+
+
+def _label(result, name):
+    units = {i.name: i.unit for i in _parameters(result)}
+    return f"{name} ({units.get(name, '')})"
+
+
+def _parameters(result):
+    from .models import get_model
+
+    return get_model(result.attrs["model"]).parameters

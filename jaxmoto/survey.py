@@ -59,7 +59,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import require_x64
-from .models import SurveyModel, get_model, point_kernel, summary_kernel
+from .models import SurveyModel, design_kernel, get_model
 
 __all__ = ["SpecError", "SurveySpec", "compute_chunk", "design_values", "run_survey"]
 
@@ -488,37 +488,33 @@ def design_values(spec: SurveySpec, lo: int, hi: int) -> dict[str, np.ndarray]:
 # The chunk kernel: defined once, jit-compiled once per (model, options, chunk shape).
 
 
-def _chunk_params(varied, base, model, consistent_fields):
+def _chunk_kernel(varied, base, speeds, bracket, *, model_name, consistent_fields, opts):
+    model = get_model(model_name)
+    opts = dict(opts)
+
     def one(values):
         p = dataclasses.replace(base, **values)
-        return model.make_consistent(p, consistent_fields) if consistent_fields else p
+        if consistent_fields:
+            p = model.make_consistent(p, consistent_fields)
+        return p, design_kernel(model, p, base, speeds, bracket, opts)
 
     return jax.vmap(one)(varied)
 
 
-def _points_kernel(varied, base, speeds, *, model_name, consistent_fields, opts):
-    model = get_model(model_name)
-    p = _chunk_params(varied, base, model, consistent_fields)
-    return p, jax.vmap(lambda q: point_kernel(model, q, base, speeds, dict(opts)))(p)
-
-
-def _summary_kernel(varied, base, speeds, bracket, *, model_name, consistent_fields):
-    model = get_model(model_name)
-    p = _chunk_params(varied, base, model, consistent_fields)
-    return jax.vmap(lambda q: summary_kernel(model, q, base, speeds, bracket))(p)
-
-
-# Two programs, not one: XLA's CPU runtime has hung when LAPACK eig and a while_loop share one.
-_points_jit = jax.jit(_points_kernel, static_argnames=("model_name", "consistent_fields", "opts"))
-_summary_jit = jax.jit(_summary_kernel, static_argnames=("model_name", "consistent_fields"))
+_chunk_jit = jax.jit(_chunk_kernel, static_argnames=("model_name", "consistent_fields", "opts"))
 
 
 def _opts(spec: SurveySpec):
-    return (
-        ("eigenvalues", spec.store.eigenvalues),
-        ("gains", spec.store.gains),
-        ("max_real", spec.store.max_real),
-    )
+    matrices = spec.store.eigenvalues or spec.store.max_real
+    return (("gains", spec.store.gains), ("matrices", matrices))
+
+
+def host_eigenvalues(A: np.ndarray) -> np.ndarray:
+    """Eigenvalues of stacked state matrices with NumPy (LAPACK ``geev``, outside XLA), each row
+    sorted by decreasing real part, then decreasing imaginary part (as :func:`jaxmoto.eigenvalues`)."""
+    lam = np.linalg.eigvals(A)
+    order = np.lexsort((-lam.imag, -lam.real), axis=-1)
+    return np.take_along_axis(lam, order, axis=-1)
 
 
 def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], float]:
@@ -536,19 +532,23 @@ def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], floa
     if not varied:  # a survey of the base design alone: vmap needs one mapped leaf
         varied = {model.parameter_names[0]: jnp.full(spec.chunk, getattr(base, model.parameter_names[0]))}
     bracket = jnp.asarray(spec.bracket_grid())
-    static = {"model_name": model.name, "consistent_fields": tuple(spec.consistent)}
-    p, pts = _points_jit(varied, base, speeds, opts=_opts(spec), **static)
-    # Finish the LAPACK program before starting the looping one: never run both at once.
-    jax.block_until_ready(pts)
-    summ = _summary_jit(varied, base, speeds, bracket, **static)
+    p, out = _chunk_jit(varied, base, speeds, bracket, model_name=model.name,
+                        consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
     n = hi - lo
+    valid = np.asarray(out["valid"])[:n]
     rows = {f"designs/{name}": np.asarray(getattr(p, name))[:n] for name in model.parameter_names}
-    rows["designs/valid"] = np.asarray(pts["valid"])[:n]
-    for name, v in summ["design"]["critical_speed"].items():
+    rows["designs/valid"] = valid
+    for name, v in out["design"]["critical_speed"].items():
         rows[f"designs/critical_speed/{name}"] = np.asarray(v)[:n]
     if model.has_strategy:
-        rows["designs/strategy_case"] = np.asarray(summ["design"]["strategy_case"])[:n]
-    out = {"controls": {c: {**pts["controls"][c], **summ["controls"][c]} for c in model.controls}}
+        rows["designs/strategy_case"] = np.asarray(out["design"]["strategy_case"])[:n]
+    for o in out["controls"].values():
+        if "state_matrix" in o:
+            lam = host_eigenvalues(np.asarray(o.pop("state_matrix"))[:n])
+            lam[valid != 0] = complex(np.nan, np.nan)
+            o["max_real"] = lam[..., 0].real
+            if spec.store.eigenvalues:
+                o["eigenvalues"] = lam
     for c, o in out["controls"].items():
         rows[f"designs/stable_intervals/{c}"] = np.asarray(o["stable_intervals"])[:n]
         for key in ("speed", "kind", "direction", "count"):
@@ -698,6 +698,7 @@ def _execute(spec, pending, executor, workers, scheduler, stop):
         return
     if executor != "local":
         raise ValueError(f"unknown executor {executor!r}; expected 'local' or 'dask'")
+    workers = min(workers, len(pending))  # no point spawning idle processes
     if workers <= 1:
         for k in pending:
             rows, seconds = compute_chunk(spec, k)

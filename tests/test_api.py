@@ -27,7 +27,9 @@ def test_every_public_argument_is_documented(name, fn):
     params = [p for p in inspect.signature(fn).parameters.values() if p.kind not in (p.VAR_POSITIONAL,)]
     for p in params:
         label = "**" + p.name if p.kind == p.VAR_KEYWORD else p.name
-        assert re.search(rf"^{re.escape(label)}\b", doc, re.M), f"{name}: argument {label!r} not documented"
+        # numpydoc allows several names on one line: "x, y : str".
+        pattern = rf"^(?:\w+, )*{re.escape(label)}\b"
+        assert re.search(pattern, doc, re.M), f"{name}: argument {label!r} not documented"
 
 
 def test_all_names_exist():

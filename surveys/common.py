@@ -1,0 +1,61 @@
+"""Shared driver of the survey scripts: run a survey to results/<name>/ (HDF5, .rrd), then plot.
+
+Each script calls :func:`run_script` with its :class:`jaxmoto.survey.SurveySpec` and a function
+that draws its figures from the result.  Options: ``--out-dir DIR``, ``--workers N`` (default:
+one per core), ``--resume``, ``--no-rerun``, ``--quick`` (a much smaller version of the same
+survey, for smoke tests).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)  # an entry point: the library never does this
+
+from jaxmoto.cli import summarise  # noqa: E402
+from jaxmoto.store import open_survey  # noqa: E402
+from jaxmoto.survey import run_survey  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_script(make_spec, figures, argv=None, description=""):
+    """Parse the common options, run the survey (``make_spec(quick) -> SurveySpec``), draw figures."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--out-dir", type=Path, help="output folder (default results/<name>/)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: cores)")
+    ap.add_argument("--resume", action="store_true", help="continue an interrupted run")
+    ap.add_argument("--no-rerun", action="store_true", help="do not write the .rrd recording")
+    ap.add_argument("--quick", action="store_true", help="a small version of the survey (smoke test)")
+    args = ap.parse_args(argv)
+    spec = make_spec(args.quick)
+    out_dir = args.out_dir or ROOT / "results" / spec.name
+    out_dir.mkdir(parents=True, exist_ok=True)
+    h5 = out_dir / f"{spec.name}.h5"
+    stream = None
+    if not args.no_rerun:
+        from jaxmoto.stream import SurveyStream  # noqa: PLC0415
+
+        stream = SurveyStream("save")
+    t0 = time.perf_counter()
+    run_survey(spec, h5, resume=args.resume, overwrite=not args.resume, workers=args.workers, stream=stream)
+    wall = time.perf_counter() - t0
+    result = open_survey(h5)
+    written = []
+    for name, fig in figures(result).items():
+        path = out_dir / f"{name}.png"
+        fig.savefig(path, dpi=110)
+        written.append(path.name)
+    summary = summarise(h5)
+    summary["wall_seconds"] = round(wall, 2)
+    summary["figures"] = written
+    summary["rrd"] = str(h5.with_suffix(".rrd")) if stream is not None else None
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary, indent=2))
+    return summary

@@ -1,0 +1,220 @@
+"""HDF5 store: schema, crash safety (SIGKILL at random moments), resume, writer lock, Ctrl-C."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from jaxmoto.store import SurveyFileLocked, layout, open_survey, writer_lock
+from jaxmoto.survey import SurveySpec, run_survey
+
+SPEC = {
+    "name": "crash",
+    "model": "yeh_chen_1990",
+    "consistent": ["H", "j", "Z1"],
+    "chunk": 3,
+    "speeds": {"start": 2.0, "stop": 30.0, "count": 8, "bracket_step": 0.5},
+    "sampling": {"method": "sobol", "count": 30, "seed": 5},
+    "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
+    "store": {"eigenvalues": True},
+}
+
+DRIVER = """
+import json, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+from jaxmoto.survey import SurveySpec, run_survey
+spec = SurveySpec.from_dict(json.loads(sys.argv[1]))
+def tick(k):
+    print("chunk", k, flush=True)
+print("start", flush=True)
+run_survey(spec, sys.argv[2], resume=sys.argv[3] == "resume", progress=False, on_chunk=tick)
+print("done", flush=True)
+"""
+
+
+def read_all(path):
+    with h5py.File(path, "r") as f:
+        out = {}
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None)
+        return out
+
+
+def assert_same(a, b):
+    """Every dataset identical (NaN-aware); wall times are measurements, not results."""
+    assert set(a) == set(b)
+    for k in set(a) - {"chunks/seconds"}:
+        assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind in "fc"), k
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ref") / "ref.h5"
+    run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
+    return path, read_all(path)
+
+
+def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
+    path, _ = reference
+    spec = SurveySpec.from_dict(SPEC)
+    with h5py.File(path, "r") as f:
+        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 1
+        assert json.loads(f.attrs["survey"]) == spec.to_dict()
+        for key in ("jaxmoto_version", "created", "finished", "model", "parameter_names", "n_chunks"):
+            assert key in f.attrs
+        for d in layout(spec, spec.model_info):
+            ds = f[d.path]
+            assert ds.shape == d.shape and ds.dtype == np.dtype(d.dtype), d.path
+            assert ds.attrs["units"] and ds.attrs["meaning"]
+            assert ds.compression == "gzip" and ds.chunks is not None
+            if d.codes is not None:
+                assert {int(k) for k in json.loads(ds.attrs["codes"])} >= set(np.unique(ds[()]).tolist())
+        # The contract's minimum layout.
+        for name in (
+            "designs/t",
+            "designs/eps",
+            "designs/m1",
+            "designs/valid",
+            "designs/strategy_case",
+            "designs/critical_speed/fixed",
+            "designs/critical_speed/free_divergence",
+            "designs/critical_speed/free_oscillatory",
+            "points/speed",
+            "points/class/fixed",
+            "points/class/free",
+            "points/max_real/fixed",
+            "points/eigenvalues/free",
+            "chunks/complete",
+        ):
+            assert name in f, name
+        assert f["points/eigenvalues/free"].dtype == np.complex128
+        assert f["points/class/free"].dtype == np.int8
+        assert json.loads(f["points/class/free"].attrs["codes"])["2"] == "oscillatory"
+        assert np.all(f["chunks/complete"][()] == 1)
+
+
+def test_open_survey_returns_arrays_and_an_xarray_dataset(reference):
+    path, raw = reference
+    r = open_survey(path)
+    np.testing.assert_array_equal(r.points["class"]["free"], raw["points/class/free"])
+    assert r.complete.all() and r.survey["name"] == "crash"
+    ds = open_survey(path, xarray=True)
+    assert ds["class_free"].dims == ("design", "speed")
+    assert ds.sizes["design"] == 30 and ds.sizes["speed"] == 8
+
+
+def test_a_second_writer_gets_a_clear_error(tmp_path):
+    path = tmp_path / "s.h5"
+    with writer_lock(path), pytest.raises(SurveyFileLocked, match="another process"):
+        run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
+    assert not path.exists()
+
+
+def test_existing_file_needs_resume_or_overwrite(reference, tmp_path):
+    path, _ = reference
+    with pytest.raises(FileExistsError, match="--resume"):
+        run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
+
+
+def test_resume_refuses_a_different_survey_definition(reference):
+    path, _ = reference
+    other = SurveySpec.from_dict({**SPEC, "sampling": {"method": "sobol", "count": 30, "seed": 6}})
+    with pytest.raises(ValueError, match="different survey definition"):
+        run_survey(other, path, resume=True, progress=False)
+
+
+def test_resuming_a_complete_file_changes_nothing(reference, tmp_path):
+    path, raw = reference
+    copy = tmp_path / "copy.h5"
+    copy.write_bytes(path.read_bytes())
+    run_survey(SurveySpec.from_dict(SPEC), copy, resume=True, progress=False)
+    assert_same(read_all(copy), raw)
+
+
+def _spawn(path, mode="new"):
+    return subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(SPEC), str(path), mode],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+
+
+def _kill_after(proc, after_chunk, delay):
+    """SIGKILL ``delay`` s after the driver reports chunk ``after_chunk`` (-1: after "start")."""
+    want = "start" if after_chunk < 0 else f"chunk {after_chunk}"
+    for line in proc.stdout:
+        if line.strip() == want:
+            break
+    time.sleep(delay)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+
+
+def _check_partial(path, raw):
+    if not path.exists():  # killed before the layout existed: nothing was lost
+        return 0
+    got = read_all(path)  # the file opens
+    done = np.flatnonzero(got["chunks/complete"] == 1)
+    for k in done:
+        rows = slice(3 * k, 3 * k + 3)
+        for name, ref in raw.items():
+            if name.startswith(("designs/", "points/")) and name != "points/speed":
+                assert np.array_equal(got[name][rows], ref[rows], equal_nan=ref.dtype.kind in "fc"), (k, name)
+    return len(done)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sigkill_at_a_random_moment_leaves_a_readable_file_and_resume_gives_the_same_result(seed, reference, tmp_path):
+    _, raw = reference
+    rng = random.Random(seed)
+    path = tmp_path / "killed.h5"
+    proc = _spawn(path)
+    # Anywhere from compilation to the final rewrite: after a random chunk, a random delay
+    # shorter than a chunk (~10 ms here) or, for the last one, into the finalisation.
+    _kill_after(proc, rng.choice([-1, 0, 3, 6, 9]), rng.uniform(0.0, 0.03))
+    _check_partial(path, raw)
+    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)
+    assert_same(read_all(path), raw)
+
+
+@pytest.mark.slow
+def test_many_random_sigkills_never_corrupt_the_file(reference, tmp_path):
+    """Stress version (not in CI): repeated SIGKILLs of the same run, then resume."""
+    _, raw = reference
+    path = tmp_path / "stress.h5"
+    rng = random.Random(42)
+    for i in range(int(os.environ.get("JAXMOTO_KILLS", "12"))):
+        proc = _spawn(path, "resume" if path.exists() else "new")
+        done = int(h5py.File(path, "r")["chunks/complete"][()].sum()) if path.exists() else 0
+        # after "start" (compiling/creating) or after a random chunk still to come, plus a
+        # random fraction of a chunk (or of the final rewrite)
+        k = rng.choice([-1, *range(done, 10)])
+        _kill_after(proc, k, rng.uniform(0.0, 0.02))
+        _check_partial(path, raw)
+        if path.exists() and h5py.File(path, "r").attrs["stage"] == "complete":
+            break
+        del i
+    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)
+    assert_same(read_all(path), raw)
+
+
+def test_ctrl_c_stops_after_the_current_chunk_and_resume_completes(reference, tmp_path):
+    _, raw = reference
+    path = tmp_path / "int.h5"
+    proc = _spawn(path)
+    for line in proc.stdout:
+        if line.strip() == "chunk 1":
+            break
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert "interrupted" in out
+    with h5py.File(path, "r") as f:
+        assert f.attrs["stage"] == "running"
+        assert 2 <= f["chunks/complete"][()].sum() < 10
+    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)
+    assert_same(read_all(path), raw)
