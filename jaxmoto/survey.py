@@ -663,6 +663,8 @@ def run_survey(
                     print(f"interrupted: {left} of {spec.n_chunks} chunks left; continue with --resume")
             finally:
                 writer.close()
+                if stream is not None:
+                    stream.close()  # idempotent: after finish() it does nothing
     finally:
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, previous)

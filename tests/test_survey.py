@@ -137,11 +137,12 @@ def test_spec_round_trips_through_its_stored_json(grid_result):
 
 
 def test_toml_spec_from_the_issue_loads(tmp_path):
-    text = (tmp_path / "rt.toml")
+    text = tmp_path / "rt.toml"
     text.write_text(
         'name = "rake_trail"\nmodel = "yeh_chen_1990"\nconsistent = ["H", "j", "Z1"]\n[overrides]\nB = 1.5\n'
-        "[speeds]\nstart = 1.0\nstop = 40.0\ncount = 200\n[sampling]\nmethod = \"sobol\"\ncount = 4096\nseed = 7\n"
-        "[parameters]\neps = { min = 0.35, max = 0.60 }\nt = { min = 0.04, max = 0.12 }\nm1 = { min = 15.0, max = 30.0 }\n"
+        '[speeds]\nstart = 1.0\nstop = 40.0\ncount = 200\n[sampling]\nmethod = "sobol"\ncount = 4096\nseed = 7\n'
+        "[parameters]\neps = { min = 0.35, max = 0.60 }\nt = { min = 0.04, max = 0.12 }\n"
+        "m1 = { min = 15.0, max = 30.0 }\n"
         "[store]\neigenvalues = true\ngains = false\n"
     )
     spec = SurveySpec.from_toml(text)
