@@ -42,6 +42,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="also print the results as one JSON line")
     b.add_argument("--scaling", action="store_true", help="also run N = 1e5, 1e6, 1e7 for jaxmoto alone")
     b.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    b.add_argument("--adversarial", type=int, default=100, metavar="N",
+                   help="designs for the adversarial agreement check (0: skip)")  # fmt: skip
     return ap
 
 
@@ -59,7 +61,8 @@ def main(argv=None) -> int:
         if args.command == "bench":
             from .bench import main as bench_main
 
-            return bench_main(points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers)
+            return bench_main(points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers,
+                              adversarial_designs=args.adversarial)  # fmt: skip
     except (ValueError, FileExistsError, RuntimeError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

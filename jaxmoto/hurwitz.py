@@ -1,37 +1,41 @@
 """Characteristic polynomials and Routh-Hurwitz counts, in pure jnp (no LAPACK).
 
 Why: counting right-half-plane eigenvalues from the characteristic polynomial needs no
-eigenvalue solver, so it runs inside ``lax`` loops (boundary bisection) and on a GPU, where
-JAX's ``eig`` is either unavailable or a one-matrix-at-a-time cuSOLVER call, and it avoids the
-LAPACK ``geev`` custom call, which we have seen hang XLA's CPU runtime when called inside a
-vmapped ``while_loop``.
+eigenvalue solver, so it runs inside ``lax`` loops and on a GPU (where JAX's ``eig`` is a
+one-matrix-at-a-time cuSOLVER call), and it avoids the LAPACK custom calls, which we have seen
+hang XLA's CPU runtime inside larger programs.
 
-* :func:`charpoly` -- Householder reduction to upper Hessenberg form (backward stable), then La
-  Budde's recurrence for the characteristic polynomial of a Hessenberg matrix, O(n^3).
 * :func:`poly_det` -- the determinant of a matrix whose entries are polynomials in the Laplace
-  variable lambda and the speed U (Leibniz expansion with 2-D polynomial products).  A model's
-  ``det E(lambda, U)`` is a positive multiple of its characteristic polynomial, computed once per
-  design: afterwards each speed costs one Horner evaluation per coefficient
-  (:func:`charpoly_at_speed`), so classifying 200 speeds costs little more than the counts.
-* :func:`sturm_positive_roots` -- the number of distinct positive real roots (a Sturm sequence),
-  which with the Routh count separates divergent (a real root in the right half-plane) from
-  oscillatory (a complex pair there) points: :func:`rhp_counts`.
+  variable lambda and the speed U, by Laplace expansion over column subsets with each minor
+  computed once.  Polynomials are sparse ``{(a, b): coefficient}`` dicts of lambda^a U^b, so
+  coefficients that are structurally zero cost nothing at trace time.  A model's
+  ``det E(lambda, U)`` is a positive multiple of its characteristic polynomial, computed once
+  per design; afterwards each speed costs one Horner evaluation per coefficient
+  (:func:`charpoly_at_speed`).
 * :func:`routh_count` -- the number of roots with positive real part: sign changes in the first
-  column of the Routh array.  A zero pivot (a root on the imaginary axis, or a degenerate
-  array) is replaced by a tiny positive number (the epsilon method), which counts roots on the
-  axis as stable.  The polynomial is first rescaled, ``s -> sigma s`` with ``sigma`` the
-  geometric size of its roots, so the array stays within floating-point range.
+  column of the Routh array.
+* :func:`sturm_positive_roots` -- the number of distinct positive real roots (a Sturm
+  sequence), which with the Routh count separates divergent (a real root in the right
+  half-plane) from oscillatory (a complex pair there) points: :func:`rhp_counts`.
+* :func:`hurwitz_determinant` -- the Hurwitz determinant Delta_k, a polynomial in the
+  coefficients; Delta_(n-1) changes sign where a complex pair crosses the imaginary axis, and
+  the constant coefficient where a real root does, which makes both smooth functions of speed
+  to refine stability boundaries on.
+
+The scalar recurrences are written on Python lists of scalars rather than small arrays: under
+a double vmap XLA then fuses each one into a single elementwise loop (about 10x faster than
+the array form on CPU).
 """
 
 from __future__ import annotations
 
 import jax.numpy as jnp
-import numpy as np
 
 __all__ = [
     "charpoly",
     "charpoly_at_speed",
     "hessenberg",
+    "hurwitz_determinant",
     "poly_det",
     "rhp_counts",
     "routh_count",
@@ -51,31 +55,25 @@ def hessenberg(A):
         vnorm2 = jnp.dot(v, v)
         # A zero column needs no reflection (v = 0); avoid dividing by zero.
         beta = jnp.where(vnorm2 > 0, 2.0 / jnp.where(vnorm2 > 0, vnorm2, 1.0), 0.0)
-        # H <- P H P with P = I - beta v v^T acting on rows/columns k+1..n-1.
         sub = H[k + 1 :, :]
-        sub = sub - beta * jnp.outer(v, v @ sub)
-        H = H.at[k + 1 :, :].set(sub)
+        H = H.at[k + 1 :, :].set(sub - beta * jnp.outer(v, v @ sub))
         sub = H[:, k + 1 :]
-        sub = sub - beta * jnp.outer(sub @ v, v)
-        H = H.at[:, k + 1 :].set(sub)
+        H = H.at[:, k + 1 :].set(sub - beta * jnp.outer(sub @ v, v))
     return H
 
 
 def charpoly(A):
     """Coefficients ``c`` of ``det(s I - A) = c[0] s^n + c[1] s^(n-1) + ... + c[n]``, ``c[0] = 1``.
 
-    Highest degree first (``numpy.polyval`` order).  La Budde's recurrence on the Hessenberg form
-    ``H``: ``p_0 = 1``, ``p_k = (s - h_kk) p_(k-1) - sum_i h_ik (prod_(m=i+1..k) h_(m,m-1)) p_(i-1)``.
+    Highest degree first.  For a general matrix: Householder Hessenberg form, then La Budde's
+    recurrence ``p_k = (s - h_kk) p_(k-1) - sum_i h_ik (prod_(m=i+1..k) h_(m,m-1)) p_(i-1)``.
     """
     H = hessenberg(A)
     n = H.shape[-1]
-    # p[k] holds p_k with coefficients highest first, padded on the left to length n + 1.
     p = [jnp.zeros(n + 1, H.dtype).at[n].set(1.0)]
     for k in range(1, n + 1):
-        hk = H[k - 1, k - 1]
-        # (s - hk) p_(k-1): shift left by one (multiply by s), subtract hk p_(k-1).
         prev = p[k - 1]
-        acc = jnp.roll(prev, -1) - hk * prev
+        acc = jnp.roll(prev, -1) - H[k - 1, k - 1] * prev
         prod = 1.0
         for i in range(k - 1, 0, -1):
             prod = prod * H[i, i - 1]
@@ -84,64 +82,52 @@ def charpoly(A):
     return p[n]
 
 
-def routh_count(c):
-    """Number of roots of ``c[0] s^n + ... + c[n]`` (``c[0] > 0``) with positive real part."""
-    n = c.shape[-1] - 1
-    c = _balance(c)
-    width = n // 2 + 1
-    r0 = jnp.zeros(width, c.dtype).at[: (n + 2) // 2].set(c[0::2])
-    r1 = jnp.zeros(width, c.dtype).at[: (n + 1) // 2].set(c[1::2])
-    tiny = 1e-14  # epsilon method; the scaled coefficients are O(1)
-    first = [r0[0], jnp.where(r1[0] == 0, tiny, r1[0])]
-    r1 = r1.at[0].set(first[1])
-    for _ in range(n - 1):
-        piv = r1[0]
-        nxt = (piv * jnp.roll(r0, -1) - r0[0] * jnp.roll(r1, -1)) / piv
-        nxt = nxt.at[-1].set(0.0)
-        nxt = nxt.at[0].set(jnp.where(nxt[0] == 0, tiny, nxt[0]))
-        r0, r1 = r1, nxt
-        first.append(nxt[0])
-    col = jnp.stack(first)
-    return jnp.sum(jnp.signbit(col[1:]) != jnp.signbit(col[:-1]))
+# -- sparse bivariate polynomials: {(a, b): coefficient of lambda^a U^b} ------------------
 
 
-def _polymul2(a, b):
-    """Product of two bivariate polynomials given as coefficient arrays ``[i, j]`` of x^i y^j.
+def _pmul(a: dict, b: dict) -> dict:
+    out: dict = {}
+    for (i, j), x in a.items():
+        for (k, l), y in b.items():
+            key = (i + k, j + l)
+            out[key] = out[key] + x * y if key in out else x * y
+    return out
 
-    One static scatter-add of the outer product (the index map is computed in NumPy at trace
-    time), which keeps the traced program small.
+
+def _padd(a: dict, b: dict, sign: float) -> dict:
+    out = dict(a)
+    for key, y in b.items():
+        out[key] = out[key] + sign * y if key in out else sign * y
+    return out
+
+
+def poly_det(E, lam_degree: int, u_degree: int):
+    """Determinant of an n x n matrix of polynomials in lambda and U, as a dense array.
+
+    ``E[i][j]`` is a dict ``{(a, b): coefficient of lambda^a U^b}`` (absent keys are zero).
+    Returns ``Q`` of shape ``(lam_degree + 1, u_degree + 1)``: ``det E = sum Q[a, b] lambda^a U^b``
+    (terms beyond the given degrees, known to vanish, are dropped).
     """
-    (na, ma), (nb, mb) = a.shape, b.shape
-    rows, cols = na + nb - 1, ma + mb - 1
-    i, j, k, l = np.meshgrid(np.arange(na), np.arange(ma), np.arange(nb), np.arange(mb), indexing="ij")
-    target = ((i + k) * cols + (j + l)).ravel()
-    prod = (a[:, :, None, None] * b[None, None, :, :]).ravel()
-    return jnp.zeros(rows * cols, prod.dtype).at[target].add(prod).reshape(rows, cols)
+    n = len(E)
+    memo: dict = {}
 
+    def minor(k, cols):  # determinant of rows k.. and the columns in ``cols``
+        if k == n:
+            return {(0, 0): 1.0}
+        if cols not in memo:
+            total: dict = {}
+            for idx, j in enumerate(cols):
+                if E[k][j]:
+                    sub = minor(k + 1, cols[:idx] + cols[idx + 1 :])
+                    total = _padd(total, _pmul(E[k][j], sub), -1.0 if idx % 2 else 1.0)
+            memo[cols] = total
+        return memo[cols]
 
-def poly_det(E, lam_degree=None):
-    """Determinant of a matrix of bivariate polynomials.
-
-    ``E[i, j, a, b]`` is the coefficient of ``lambda^a U^b`` in entry (i, j) (n <= 4).  Returns
-    ``Q[a, b]``, the coefficients of ``det E`` (``lam_degree + 1`` rows if given: higher powers of
-    lambda, known to vanish, are dropped).
-    """
-    import itertools
-
-    n = E.shape[0]
-    total = None
-    for perm in itertools.permutations(range(n)):
-        sign = 1.0
-        for i in range(n):
-            for j in range(i + 1, n):
-                if perm[i] > perm[j]:
-                    sign = -sign
-        term = E[0, perm[0]]
-        for i in range(1, n):
-            term = _polymul2(term, E[i, perm[i]])
-        term = sign * term
-        total = term if total is None else total + term
-    return total if lam_degree is None else total[: lam_degree + 1]
+    d = minor(0, tuple(range(n)))
+    ref = next(iter(d.values()))
+    zero = jnp.zeros_like(ref)
+    rows = [jnp.stack([zero + d.get((a, b), 0.0) for b in range(u_degree + 1)]) for a in range(lam_degree + 1)]
+    return jnp.stack(rows)
 
 
 def charpoly_at_speed(Q, U):
@@ -155,16 +141,28 @@ def charpoly_at_speed(Q, U):
     return coeff[::-1]
 
 
-def _balance(c):
-    """Monic, with s -> sigma s so that the coefficients are O(1) (positive scaling: counts kept)."""
+def routh_count(c):
+    """Number of roots of ``c[0] s^n + ... + c[n]`` (``c[0] > 0``) with positive real part.
+
+    Sign changes in the first column of the Routh array.  A zero pivot (a root on the
+    imaginary axis) is replaced by a tiny positive number (the epsilon method), which counts
+    such roots as stable.  Magnitudes stay within float64 range for the models here
+    (coefficients up to ~(1000 1/s)^6), so no rescaling is done.
+    """
     n = c.shape[-1] - 1
-    c = c / c[0]
-    mag = jnp.abs(c[1:])
-    k = jnp.arange(1, n + 1, dtype=c.dtype)
-    logs = jnp.where(mag > 0, jnp.log(jnp.where(mag > 0, mag, 1.0)) / k, -jnp.inf)
-    log_sigma = jnp.max(logs)
-    log_sigma = jnp.where(jnp.isfinite(log_sigma), log_sigma, 0.0)
-    return c * jnp.exp(-log_sigma * jnp.arange(n + 1, dtype=c.dtype))
+    cs = [c[i] / c[0] for i in range(n + 1)]
+    width = n // 2 + 1
+    r0 = cs[0::2] + [0.0] * (width - len(cs[0::2]))
+    r1 = cs[1::2] + [0.0] * (width - len(cs[1::2]))
+    first = [r0[0], r1[0]]
+    for _ in range(n - 1):
+        piv = jnp.where(r1[0] == 0, 1e-300, r1[0])
+        f = r0[0] / piv
+        nxt = [r0[j + 1] - f * r1[j + 1] for j in range(width - 1)] + [0.0]
+        r0, r1 = [piv, *r1[1:]], nxt
+        first.append(nxt[0])
+    s = jnp.stack([x > 0 for x in first])
+    return jnp.sum(s[1:] != s[:-1])
 
 
 def sturm_positive_roots(c):
@@ -172,37 +170,27 @@ def sturm_positive_roots(c):
 
     Sturm sequence ``p0 = p``, ``p1 = p'``, ``p_(k+1) = -rem(p_(k-1), p_k)`` in the generic case
     where each remainder drops the degree by one (a near-degenerate sequence -- nearly repeated
-    roots -- is where this and any eigenvalue solver become unreliable alike); count = sign
-    variations at 0 minus at infinity.  Each member is rescaled by its largest coefficient.
+    roots -- is where this and any eigenvalue solver become unreliable alike); the count is the
+    sign variations at 0 minus those at infinity.  Each remainder is rescaled by the modulus of
+    its leading coefficient (a positive factor: signs kept).
     """
-    c = _balance(c)
     n = c.shape[-1] - 1
-    seq = [c, c[:-1] * jnp.arange(n, 0, -1, dtype=c.dtype)]
+    a = [c[i] / c[0] for i in range(n + 1)]
+    b = [a[i] * (n - i) for i in range(n)]
+    at_zero, at_inf = [a[-1], b[-1]], [a[0], b[0]]
     for _ in range(n - 1):
-        a, b = seq[-2], seq[-1]  # deg(a) = deg(b) + 1
         alpha = a[0] / b[0]
         beta = (a[1] - alpha * b[1]) / b[0]
-        bpad = jnp.concatenate([b, jnp.zeros(1, b.dtype)])
-        r = a[2:] - alpha * bpad[2:] - beta * bpad[1:-1]
-        r = -r
-        r = r / jnp.maximum(jnp.max(jnp.abs(r)), 1e-300)
-        seq.append(r)
-    at_zero = jnp.stack([q[-1] for q in seq])
-    at_inf = jnp.stack([q[0] for q in seq])
-
-    def variations(v):
-        nz = v != 0
-        s = jnp.sign(v)
-        # Compare each nonzero sign with the previous nonzero sign.
-        last = jnp.zeros((), v.dtype)
-        count = 0
-        for i in range(v.shape[0]):
-            flip = nz[i] & (last != 0) & (s[i] != last)
-            count = count + flip.astype(jnp.int32)
-            last = jnp.where(nz[i], s[i], last)
-        return count
-
-    return jnp.maximum(variations(at_zero) - variations(at_inf), 0)
+        bp = [*b, 0.0]
+        r = [beta * bp[j + 1] + alpha * bp[j + 2] - a[j + 2] for j in range(len(a) - 2)]
+        inv = 1.0 / jnp.abs(r[0])
+        r = [x * inv for x in r]
+        a, b = b, r
+        at_zero.append(r[-1])
+        at_inf.append(r[0])
+    v0 = jnp.stack([x > 0 for x in at_zero])
+    vi = jnp.stack([x > 0 for x in at_inf])
+    return jnp.maximum(jnp.sum(v0[1:] != v0[:-1]) - jnp.sum(vi[1:] != vi[:-1]), 0)
 
 
 def rhp_counts(c):
@@ -210,3 +198,17 @@ def rhp_counts(c):
     n = routh_count(c)
     r = jnp.minimum(sturm_positive_roots(c).astype(n.dtype), n)
     return n, r
+
+
+def hurwitz_determinant(c, k: int):
+    """Hurwitz determinant Delta_k of ``c[0] s^n + ... + c[n]``: leading k x k minor of the Hurwitz
+    matrix ``H[i, j] = c[2 j - i + 1]`` (zero outside 0..n).  A polynomial in the coefficients
+    (no division), so a smooth function of speed."""
+    n = c.shape[-1] - 1
+
+    def h(i, j):
+        m = 2 * j - i + 1
+        return {(0, 0): c[m]} if 0 <= m <= n else {}
+
+    E = [[h(i, j) for j in range(k)] for i in range(k)]
+    return poly_det(E, 0, 0)[0, 0]

@@ -112,9 +112,19 @@ class SpeedTerms(NamedTuple):
     F: jax.Array
 
 
-def free_speed_terms(p: Params) -> SpeedTerms:
-    """Free-control coefficients of one design, split by speed dependence (pure jnp, vmap-able)."""
-    s, c = jnp.sin(p.eps), jnp.cos(p.eps)
+def _matrix(rows, xp):
+    """Build a matrix from nested rows of scalars or of (N,) arrays; a batch axis goes first."""
+    m = xp.array(rows)
+    return xp.moveaxis(m, -1, 0) if m.ndim > 2 else m
+
+
+def free_speed_terms(p: Params, xp=jnp) -> SpeedTerms:
+    """Free-control coefficients of one design, split by speed dependence (pure jnp, vmap-able).
+
+    ``xp=numpy`` evaluates the same formulas in NumPy on (N,)-array leaves, giving (N, ...)
+    stacks: the benchmark's NumPy baseline assembles its matrices this way.
+    """
+    s, c = xp.sin(p.eps), xp.cos(p.eps)
     M = p.m1 + p.m2
     MH = M * p.H
     sg1 = p.iyy1 / p.Rf  # spin angular momentum per unit speed: S1 = sg1 U
@@ -130,48 +140,53 @@ def free_speed_terms(p: Params) -> SpeedTerms:
     Kd = Ca1 * c + Cg1 * s  # side force per unit steer angle at the front contact
     z = 0.0 * M  # a zero of the right dtype under vmap
 
-    mass = jnp.array(
+    mass = _matrix(
         [
             [M, p.m1 * p.k, MH, p.m1 * p.c1],
             [p.m1 * p.k, Izz, Cxz, Myd],
             [MH, Cxz, Ixx, Mrd],
             [p.m1 * p.c1, Myd, Mrd, p.Izz1 + p.m1 * p.c1**2],
-        ]
+        ],
+        xp,
     )
     # Tyre side forces through the contact velocities (v + a r - t delta')/U and (v - b r)/U.
-    tyre = jnp.array(
+    tyre = _matrix(
         [
             [Ca1 + Ca2, a * Ca1 - b * Ca2, z, -t * Ca1],
             [a * Ca1 - b * Ca2, a**2 * Ca1 + b**2 * Ca2, z, -a * t * Ca1],
             [z, z, z, z],
             [-t * Ca1, -a * t * Ca1, z, t**2 * Ca1],
-        ]
+        ],
+        xp,
     )
-    damper = jnp.array([[z, z, z, z], [z, z, z, z], [z, z, z, z], [z, z, z, p.B]])
+    damper = _matrix([[z, z, z, z], [z, z, z, z], [z, z, z, z], [z, z, z, p.B + z]], xp)
     # Centripetal (U r) and gyroscopic terms.
-    per_speed = jnp.array(
+    per_speed = _matrix(
         [
             [z, M, z, z],
             [z, p.m1 * p.k, -(sg1 + sg2), -sg1 * s],
             [z, MH + sg1 + sg2, z, sg1 * c],
             [z, p.m1 * p.c1 + sg1 * s, -sg1 * c, z],
-        ]
+        ],
+        xp,
     )
-    stiff = jnp.array(
+    stiff = _matrix(
         [
             [-(Cg1 + Cg2), -Kd],
             [-(a * Cg1 - b * Cg2), -a * Kd],
             [-M * p.g * p.H, gz],
             [t * Cg1 + gz, t * Kd + gz * s],
-        ]
+        ],
+        xp,
     )
-    forcing = jnp.array(  # columns (tau, theta)
+    forcing = _matrix(  # columns (tau, theta)
         [
             [z, Cg1],
             [z, a * Cg1],
             [z, -(p.m1 * p.g * p.j + p.hb * p.Z1)],
             [1.0 + z, -(t * Cg1 + gz)],
-        ]
+        ],
+        xp,
     )
     return SpeedTerms(mass, tyre, damper, per_speed, stiff, forcing)
 
@@ -192,28 +207,30 @@ def speed_terms_kernel(p: Params, control: str) -> SpeedTerms:
 
 
 def poly_matrix_kernel(p: Params, control: str):
-    """``E[i, j, a, b]``: coefficient of ``lambda^a U^b`` in entry (i, j) of ``U P(lambda, U)``.
+    """``E[i][j]``: entry (i, j) of ``U P(lambda, U)`` as ``{(a, b): coefficient of lambda^a U^b}``.
 
     ``P(lambda)`` is eqs (1)-(4) in the Laplace variable on (v, r, phi[, delta]):
     ``M_j lambda + C_j`` in the velocity columns, ``(M_j lambda + C_j) lambda + K_j`` in the
     angle columns, so ``det P = det(M) det(lambda I - A)``.  Multiplying by U clears the 1/U tyre
     terms: ``det E = U^n det(M) det(lambda I - A)``, a polynomial in lambda and U whose
-    coefficients are positive multiples of the characteristic polynomial's (see
-    :func:`jaxmoto.hurwitz.poly_det`).  No matrix inverse: usable on any backend.
+    coefficients are positive multiples of the characteristic polynomial's
+    (:func:`jaxmoto.hurwitz.poly_det`; lambda-degree = number of states, U-degree <= 2n).
+    No matrix inverse: usable on any backend.
     """
     t = speed_terms_kernel(p, control)
     n = t.M.shape[0]
     nq = t.K.shape[1]
-    E = jnp.zeros((n, n, 3, 3), t.M.dtype)
-    for j in range(n):
-        if j < n - nq:  # velocity column (v, r): U (M lambda + C)
-            E = E.at[:, j, 1, 1].set(t.M[:, j])
-            E = E.at[:, j, 0, 0].set(t.Cm1[:, j]).at[:, j, 0, 1].set(t.C0[:, j]).at[:, j, 0, 2].set(t.C1[:, j])
-        else:  # angle column: U ((M lambda + C) lambda + K)
-            q = j - (n - nq)
-            E = E.at[:, j, 2, 1].set(t.M[:, j])
-            E = E.at[:, j, 1, 0].set(t.Cm1[:, j]).at[:, j, 1, 1].set(t.C0[:, j]).at[:, j, 1, 2].set(t.C1[:, j])
-            E = E.at[:, j, 0, 1].set(t.K[:, q])
+    E = []
+    for i in range(n):
+        row = []
+        for j in range(n):
+            if j < n - nq:  # velocity column (v, r): U (M lambda + C)
+                row.append({(1, 1): t.M[i, j], (0, 0): t.Cm1[i, j], (0, 1): t.C0[i, j], (0, 2): t.C1[i, j]})
+            else:  # angle column: U ((M lambda + C) lambda + K)
+                q = j - (n - nq)
+                row.append({(2, 1): t.M[i, j], (1, 0): t.Cm1[i, j], (1, 1): t.C0[i, j], (1, 2): t.C1[i, j],
+                            (0, 1): t.K[i, q]})  # fmt: skip
+        E.append(row)
     return E
 
 

@@ -35,7 +35,7 @@ from .params import PARAMETERS, ParamInfo, Params, consistent, weir_125cc
 from .stability import (
     BoundaryKind,
     StabilityClass,
-    boundaries_from_count,
+    boundaries_from_poly,
     class_from_counts,
     closed_form_critical_speeds_kernel,
     intervals_from_grid,
@@ -46,8 +46,8 @@ from .steady import OUTPUTS, steady_state_kernel
 __all__ = ["MODELS", "SurveyModel", "design_kernel", "get_model"]
 
 #: Most boundaries kept per design and control in a survey (the grid count of sign changes
-#: is stored too, so truncation is visible).
-MAX_BOUNDARIES = 6
+#: is stored too, so truncation is visible).  Table 1 has 2 (fixed) and 3 (free) in 0.5-60 m/s.
+MAX_BOUNDARIES = 4
 #: Stable intervals kept per design and control.
 MAX_INTERVALS = 4
 
@@ -76,6 +76,11 @@ class SurveyModel:
     steady_state: Callable | None  #: (p, U, control) -> {input: {output: gain}}
     make_consistent: Callable | None  #: (p, fields) -> p
 
+    def charpoly_in_speed(self, p, control: str):
+        """``Q[a, b]``: the characteristic polynomial as a polynomial in lambda and U (one design)."""
+        E = self.poly_matrix(p, control)
+        return poly_det(E, self.n_states(control), 2 * len(E))  # U-degree <= 2 per row
+
     @property
     def parameter_names(self) -> tuple[str, ...]:
         return tuple(info.name for info in self.parameters)
@@ -87,21 +92,21 @@ class SurveyModel:
 def _control_outputs(model: SurveyModel, p, speeds, bracket, control: str, opts: dict):
     """Every output of one (valid or substituted) design and control -- LAPACK-free.
 
-    The characteristic polynomial is computed once as a polynomial in lambda and U
-    (:func:`jaxmoto.hurwitz.poly_det`); at each speed its coefficients are a Horner evaluation,
-    classified by a Routh count (right-half-plane roots) and a Sturm count (positive real
-    roots).  Boundaries are bracketed on ``bracket`` with the Routh count and bisected.
+    The characteristic polynomial is built once as a polynomial in lambda and U
+    (:meth:`SurveyModel.charpoly_in_speed`); at each speed its coefficients are a Horner
+    evaluation, classified by a Routh count (right-half-plane roots) and a Sturm count
+    (positive real roots).  Boundaries are bracketed where the Routh count changes between
+    neighbouring speeds of ``bracket`` (``None``: the stored grid itself, reusing its counts)
+    and refined by :func:`jaxmoto.stability.boundaries_from_poly`.
     """
-    Q = poly_det(model.poly_matrix(p, control), model.n_states(control))
-    coeffs = jax.vmap(lambda U: charpoly_at_speed(Q, U))(speeds)
-    n_rhp, n_real = jax.vmap(rhp_counts)(coeffs)
+    Q = model.charpoly_in_speed(p, control)
+    n_rhp, n_real = jax.vmap(lambda U: rhp_counts(charpoly_at_speed(Q, U)))(speeds)
     out = {"class": class_from_counts(n_real, n_rhp - n_real)}
-
-    def count(U):
-        return routh_count(charpoly_at_speed(Q, U))
-
-    strict = jax.vmap(count)(bracket)
-    speed, kind, direction = boundaries_from_count(count, bracket, n_grid=strict, max_boundaries=MAX_BOUNDARIES)
+    if bracket is None:
+        bracket, strict = speeds, n_rhp
+    else:
+        strict = jax.vmap(lambda U: routh_count(charpoly_at_speed(Q, U)))(bracket)
+    speed, kind, direction = boundaries_from_poly(Q, bracket, n_grid=strict, max_boundaries=MAX_BOUNDARIES)
     out.update(
         boundary_speed=speed,
         boundary_kind=kind,

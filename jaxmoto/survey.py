@@ -93,14 +93,15 @@ class Axis:
 class Speeds:
     """Speed grid: ``count`` speeds from ``start`` to ``stop`` m/s inclusive.
 
-    Stability boundaries are bracketed on a grid over the same range with spacing at most
-    ``bracket_step`` m/s (crossings closer together than that are not separated), then bisected.
+    Stability boundaries are bracketed on the stored grid if its spacing is at most
+    ``bracket_step`` m/s, else on a grid that fine (crossings closer together than the bracket
+    spacing are not separated), then refined by regula falsi with a bisection fallback.
     """
 
     start: float
     stop: float
     count: int
-    bracket_step: float = 0.1
+    bracket_step: float = 0.25
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,7 +190,7 @@ class SurveySpec:
                 _num(speeds, "start", "speeds"),
                 _num(speeds, "stop", "speeds"),
                 _int(speeds, "count", "speeds"),
-                _default(_num(speeds, "bracket_step", "speeds"), 0.1),
+                _default(_num(speeds, "bracket_step", "speeds"), 0.25),
             ),
             parameters=tuple(axes),
             sampling=Sampling(
@@ -277,11 +278,13 @@ class SurveySpec:
     def speed_grid(self) -> np.ndarray:
         return np.linspace(self.speeds.start, self.speeds.stop, self.speeds.count)
 
-    def bracket_grid(self) -> np.ndarray:
-        """Grid on which boundaries are bracketed: spacing at most ``speeds.bracket_step``."""
+    def bracket_grid(self) -> np.ndarray | None:
+        """Grid on which boundaries are bracketed: the stored grid if its spacing is at most
+        ``speeds.bracket_step`` (``None`` is returned: its counts are reused), else a finer one."""
         s = self.speeds
-        n = max(s.count, math.ceil((s.stop - s.start) / s.bracket_step) + 1)
-        return np.linspace(s.start, s.stop, n)
+        if (s.stop - s.start) / (s.count - 1) <= s.bracket_step * (1 + 1e-12):
+            return None
+        return np.linspace(s.start, s.stop, math.ceil((s.stop - s.start) / s.bracket_step) + 1)
 
     def base_params(self):
         """The base parameter set with the overrides applied (and made consistent)."""
@@ -531,7 +534,8 @@ def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], floa
     speeds = jnp.asarray(spec.speed_grid())
     if not varied:  # a survey of the base design alone: vmap needs one mapped leaf
         varied = {model.parameter_names[0]: jnp.full(spec.chunk, getattr(base, model.parameter_names[0]))}
-    bracket = jnp.asarray(spec.bracket_grid())
+    bracket = spec.bracket_grid()
+    bracket = None if bracket is None else jnp.asarray(bracket)
     p, out = _chunk_jit(varied, base, speeds, bracket, model_name=model.name,
                         consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
     n = hi - lo
@@ -733,8 +737,11 @@ def _process_pool_chunks(spec, pending, workers, stop):
                 yield k, rows, seconds
 
 
-def worker_init() -> None:
-    """Configure a spawned worker: one XLA thread (one worker per core), float64, no SIGINT."""
+def worker_init(warm_spec_json: str | None = None) -> None:
+    """Configure a spawned worker: one XLA thread (one worker per core), float64, no SIGINT.
+
+    ``warm_spec_json``: compile that survey's kernel now (the benchmark times steady state).
+    """
     import os
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
@@ -742,6 +749,8 @@ def worker_init() -> None:
         os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
     )
     jax.config.update("jax_enable_x64", True)
+    if warm_spec_json is not None:
+        compute_chunk(_spec_from_json(warm_spec_json), 0)
 
 
 @functools.lru_cache(maxsize=8)

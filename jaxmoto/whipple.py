@@ -49,14 +49,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import as_float64, is_traced
-from .hurwitz import charpoly_at_speed, poly_det, routh_count
+from .hurwitz import poly_det
 from .model import solve_small
 from .params import ParamInfo, Validity
 from .stability import (
     GRID_STEP,
     Boundary,
     StabilityClass,
-    boundaries_from_count,
+    boundaries_from_poly,
     boundaries_to_list,
     class_from_counts,
     counts_from_eigenvalues,
@@ -333,14 +333,16 @@ def state_space_kernel(p: WhippleParams, v):
 
 
 def poly_matrix_kernel(p: WhippleParams):
-    """``E[i, j, a, b]``: coefficient of ``s^a v^b`` in ``M s^2 + v C1 s + g K0 + v^2 K2``.
+    """``E[i][j]``: entry (i, j) of ``M s^2 + v C1 s + g K0 + v^2 K2`` as ``{(a, b): coefficient of s^a v^b}``.
 
     Its determinant is ``det(M)`` times the characteristic polynomial of the state matrix (see
-    :func:`jaxmoto.hurwitz.poly_det`).
+    :func:`jaxmoto.hurwitz.poly_det`; s-degree 4, v-degree 4).
     """
     m = canonical_matrices_kernel(p)
-    E = jnp.zeros((2, 2, 3, 3), m.M.dtype)
-    return E.at[:, :, 2, 0].set(m.M).at[:, :, 1, 1].set(m.C1).at[:, :, 0, 0].set(p.g * m.K0).at[:, :, 0, 2].set(m.K2)
+    return [
+        [{(2, 0): m.M[i, j], (1, 1): m.C1[i, j], (0, 0): p.g * m.K0[i, j], (0, 2): m.K2[i, j]} for j in range(2)]
+        for i in range(2)
+    ]
 
 
 def eigenvalues_kernel(p: WhippleParams, v):
@@ -363,8 +365,7 @@ def boundaries_kernel(p: WhippleParams, grid):
 
     See :func:`jaxmoto.stability.boundaries_from_count`.
     """
-    Q = poly_det(poly_matrix_kernel(p), 4)
-    return boundaries_from_count(lambda v: routh_count(charpoly_at_speed(Q, v)), grid)
+    return boundaries_from_poly(poly_det(poly_matrix_kernel(p), 4, 4), grid)
 
 
 _BAD = {

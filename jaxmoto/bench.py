@@ -1,0 +1,487 @@
+"""Throughput benchmark: ``python -m jaxmoto bench [--points N] [--json] [--scaling] [--workers W]``.
+
+On the same N design/speed points (Sobol designs over 9 parameters around Table 1, 200 speeds
+from 1 to 40 m/s each, both controls) it runs, in one process:
+
+* the **NumPy baseline** -- what a careful user would write: chunks of ~65k points, the state
+  matrices assembled vectorised from the same formulas (:func:`jaxmoto.model.free_speed_terms`
+  with ``xp=numpy``), ``np.linalg.eigvals`` on the stacks, the same classification rules;
+* **jaxmoto's survey kernel** (:func:`jaxmoto.survey.compute_chunk`) -- classes, boundaries,
+  critical speeds and stable intervals of both controls -- in this process and in worker
+  processes (one per core);
+
+and prints points/s of each, their ratios (XLA's CPU runtime already spreads one process's
+vmapped kernel over both cores; worker processes pay off where NumPy's single-threaded LAPACK
+computes stored eigenvalues), the agreement of the classes (and of the
+eigenvalues, with ``store.eigenvalues``), FLOPs per point from XLA's cost analysis against
+the machine's nominal peak, and the cost of the critical speeds against classifying 200 speeds
+per design.  ``--scaling`` adds N = 1e5, 1e6, 1e7 for jaxmoto alone (time linear in N, memory
+flat).  Timings exclude jit compilation, reported separately.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import resource
+import sys
+import time
+
+import numpy as np
+
+__all__ = ["main", "numpy_baseline"]
+
+SPEEDS = 200
+
+
+def bench_spec(points: int, *, eigenvalues: bool = False, chunk: int | None = None):
+    """The benchmark survey: ``points // 200`` Sobol designs x 200 speeds."""
+    from .survey import SurveySpec
+
+    designs = max(1, points // SPEEDS)
+    # At least ~16 chunks, so that steady-state timing (after the first chunk, which compiles)
+    # means something; at most 512 designs (~100k points) per chunk.
+    chunk = chunk or int(min(512, max(8, designs // 16)))
+    return SurveySpec.from_dict({
+        "name": "bench",
+        "model": "yeh_chen_1990",
+        "consistent": ["H", "j", "Z1", "c1"],
+        "chunk": min(chunk, designs),
+        "overrides": {"B": 1.0},
+        "speeds": {"start": 1.0, "stop": 40.0, "count": SPEEDS},
+        "sampling": {"method": "sobol", "count": designs, "seed": 2026},
+        "parameters": {
+            "eps": {"min": 0.30, "max": 0.65}, "t": {"min": 0.04, "max": 0.12}, "m1": {"min": 15.0, "max": 30.0},
+            "k": {"min": 0.60, "max": 0.85}, "h1": {"min": 0.45, "max": 0.70}, "Ca1": {"min": 8000.0, "max": 14000.0},
+            "Ca2": {"min": 9000.0, "max": 16000.0}, "Cg1": {"min": 400.0, "max": 900.0},
+            "Cg2": {"min": 700.0, "max": 1400.0},
+        },
+        "store": {"eigenvalues": eigenvalues},
+    })  # fmt: skip
+
+
+def _design_params(spec, lo: int, hi: int):
+    """Parameters of designs lo..hi-1 as NumPy arrays (the same designs the survey computes)."""
+    from .params import Params, consistent
+    from .survey import design_values
+
+    base = spec.base_params().to_dict()
+    values = design_values(spec, lo, hi)
+    p = Params(**{k: np.full(hi - lo, float(v)) for k, v in base.items()} | values)
+    return consistent(p, spec.consistent)
+
+
+def _numpy_state_matrices(M, C, K):
+    """Stacked state matrices (..., n, n) from M w' + C w + K q = 0, states as jaxmoto.STATES."""
+    n, nq = M.shape[-1], K.shape[-1]
+    rhs = np.linalg.solve(M, np.concatenate([-C, -np.broadcast_to(K, (*C.shape[:-1], nq))], axis=-1))
+    ns = n + nq
+    w_state = [0, 1] + [3 + 2 * i for i in range(nq)]  # v, r, phi', delta'
+    q_state = [2 + 2 * i for i in range(nq)]
+    A = np.zeros((*C.shape[:-2], ns, ns))
+    for i, si in enumerate(w_state):
+        for j, sj in enumerate(w_state + q_state):
+            A[..., si, sj] = rhs[..., i, j]
+    for i, q in enumerate(q_state):
+        A[..., q, w_state[2 + i]] = 1.0
+    return A
+
+
+def numpy_baseline(spec, *, eigenvalues: bool = False, chunk_points: int = 65536):
+    """Classify every point of ``spec`` with NumPy/LAPACK: ``({control: classes (D, S)}, eig, seconds)``.
+
+    Parameters
+    ----------
+    spec : SurveySpec
+        The benchmark survey (Yeh & Chen model).
+    eigenvalues : bool
+        Also return the sorted eigenvalues (D, S, n) per control.
+    chunk_points : int
+        Points per NumPy chunk (memory bound).
+    """
+    from .model import free_speed_terms
+    from .stability import class_from_counts, counts_from_eigenvalues
+
+    U = spec.speed_grid()
+    D = spec.n_designs
+    per = max(1, chunk_points // U.size)
+    classes = {c: np.empty((D, U.size), np.int8) for c in ("fixed", "free")}
+    eigs = (
+        {"fixed": np.empty((D, U.size, 4), complex), "free": np.empty((D, U.size, 6), complex)} if eigenvalues else {}
+    )
+    t0 = time.perf_counter()
+    for lo in range(0, D, per):
+        hi = min(D, lo + per)
+        t = free_speed_terms(_design_params(spec, lo, hi), xp=np)
+        u = U[None, :, None, None]
+        C = t.Cm1[:, None] / u + t.C0[:, None] + t.C1[:, None] * u  # (B, S, 4, 4)
+        for control, n in (("fixed", 3), ("free", 4)):
+            nq = 1 if control == "fixed" else 2
+            A = _numpy_state_matrices(t.M[:, None, :n, :n], C[..., :n, :n], t.K[:, None, :n, :nq])
+            lam = np.linalg.eigvals(A)
+            classes[control][lo:hi] = class_from_counts(*counts_from_eigenvalues(lam, xp=np), xp=np)
+            if eigenvalues:
+                order = np.lexsort((-lam.imag, -lam.real), axis=-1)
+                eigs[control][lo:hi] = np.take_along_axis(lam, order, axis=-1)
+    return classes, eigs, time.perf_counter() - t0
+
+
+def _jaxmoto_inprocess(spec, keep: bool = True):
+    """Every chunk in this process: ({path: (D, ...)} or None, compile s, steady s, steady points)."""
+    from .survey import compute_chunk
+
+    t0 = time.perf_counter()
+    first, _ = compute_chunk(spec, 0)
+    compile_s = time.perf_counter() - t0
+    rows = [first] if keep else None
+    t0 = time.perf_counter()
+    for k in range(1, spec.n_chunks):
+        r = compute_chunk(spec, k)[0]
+        if keep:
+            rows.append(r)
+    steady = time.perf_counter() - t0
+    return (_concat(rows) if keep else None), compile_s, steady, spec.n_points - _chunk_points(spec, 0)
+
+
+def _jaxmoto_workers(spec, workers: int):
+    """Every chunk in ``workers`` spawned processes, each compiled first (initializer)."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    from .survey import worker_compute, worker_init
+
+    ctx = mp.get_context("spawn")
+    spec_json = spec.to_json()
+    t0 = time.perf_counter()
+    with cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init, initargs=(spec_json,)) as pool:
+        # Wait until every worker has compiled: one trivial task per worker.
+        list(pool.map(_noop, range(workers)))
+        compile_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        rows = list(pool.map(worker_compute, [spec_json] * spec.n_chunks, range(spec.n_chunks)))
+        steady = time.perf_counter() - t0
+    return _concat([r[0] for r in rows]), compile_s, steady, spec.n_points
+
+
+def _noop(_):
+    time.sleep(0.05)  # long enough that each worker takes one
+    return None
+
+
+def _chunk_points(spec, k: int) -> int:
+    return (min(spec.n_designs, (k + 1) * spec.chunk) - k * spec.chunk) * spec.speeds.count
+
+
+def _concat(rows_list):
+    return {k: np.concatenate([r[k] for r in rows_list]) for k in rows_list[0]}
+
+
+def _flops_per_point(spec) -> float:
+    import jax
+    import jax.numpy as jnp
+
+    from .survey import _chunk_jit, _opts, design_values
+
+    values = {n: jnp.asarray(v) for n, v in design_values(spec, 0, spec.chunk).items()}
+    base = jax.tree_util.tree_map(jnp.float64, spec.base_params())
+    bracket = spec.bracket_grid()
+    compiled = _chunk_jit.lower(values, base, jnp.asarray(spec.speed_grid()),
+                                None if bracket is None else jnp.asarray(bracket), model_name=spec.model,
+                                consistent_fields=tuple(spec.consistent), opts=_opts(spec)).compile()  # fmt: skip
+    cost = compiled.cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost
+    return float(cost.get("flops", math.nan)) / (spec.chunk * spec.speeds.count)
+
+
+def _peak_gflops() -> tuple[float, str]:
+    """Nominal double-precision peak of this machine from /proc/cpuinfo."""
+    try:
+        text = open("/proc/cpuinfo").read()
+    except OSError:
+        return math.nan, "unknown"
+    mhz = [float(line.split(":")[1]) for line in text.splitlines() if line.startswith("cpu MHz")]
+    cores = os.cpu_count() or 1
+    per_cycle = 32 if "avx512f" in text else 16 if "avx2" in text else 4
+    ghz = (max(mhz) if mhz else math.nan) / 1000
+    note = (
+        f"{cores} cores x {ghz:.2f} GHz x {per_cycle} DP flop/cycle (FMA on {'AVX-512' if per_cycle == 32 else 'AVX2'})"
+    )
+    return cores * ghz * per_cycle, note
+
+
+def _critical_vs_classification(spec):
+    """Microseconds per design: classes at 200 speeds vs critical speeds (boundaries, U_c, U_c', U_c'')."""
+    import jax
+    import jax.numpy as jnp
+
+    from .hurwitz import charpoly_at_speed, rhp_counts, routh_count
+    from .stability import (
+        boundaries_from_poly,
+        class_from_counts,
+        closed_form_critical_speeds_kernel,
+        poly_kernel,
+    )
+
+    n = min(spec.n_designs, 2048)
+    p = jax.tree_util.tree_map(jnp.asarray, _design_params(spec, 0, n))
+    U = jnp.asarray(spec.speed_grid())
+
+    def classify(q):
+        out = []
+        for c in ("fixed", "free"):
+            Q = poly_kernel(q, c)
+            nr, rr = jax.vmap(lambda u, Q=Q: rhp_counts(charpoly_at_speed(Q, u)))(U)
+            out.append(class_from_counts(rr, nr - rr))
+        return out
+
+    def critical(q):
+        out = [closed_form_critical_speeds_kernel(q)]
+        for c in ("fixed", "free"):
+            Q = poly_kernel(q, c)
+            counts = jax.vmap(lambda u, Q=Q: routh_count(charpoly_at_speed(Q, u)))(U)
+            out.append(boundaries_from_poly(Q, U, n_grid=counts, max_boundaries=4))
+        return out
+
+    times = {}
+    for name, f in (("classify_200_speeds", classify), ("critical_speeds", critical)):
+        g = jax.jit(jax.vmap(f))
+        jax.block_until_ready(g(p))
+        t0 = time.perf_counter()
+        for _ in range(3):
+            jax.block_until_ready(g(p))
+        times[name] = (time.perf_counter() - t0) / 3 / n * 1e6
+    return times
+
+
+def _rss_mb() -> dict:
+    self_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    child_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return {"self": round(self_kb / 1024, 1), "largest_worker": round(child_kb / 1024, 1)}
+
+
+def _scaling_child(points: int) -> None:
+    """One scaling measurement in this (fresh) process: prints a JSON line."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    spec = bench_spec(points, chunk=128)
+    _, comp, steady, pts = _jaxmoto_inprocess(spec, keep=False)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"points": spec.n_points, "compile_s": round(comp, 2), "steady_s": round(steady, 3),
+                      "steady_points_per_s": pts / max(steady, 1e-12), "peak_rss_mb": round(peak, 1)}))  # fmt: skip
+
+
+def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, workers: int | None = None,
+         adversarial_designs: int = 100) -> int:  # fmt: skip
+    """Run the benchmark and print the report; exit status 1 if the classes disagree.
+
+    Parameters
+    ----------
+    points : int
+        Design/speed points (rounded down to a multiple of 200 speeds).
+    as_json : bool
+        Also print all results as one JSON line.
+    scaling : bool
+        Also time jaxmoto alone at N = 1e5, 1e6, 1e7 (in this process).
+    workers : int, optional
+        Worker processes for the multi-process measurement (default: one per core).
+    adversarial_designs : int
+        Random designs for the adversarial agreement check (:func:`adversarial`; 0 skips it).
+    """
+    workers = workers or os.cpu_count() or 1
+    out = {"points": 0, "speeds_per_design": SPEEDS}
+    peak, peak_note = _peak_gflops()
+    for eig in (False, True):
+        spec = bench_spec(points, eigenvalues=eig)
+        out["points"] = spec.n_points
+        label = "eigenvalues" if eig else "classes"
+        base_cls, base_eig, base_s = numpy_baseline(spec, eigenvalues=eig)
+        base_rate = spec.n_points / base_s
+        rows1, comp1, steady1, pts1 = _jaxmoto_inprocess(spec)
+        rowsW, _, steadyW, ptsW = _jaxmoto_workers(spec, workers) if workers > 1 else (rows1, comp1, steady1, pts1)
+        rate1, rateW = pts1 / max(steady1, 1e-12), ptsW / max(steadyW, 1e-12)
+        disagree = {c: int(np.sum(rowsW[f"points/class/{c}"] != base_cls[c])) for c in ("fixed", "free")}
+        res = {
+            "numpy_points_per_s": base_rate,
+            "jaxmoto_1_process_points_per_s": rate1,
+            f"jaxmoto_{workers}_workers_points_per_s": rateW,
+            "ratio_1_process": rate1 / base_rate,
+            f"ratio_{workers}_workers": rateW / base_rate,
+            "compile_s": comp1,
+            "class_disagreements": disagree,
+            "class_disagreement_rate": sum(disagree.values()) / (2 * spec.n_points),
+        }
+        best = max(rate1, rateW)
+        res["jaxmoto_best_points_per_s"] = best
+        res["ratio_best"] = best / base_rate
+        if eig:
+            # Norm-wise: |d lambda| / max |lambda| of the same matrix.  Per-eigenvalue relative
+            # differences are also reported; they are unbounded near a zero eigenvalue (at a
+            # critical speed) and grow like sqrt(eps) near a double one, for LAPACK itself.
+            normwise, elementwise = 0.0, 0.0
+            for c in ("fixed", "free"):
+                a, b = rowsW[f"points/eigenvalues/{c}"], base_eig[c]
+                ok = np.isfinite(a).all(axis=-1)
+                d = np.abs(a[ok] - b[ok])
+                normwise = max(normwise, float(np.max(d / np.abs(b[ok]).max(axis=-1, keepdims=True))))
+                elementwise = max(elementwise, float(np.max(d / np.maximum(np.abs(b[ok]), 1e-300))))
+            res["eigenvalue_max_normwise_rel_diff"] = normwise
+            res["eigenvalue_max_elementwise_rel_diff"] = elementwise
+        else:
+            fpp = _flops_per_point(spec)
+            res["flops_per_point"] = fpp
+            res["achieved_gflops"] = fpp * best / 1e9
+            res["peak_gflops"] = peak
+            res["peak_note"] = peak_note
+            res["critical_vs_classification_us_per_design"] = _critical_vs_classification(spec)
+        out[label] = res
+    out["memory_mb"] = _rss_mb()
+    if adversarial_designs:
+        out["adversarial"] = adversarial(adversarial_designs)
+    if scaling:
+        # Each N in a fresh process, so that its peak memory is its own.
+        import subprocess
+
+        out["scaling"] = []
+        for n in (100_000, 1_000_000, 10_000_000):
+            code = f"import jaxmoto.bench as b; b._scaling_child({n})"
+            res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+            out["scaling"].append(json.loads(res.stdout.strip().splitlines()[-1]))
+    _print(out, workers)
+    if as_json:
+        print(json.dumps(out, default=float))
+    bad = out["classes"]["class_disagreement_rate"] > 1e-4 or out["eigenvalues"]["class_disagreement_rate"] > 1e-4
+    if out["eigenvalues"]["eigenvalue_max_normwise_rel_diff"] > 1e-8:
+        bad = True
+    return 1 if bad else 0
+
+
+def _print(out, workers):
+    w = f"{workers}_workers"
+    print(f"jaxmoto bench: {out['points']:,} design/speed points ({out['speeds_per_design']} speeds per design), "
+          "both controls; timings exclude jit compilation")  # fmt: skip
+    for label, title in (("classes", "classification (classes, boundaries, critical speeds)"),
+                         ("eigenvalues", "with eigenvalues stored")):  # fmt: skip
+        r = out[label]
+        print(f"\n{title}:")
+        print(f"  NumPy baseline          {r['numpy_points_per_s']:12.4g} points/s")
+        print(f"  jaxmoto, 1 process      {r['jaxmoto_1_process_points_per_s']:12.4g} points/s   "
+              f"x{r['ratio_1_process']:.1f}")  # fmt: skip
+        rate, ratio = r[f"jaxmoto_{w}_points_per_s"], r[f"ratio_{w}"]
+        print(f"  jaxmoto, {workers} workers      {rate:12.4g} points/s   x{ratio:.1f}")
+        print(f"  class disagreements     {r['class_disagreements']} (rate {r['class_disagreement_rate']:.2e}); "
+              f"compile {r['compile_s']:.1f} s")  # fmt: skip
+        print(f"  best                    {r['jaxmoto_best_points_per_s']:12.4g} points/s   x{r['ratio_best']:.1f}")
+        if "eigenvalue_max_normwise_rel_diff" in r:
+            print(f"  eigenvalues vs NumPy    max |d lambda|/max|lambda| {r['eigenvalue_max_normwise_rel_diff']:.2e} "
+                  f"(per eigenvalue {r['eigenvalue_max_elementwise_rel_diff']:.2e})")  # fmt: skip
+        if "flops_per_point" in r:
+            print(f"  XLA cost analysis       {r['flops_per_point']:.0f} FLOP/point -> "
+                  f"{r['achieved_gflops']:.2f} GFLOP/s of a nominal {r['peak_gflops']:.0f} GFLOP/s peak "
+                  f"({r['peak_note']})")  # fmt: skip
+            cv = r["critical_vs_classification_us_per_design"]
+            print(f"  per design              classify 200 speeds {cv['classify_200_speeds']:.1f} us, "
+                  f"critical speeds {cv['critical_speeds']:.1f} us")  # fmt: skip
+    if "adversarial" in out:
+        print("\nadversarial points (class disagreements / points, polynomial route vs LAPACK eigenvalues):")
+        for cat, by_delta in out["adversarial"].items():
+            cells = ", ".join(f"{d}: {n}/{m}" for d, (n, m) in by_delta.items())
+            print(f"  {cat:<30} relative offset {cells}")
+    mem = out["memory_mb"]
+    print(f"\npeak memory: this process {mem['self']} MB, largest worker {mem['largest_worker']} MB")
+    if out.get("scaling"):
+        print("\nscaling (jaxmoto alone, one fresh process per N, 128 designs = 25,600 points per chunk):")
+    for s in out.get("scaling", []):
+        print(f"  N = {s['points']:>10,}: {s['steady_s']:8.3f} s after {s['compile_s']:.1f} s compile, "
+              f"{s['steady_points_per_s']:.3g} points/s, peak RSS {s['peak_rss_mb']} MB")  # fmt: skip
+    sys.stdout.flush()
+
+
+def adversarial(n_designs: int = 200, seed: int = 7) -> dict:
+    """Class agreement (polynomial route vs LAPACK eigenvalues) on adversarial points.
+
+    For random designs of the benchmark space: speeds at relative offsets ``+-delta`` from U_c
+    (fixed control, a real eigenvalue near zero), U_c' and U_c'' (free control), and from the
+    speed where free control's unstable real pair merges into a complex pair (a near-repeated
+    eigenvalue).  Returns ``{category: {delta: [disagreements, points]}}``.  Disagreement is
+    expected once the offset moves an eigenvalue's real part below the eigenvalue classifier's
+    tolerance (1e-10 of the spectral radius), where the two routes legitimately differ.
+
+    Parameters
+    ----------
+    n_designs : int
+        Random designs.
+    seed : int
+        Seed of the design sample.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from .hurwitz import charpoly_at_speed, rhp_counts
+    from .stability import class_from_counts, counts_from_eigenvalues, poly_kernel
+    from .stability import critical_speeds as single_critical
+
+    spec = bench_spec(n_designs * SPEEDS)
+    spec = spec.replace(sampling=spec.sampling.__class__("uniform", n_designs, seed))
+    P = _design_params(spec, 0, n_designs)
+    designs = [jax.tree_util.tree_map(lambda x, i=i: float(x[i]), P) for i in range(n_designs)]
+
+    def eig_class(p, U, control):
+        from .model import free_speed_terms
+
+        t = free_speed_terms(jax.tree_util.tree_map(np.atleast_1d, p), xp=np)
+        n, nq = (3, 1) if control == "fixed" else (4, 2)
+        U = np.asarray(U, float)
+        u = U[None, :, None, None]
+        C = t.Cm1[:, None] / u + t.C0[:, None] + t.C1[:, None] * u
+        A = _numpy_state_matrices(t.M[:, None, :n, :n], C[..., :n, :n], t.K[:, None, :n, :nq])
+        lam = np.linalg.eigvals(A)[0]
+        return class_from_counts(*counts_from_eigenvalues(lam, xp=np), xp=np)
+
+    def one_class(Q, u):
+        n, r = rhp_counts(charpoly_at_speed(Q, u))
+        return class_from_counts(r, n - r)
+
+    poly_class = jax.jit(
+        lambda p, U, control: jax.vmap(lambda u: one_class(poly_kernel(p, control), u))(U), static_argnames="control"
+    )
+    deltas = (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)
+    out: dict = {}
+
+    def record(cat, control, p, U0):
+        if not np.isfinite(U0):
+            return
+        for d in deltas:
+            U = np.array([U0 * (1 - d), U0 * (1 + d)])
+            e = eig_class(p, U, control)
+            q = np.asarray(poly_class(jax.tree_util.tree_map(jnp.float64, p), jnp.asarray(U), control=control))
+            slot = out.setdefault(cat, {}).setdefault(f"{d:g}", [0, 0])
+            slot[0] += int(np.sum(e != q))
+            slot[1] += U.size
+
+    for p in designs:
+        crit = single_critical(p, (0.5, 60.0))
+        record("near U_c (fixed)", "fixed", p, crit["fixed"])
+        record("near U_c' (free)", "free", p, crit["free_divergence"])
+        record("near U_c'' (free)", "free", p, crit["free_oscillatory"])
+        record("near double real root (free)", "free", p, _merge_speed(p, eig_class))
+    return out
+
+
+def _merge_speed(p, eig_class) -> float:
+    """Speed in 0.3-3 m/s where free control's unstable pair turns from two real roots into a
+    complex pair (divergent -> oscillatory with no boundary), by bisection on the LAPACK class."""
+    U = np.linspace(0.3, 3.0, 55)
+    cls = eig_class(p, U, "free")
+    hits = np.flatnonzero((cls[:-1] == 1) & (cls[1:] == 2))
+    if hits.size == 0:
+        return math.nan
+    lo, hi = U[hits[0]], U[hits[0] + 1]
+    for _ in range(45):
+        mid = 0.5 * (lo + hi)
+        if eig_class(p, np.array([mid]), "free")[0] == 1:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)

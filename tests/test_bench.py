@@ -1,0 +1,48 @@
+"""Benchmark smoke test (agreement, not speed) and the GPU-readiness of the survey kernel."""
+
+import json
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+
+from jaxmoto.bench import adversarial, bench_spec
+from jaxmoto.survey import _chunk_jit, _opts, design_values
+
+
+def test_bench_smoke_agrees_with_the_numpy_lapack_baseline():
+    # CI size: 100 designs x 200 speeds; the command exits 1 on any disagreement.
+    out = subprocess.run([sys.executable, "-m", "jaxmoto", "bench", "--points", "20000", "--workers", "1",
+                          "--adversarial", "0", "--json"], capture_output=True, text=True)  # fmt: skip
+    assert out.returncode == 0, out.stdout + out.stderr
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["points"] == 20000
+    for mode in ("classes", "eigenvalues"):
+        assert res[mode]["class_disagreements"] == {"fixed": 0, "free": 0}
+        assert res[mode]["numpy_points_per_s"] > 0 and res[mode]["jaxmoto_best_points_per_s"] > 0
+    # Eigenvalues from the host-side LAPACK call on jaxmoto's state matrices vs NumPy's own
+    # assembly: both are backward stable, so they agree to a few eps * ||A||.
+    assert res["eigenvalues"]["eigenvalue_max_normwise_rel_diff"] < 1e-10
+    assert res["classes"]["flops_per_point"] > 0
+
+
+def test_classes_agree_with_lapack_at_adversarial_points_down_to_relative_offsets_of_1e_6():
+    res = adversarial(12, seed=3)
+    assert set(res) == {"near U_c (fixed)", "near U_c' (free)", "near U_c'' (free)", "near double real root (free)"}
+    for by_delta in res.values():
+        for delta in ("0.01", "0.0001", "1e-06"):
+            wrong, total = by_delta[delta]
+            assert total > 0 and wrong == 0, (by_delta, delta)
+
+
+def test_survey_kernel_contains_no_lapack_or_cusolver_calls():
+    # The classification route must not depend on eig/geev (cuSOLVER on a GPU, and the LAPACK
+    # custom calls that hung XLA's CPU runtime): the compiled kernel has no custom calls at all.
+    spec = bench_spec(2000, eigenvalues=True)
+    values = {n: jnp.asarray(v) for n, v in design_values(spec, 0, spec.chunk).items()}
+    base = jax.tree_util.tree_map(jnp.float64, spec.base_params())
+    text = _chunk_jit.lower(values, base, jnp.asarray(spec.speed_grid()), None, model_name=spec.model,
+                            consistent_fields=tuple(spec.consistent), opts=_opts(spec)).as_text()  # fmt: skip
+    assert "custom_call" not in text
+    assert "lapack" not in text.lower() and "cusolver" not in text.lower()
