@@ -6,6 +6,7 @@ Importing jaxmoto changes no global JAX setting and imports neither matplotlib n
 Enable float64 first: ``jax.config.update("jax_enable_x64", True)``.
 """
 
+from ._checks import configure_jax
 from .model import (
     CONTROLS,
     INPUTS,
@@ -81,6 +82,7 @@ __all__ = [
     "__version__",
     "check_valid",
     "classify",
+    "configure_jax",
     "consistent",
     "critical_speeds",
     "curvature_coefficients",

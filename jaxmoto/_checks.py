@@ -10,7 +10,9 @@ stability.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -71,3 +73,26 @@ def reject_unknown(kwargs: dict, allowed: Iterable[str], where: str) -> None:
     unknown = sorted(set(kwargs) - set(allowed))
     if unknown:
         raise TypeError(f"{where}: unknown keyword argument(s) {', '.join(unknown)}")
+
+
+def configure_jax(cache_dir: str | os.PathLike | None = None) -> None:
+    """Set up JAX for a jaxmoto entry point (CLI, survey scripts, worker processes).
+
+    Enables float64 and XLA's persistent compilation cache: compiling a survey kernel takes
+    about 10 s, and every worker process and every run would otherwise pay it again.  The
+    library never calls this at import; entry points do.
+
+    Parameters
+    ----------
+    cache_dir : str or path, optional
+        Cache folder; default ``$JAXMOTO_CACHE_DIR`` or ``~/.cache/jaxmoto/xla``.  ``"off"``
+        disables the cache.
+    """
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    cache_dir = cache_dir or os.environ.get("JAXMOTO_CACHE_DIR") or Path.home() / ".cache" / "jaxmoto" / "xla"
+    if str(cache_dir) == "off":
+        return
+    jax.config.update("jax_compilation_cache_dir", str(cache_dir))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)

@@ -154,7 +154,8 @@ def _jaxmoto_workers(spec, workers: int):
     ctx = mp.get_context("spawn")
     spec_json = spec.to_json()
     t0 = time.perf_counter()
-    with cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init, initargs=(spec_json,)) as pool:
+    init = (ctx.Value("i", 0), spec_json)
+    with cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init, initargs=init) as pool:
         # Wait until every worker has compiled: one trivial task per worker.
         list(pool.map(_noop, range(workers)))
         compile_s = time.perf_counter() - t0
@@ -262,12 +263,13 @@ def _rss_mb() -> dict:
 
 def _scaling_child(points: int) -> None:
     """One scaling measurement in this (fresh) process: prints a JSON line."""
-    import jax
+    from ._checks import configure_jax
 
-    jax.config.update("jax_enable_x64", True)
+    configure_jax("off")  # compile time is reported, so measure it uncached
     spec = bench_spec(points, chunk=128)
     _, comp, steady, pts = _jaxmoto_inprocess(spec, keep=False)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    # VmHWM is this process's own peak; ru_maxrss would carry the parent's over fork/exec.
+    peak = next(int(line.split()[1]) / 1024 for line in open("/proc/self/status") if line.startswith("VmHWM"))
     print(json.dumps({"points": spec.n_points, "compile_s": round(comp, 2), "steady_s": round(steady, 3),
                       "steady_points_per_s": pts / max(steady, 1e-12), "peak_rss_mb": round(peak, 1)}))  # fmt: skip
 

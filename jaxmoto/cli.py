@@ -48,10 +48,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Entry point of ``python -m jaxmoto`` (enables float64; the library itself never does)."""
-    import jax
+    """Entry point of ``python -m jaxmoto`` (float64 and the compilation cache; the library
+    itself never changes JAX's configuration)."""
+    from ._checks import configure_jax
 
-    jax.config.update("jax_enable_x64", True)
+    configure_jax()
     args = _parser().parse_args(argv)
     try:
         if args.command == "survey":

@@ -386,6 +386,15 @@ def _checked(p, U, control):
     return p, U, control
 
 
+def _checked_speeds(p, speeds, control):
+    """Like :func:`_checked` for a 1-D array of speeds (the sweeps)."""
+    speeds = as_float64(speeds, "speeds")
+    if speeds.ndim != 1:
+        raise ValueError(f"speeds must be 1-D, got shape {speeds.shape}")
+    p, _, control = _checked(p, jnp.min(speeds), control)
+    return p, speeds, control
+
+
 _eom_jit = jax.jit(eom_kernel, static_argnames="control")
 _state_space_jit = jax.jit(state_space_kernel, static_argnames="control")
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from ._checks import as_float64, check_choice
 from .hurwitz import charpoly, charpoly_at_speed, hurwitz_determinant, poly_det, routh_count
-from .model import CONTROLS, STATES, _checked, poly_matrix_kernel, state_space_kernel
+from .model import CONTROLS, STATES, _checked, _checked_speeds, poly_matrix_kernel, state_space_kernel
 from .params import Params, as_float64_params
 from .steady import curvature_coefficients_kernel
 
@@ -399,10 +399,7 @@ def eigenvalue_sweep(p: Params, speeds, control: str):
     control : {"fixed", "free"}
         Steering control.
     """
-    speeds = as_float64(speeds, "speeds")
-    if speeds.ndim != 1:
-        raise ValueError(f"speeds must be 1-D, got shape {speeds.shape}")
-    p, _, control = _checked(p, jnp.min(speeds), control)
+    p, speeds, control = _checked_speeds(p, speeds, control)
     return _eig_sweep_jit(p, speeds, control=control)
 
 

@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import as_float64
-from .model import INPUTS, _checked, eom_kernel, solve_small
+from .model import INPUTS, _checked, _checked_speeds, eom_kernel, solve_small
 from .params import Params, as_float64_params
 
 __all__ = [
@@ -239,10 +239,7 @@ def response_sweep(p: Params, speeds, control: str) -> dict:
     control : {"fixed", "free"}
         Steering control.
     """
-    speeds = as_float64(speeds, "speeds")
-    if speeds.ndim != 1:
-        raise ValueError(f"speeds must be 1-D, got shape {speeds.shape}")
-    p, _, control = _checked(p, jnp.min(speeds), control)
+    p, speeds, control = _checked_speeds(p, speeds, control)
     return _sweep_jit(p, speeds, control=control)
 
 

@@ -58,7 +58,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import require_x64
+from ._checks import configure_jax, require_x64
 from .models import SurveyModel, design_kernel, get_model
 
 __all__ = ["SpecError", "SurveySpec", "compute_chunk", "design_values", "run_survey"]
@@ -606,8 +606,9 @@ def run_survey(
     chunk : int, optional
         Designs per chunk (overrides the spec).
     workers : int
-        Worker processes for the local executor (1: compute in this process).  Workers are
-        spawned, never forked (JAX is not fork-safe), one per core.
+        Worker processes for the local executor (1: compute in this process, which already uses
+        every core).  Workers are spawned, never forked (JAX is not fork-safe), each pinned to
+        its own core; they pay off when stored eigenvalues (NumPy, single-threaded) dominate.
     progress : bool
         Show a progress bar (points/s, ETA) on stderr.
     stream : jaxmoto.stream.SurveyStream, optional
@@ -721,7 +722,8 @@ def _process_pool_chunks(spec, pending, workers, stop):
 
     spec_json = spec.to_json()
     ctx = mp.get_context("spawn")  # never fork a process that has imported JAX
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init) as pool:
+    counter = ctx.Value("i", 0)
+    with cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init, initargs=(counter,)) as pool:
         todo = list(pending)
         running = {}
         while todo or running:
@@ -737,18 +739,47 @@ def _process_pool_chunks(spec, pending, workers, stop):
                 yield k, rows, seconds
 
 
-def worker_init(warm_spec_json: str | None = None) -> None:
-    """Configure a spawned worker: one XLA thread (one worker per core), float64, no SIGINT.
+def pin_to_core(index: int) -> None:
+    """Pin this process to core ``index % cores`` (Linux; elsewhere a no-op).
 
-    ``warm_spec_json``: compile that survey's kernel now (the benchmark times steady state).
+    XLA's CPU runtime spreads one process's kernel over every core it may use, so N worker
+    processes on N cores would each spawn N busy threads; pinning gives each worker its own core.
     """
     import os
 
+    if not hasattr(os, "sched_setaffinity"):
+        return
+    cores = sorted(os.sched_getaffinity(0))
+    core = {cores[index % len(cores)]}
+    # Affinity is per thread on Linux: pin every existing thread; new ones inherit it.
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            os.sched_setaffinity(tid, core)
+        except OSError:
+            pass
+
+
+def worker_init(counter=None, warm_spec_json: str | None = None) -> None:
+    """Configure a spawned worker: float64, no SIGINT, its own core.
+
+    Parameters
+    ----------
+    counter : multiprocessing.Value, optional
+        Shared counter handing each worker the index of the core it is pinned to.
+    warm_spec_json : str, optional
+        Compile that survey's kernel now (the benchmark times steady state).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
-    os.environ["XLA_FLAGS"] = (
-        os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
-    )
-    jax.config.update("jax_enable_x64", True)
+    if counter is not None:
+        with counter.get_lock():
+            index = counter.value
+            counter.value += 1
+        pin_to_core(index)
+    configure_jax()
     if warm_spec_json is not None:
         compute_chunk(_spec_from_json(warm_spec_json), 0)
 

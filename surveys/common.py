@@ -14,9 +14,9 @@ import os
 import time
 from pathlib import Path
 
-import jax
+import jaxmoto
 
-jax.config.update("jax_enable_x64", True)  # an entry point: the library never does this
+jaxmoto.configure_jax()  # an entry point: float64 and the compilation cache
 
 from jaxmoto.cli import summarise  # noqa: E402
 from jaxmoto.store import open_survey  # noqa: E402
@@ -40,7 +40,7 @@ def run_script(make_spec, figures, argv=None, description=""):
     h5 = out_dir / f"{spec.name}.h5"
     stream = None
     if not args.no_rerun:
-        from jaxmoto.stream import SurveyStream  # noqa: PLC0415
+        from jaxmoto.stream import SurveyStream
 
         stream = SurveyStream("save")
     t0 = time.perf_counter()

@@ -11,9 +11,9 @@ import json
 import math
 from pathlib import Path
 
-import jax
+import jaxmoto
 
-jax.config.update("jax_enable_x64", True)  # an entry point: the library never does this
+jaxmoto.configure_jax()  # an entry point: float64 and the compilation cache
 
 import jaxmoto  # noqa: E402
 from jaxmoto.plots import paper_figures  # noqa: E402

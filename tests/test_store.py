@@ -28,8 +28,8 @@ SPEC = {
 
 DRIVER = """
 import json, sys
-import jax
-jax.config.update("jax_enable_x64", True)
+import jaxmoto
+jaxmoto.configure_jax()
 from jaxmoto.survey import SurveySpec, run_survey
 spec = SurveySpec.from_dict(json.loads(sys.argv[1]))
 def tick(k):

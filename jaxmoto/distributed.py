@@ -1,0 +1,132 @@
+"""Run survey chunks on a Dask cluster (``pip install jaxmoto[dask]``).
+
+``python -m jaxmoto survey SPEC.toml --executor dask [--scheduler ADDRESS | --workers N]``: each
+chunk is a Dask task (:func:`jaxmoto.survey.worker_compute`, a pure function of the survey
+definition and the chunk index), computed in Dask worker processes; the results come back to
+the one writer -- the process that runs the command -- which writes them into the same HDF5
+layout as a local run (byte-for-byte identical datasets: the same kernel on the same designs).
+Without ``--scheduler`` a ``LocalCluster`` of N single-threaded worker processes is started.
+
+Workers are configured by :class:`JaxWorker` (a Dask worker plugin; ``dask worker ...
+--preload jaxmoto.distributed`` does the same): float64, and on a LocalCluster each worker
+process pinned to its own core, since XLA's CPU runtime otherwise spreads every worker's kernel
+over all cores.
+
+Faults: if a worker dies mid-chunk, the scheduler recomputes that task elsewhere (Dask's
+``allowed-failures``); every chunk is written exactly once, when its result first arrives.  If
+the client (the writer) dies, the HDF5 file is as after any interruption and ``--resume``
+continues it, locally or on a cluster.  At most ``2 x workers`` chunks are in flight, so
+memory stays bounded whatever the survey size.
+"""
+
+from __future__ import annotations
+
+__all__ = ["JaxWorker", "dask_chunks", "dask_setup"]
+
+def _configure_process(worker=None) -> None:
+    from ._checks import configure_jax
+
+    configure_jax()
+    # LocalCluster names its workers 0, 1, ...: give each its own core (see pin_to_core).
+    name = getattr(worker, "name", None)
+    if isinstance(name, int) or (isinstance(name, str) and name.isdigit()):
+        from .survey import pin_to_core
+
+        pin_to_core(int(name))
+
+
+try:  # the plugin base class only exists where dask.distributed is installed
+    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
+except ImportError:  # pragma: no cover - dask is an optional extra
+    _WorkerPlugin = object
+
+
+class JaxWorker(_WorkerPlugin):
+    """Dask worker plugin: float64 in each worker process, pinned to its own core on a LocalCluster."""
+
+    name = "jaxmoto-jax"
+
+    def setup(self, worker=None):
+        """Configure JAX in the worker process (called by Dask when the worker starts).
+
+        Parameters
+        ----------
+        worker : distributed.Worker, optional
+            The worker (unused).
+        """
+        _configure_process(worker)
+
+
+def dask_setup(worker=None):
+    """Entry point for ``dask worker ... --preload jaxmoto.distributed``.
+
+    Parameters
+    ----------
+    worker : distributed.Worker, optional
+        The worker being started (unused).
+    """
+    _configure_process(worker)
+
+
+def _client(workers: int, scheduler: str | None):
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as exc:
+        raise RuntimeError("--executor dask needs Dask: pip install 'jaxmoto[dask]'") from exc
+    if scheduler:
+        return Client(scheduler), None
+    cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                           dashboard_address=None)  # fmt: skip
+    return Client(cluster), cluster
+
+
+def dask_chunks(spec, pending, *, workers: int = 1, scheduler: str | None = None, stop=None):
+    """Yield ``(k, rows, seconds)`` for each pending chunk, computed on a Dask cluster.
+
+    Parameters
+    ----------
+    spec : SurveySpec
+        The survey.
+    pending : list of int
+        Chunk indices still to compute.
+    workers : int
+        Worker processes of the LocalCluster (ignored with ``scheduler``; the in-flight limit
+        then follows the cluster's size).
+    scheduler : str, optional
+        Address of a running scheduler (``tcp://host:8786``).
+    stop : threading.Event, optional
+        When set, no further chunks are submitted and the generator ends after those in flight.
+    """
+    from dask.distributed import as_completed
+
+    from .survey import worker_compute
+
+    client, cluster = _client(workers, scheduler)
+    try:
+        client.register_plugin(JaxWorker())
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
+        spec_json = spec.to_json()
+        todo = list(pending)
+        in_flight = as_completed()
+        keys = {}
+
+        def submit(k):
+            fut = client.submit(worker_compute, spec_json, k, key=f"jaxmoto-{spec.name}-chunk-{k}", pure=False)
+            keys[fut.key] = k
+            in_flight.add(fut)
+
+        while todo and in_flight.count() < 2 * n_workers:
+            submit(todo.pop(0))
+        for fut in in_flight:
+            k = keys.pop(fut.key)
+            rows, seconds = fut.result()
+            fut.release()
+            yield k, rows, seconds
+            if stop is not None and stop.is_set():
+                todo.clear()
+            if todo:
+                submit(todo.pop(0))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

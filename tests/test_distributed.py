@@ -1,0 +1,70 @@
+"""Dask executor: identical results to the local executor, and a worker killed mid-run."""
+
+import os
+import signal
+
+import h5py
+import numpy as np
+import pytest
+
+from jaxmoto.survey import SurveySpec, run_survey
+
+distributed = pytest.importorskip("distributed")
+
+SPEC = {
+    "name": "dask_small",
+    "model": "yeh_chen_1990",
+    "consistent": ["H", "j", "Z1"],
+    "chunk": 4,
+    "speeds": {"start": 2.0, "stop": 30.0, "count": 12},
+    "sampling": {"method": "sobol", "count": 40, "seed": 11},
+    "parameters": {"t": {"min": 0.05, "max": 0.11}, "m1": {"min": 15.0, "max": 30.0}},
+    "store": {"eigenvalues": True, "gains": True},
+}
+
+
+def datasets(path):
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda n, o: out.__setitem__(n, o[()]) if isinstance(o, h5py.Dataset) else None)
+    return out
+
+
+def assert_identical(a, b):
+    assert set(a) == set(b)
+    for k in set(a) - {"chunks/seconds"}:  # wall times are measurements, not results
+        assert a[k].dtype == b[k].dtype, k
+        assert a[k].tobytes() == b[k].tobytes(), k  # byte for byte, NaNs included
+
+
+@pytest.fixture(scope="module")
+def local_result(tmp_path_factory):
+    path = tmp_path_factory.mktemp("local") / "local.h5"
+    run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
+    return datasets(path)
+
+
+def test_dask_local_cluster_gives_byte_identical_datasets(local_result, tmp_path):
+    path = run_survey(SurveySpec.from_dict(SPEC), tmp_path / "dask.h5", executor="dask", workers=2, progress=False)
+    assert_identical(datasets(path), local_result)
+
+
+def test_a_worker_killed_mid_run_is_recomputed_and_nothing_is_lost(local_result, tmp_path):
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        killed = []
+
+        def kill_one_worker(k):
+            if not killed:  # after the first chunk is written, SIGKILL a worker with work in flight
+                nanny = next(iter(cluster.workers.values()))
+                pid = nanny.process.pid
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        path = run_survey(SurveySpec.from_dict(SPEC), tmp_path / "killed.h5", executor="dask",
+                          scheduler=cluster.scheduler_address, progress=False, on_chunk=kill_one_worker)  # fmt: skip
+    assert killed
+    got = datasets(path)
+    assert np.all(got["chunks/complete"] == 1)
+    assert_identical(got, local_result)
