@@ -504,11 +504,15 @@ def plot_survey_real_parts(result, *, design=0, title=None, ylim=None) -> Figure
         im = np.abs(lam.imag).max(axis=1)
         ax.plot(speeds, im, color="0.5", ls=":", lw=1, label="largest |imaginary part|")
         ax.axhline(0, color="k", lw=0.8)
-        for name, v in result.designs["critical_speed"].items():
-            u = v[design]
+        crit = result.designs["critical_speed"]
+        # Mark this control's critical speeds (Yeh & Chen: fixed / free_*; Whipple: all).
+        names = [n for n in crit if n.startswith(c)] or list(crit)
+        for j, name in enumerate(names):
+            u = crit[name][design]
             if np.isfinite(u):
                 ax.axvline(u, color="tab:red", ls="--", lw=0.8)
-                ax.text(u, 0.97, f" {name} {u:.4f}", transform=ax.get_xaxis_transform(), fontsize=7, va="top")
+                ax.text(u, 0.97 - 0.07 * j, f" {name} {u:.4f}", transform=ax.get_xaxis_transform(), fontsize=7,
+                        va="top")  # fmt: skip
         if ylim:
             ax.set_ylim(*ylim)
         ax.set_ylabel(f"eigenvalues, {c} (1/s)")
