@@ -16,7 +16,8 @@ computes stored eigenvalues), the agreement of the classes (and of the
 eigenvalues, with ``store.eigenvalues``), FLOPs per point from XLA's cost analysis against
 the machine's nominal peak, and the cost of the critical speeds against classifying 200 speeds
 per design.  ``--scaling`` adds N = 1e5, 1e6, 1e7 for jaxmoto alone (time linear in N, memory
-flat).  Timings exclude jit compilation, reported separately.
+flat).  Timings exclude jit compilation, reported separately, and are the median of three
+passes.
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ import numpy as np
 __all__ = ["main", "numpy_baseline"]
 
 SPEEDS = 200
+#: Timed passes over the same chunks; the median is reported (noisy shared machines).
+REPEATS = 3
 
 
 def bench_spec(points: int, *, eigenvalues: bool = False, chunk: int | None = None):
@@ -135,12 +138,15 @@ def _jaxmoto_inprocess(spec, keep: bool = True):
     first, _ = compute_chunk(spec, 0)
     compile_s = time.perf_counter() - t0
     rows = [first] if keep else None
-    t0 = time.perf_counter()
-    for k in range(1, spec.n_chunks):
-        r = compute_chunk(spec, k)[0]
-        if keep:
-            rows.append(r)
-    steady = time.perf_counter() - t0
+    times = []
+    for rep in range(REPEATS):  # this machine is shared and noisy: quote the median pass
+        t0 = time.perf_counter()
+        for k in range(1, spec.n_chunks):
+            r = compute_chunk(spec, k)[0]
+            if keep and rep == 0:
+                rows.append(r)
+        times.append(time.perf_counter() - t0)
+    steady = float(np.median(times))
     return (_concat(rows) if keep else None), compile_s, steady, spec.n_points - _chunk_points(spec, 0)
 
 
@@ -159,9 +165,12 @@ def _jaxmoto_workers(spec, workers: int):
         # Wait until every worker has compiled: one trivial task per worker.
         list(pool.map(_noop, range(workers)))
         compile_s = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        rows = list(pool.map(worker_compute, [spec_json] * spec.n_chunks, range(spec.n_chunks)))
-        steady = time.perf_counter() - t0
+        times = []
+        for _ in range(REPEATS):  # median pass, as in this process
+            t0 = time.perf_counter()
+            rows = list(pool.map(worker_compute, [spec_json] * spec.n_chunks, range(spec.n_chunks)))
+            times.append(time.perf_counter() - t0)
+        steady = float(np.median(times))
     return _concat([r[0] for r in rows]), compile_s, steady, spec.n_points
 
 
