@@ -68,3 +68,34 @@ def test_a_worker_killed_mid_run_is_recomputed_and_nothing_is_lost(local_result,
     got = datasets(path)
     assert np.all(got["chunks/complete"] == 1)
     assert_identical(got, local_result)
+
+
+DRIVER = """
+import json, sys
+import jaxmoto
+jaxmoto.configure_jax()
+from jaxmoto.survey import SurveySpec, run_survey
+spec = SurveySpec.from_dict(json.loads(sys.argv[1]))
+def tick(k):
+    print("chunk", k, flush=True)
+run_survey(spec, sys.argv[2], executor="dask", workers=2, progress=False, on_chunk=tick)
+"""
+
+
+def test_killing_the_dask_client_leaves_a_file_that_resume_completes(local_result, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    path = tmp_path / "client.h5"
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(SPEC), str(path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True, start_new_session=True)  # fmt: skip
+    for line in proc.stdout:
+        if line.startswith("chunk"):  # the first chunk is written
+            break
+    os.killpg(proc.pid, signal.SIGKILL)  # the client (the writer) and its LocalCluster, all at once
+    proc.wait()
+    with h5py.File(path, "r") as f:
+        assert 1 <= f["chunks/complete"][()].sum() < f["chunks/complete"].size
+    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, executor="dask", workers=2, progress=False)
+    assert_identical(datasets(path), local_result)
