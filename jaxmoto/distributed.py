@@ -23,6 +23,7 @@ from __future__ import annotations
 
 __all__ = ["JaxWorker", "dask_chunks", "dask_setup"]
 
+
 def _configure_process(worker=None) -> None:
     from ._checks import configure_jax
 
