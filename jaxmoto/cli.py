@@ -28,7 +28,13 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     s.add_argument("--rerun", nargs="+", metavar="MODE", help="stream to rerun: save | spawn | connect ADDR")
     s.add_argument("--chunk", type=int, help="designs per chunk (memory is bounded by it)")
-    s.add_argument("--workers", type=int, default=1, help="worker processes (local: one per core; dask: LocalCluster)")
+    s.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="worker processes, each pinned to a core (default 1: one process already uses every core; "
+        "more pay off when eigenvalues are stored; dask: LocalCluster size)",
+    )
     s.add_argument("--executor", choices=("local", "dask"), default="local", help="where chunks are computed")
     s.add_argument("--scheduler", help="dask scheduler address (default: a LocalCluster of --workers processes)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -2,7 +2,7 @@
 
 Each script calls :func:`run_script` with its :class:`jaxmoto.survey.SurveySpec` and a function
 that draws its figures from the result.  Options: ``--out-dir DIR``, ``--workers N`` (default:
-one per core), ``--resume``, ``--no-rerun``, ``--quick`` (a much smaller version of the same
+one per core on CPU, one on a GPU), ``--resume``, ``--no-rerun``, ``--quick`` (a much smaller version of the same
 survey, for smoke tests).
 """
 
@@ -25,11 +25,24 @@ from jaxmoto.survey import run_survey  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def default_workers() -> int:
+    """One worker process per usable core on a CPU backend; one on a GPU.
+
+    On a GPU every extra process would start its own CUDA context and preallocate most of the
+    device memory, and one process already keeps the device busy.
+    """
+    import jax
+
+    if jax.default_backend() != "cpu":
+        return 1
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def run_script(make_spec, figures, argv=None, description=""):
     """Parse the common options, run the survey (``make_spec(quick) -> SurveySpec``), draw figures."""
     ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--out-dir", type=Path, help="output folder (default results/<name>/)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: cores)")
+    ap.add_argument("--workers", type=int, default=default_workers(), help="worker processes (default: cores on CPU)")
     ap.add_argument("--resume", action="store_true", help="continue an interrupted run")
     ap.add_argument("--no-rerun", action="store_true", help="do not write the .rrd recording")
     ap.add_argument("--quick", action="store_true", help="a small version of the survey (smoke test)")
