@@ -4,6 +4,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -17,3 +20,35 @@ def test_main_job_writes_figures_3_to_15_and_prints_the_table(tmp_path):
     keys = ("U_c (fixed", "U_c' (free", "U_c'' (free", "stable range", "r2/r1", "ratio zero", "strategy case")
     for key in keys:
         assert key in out.stdout
+
+
+# The survey scripts (a)-(d) at their --quick size: each must run end to end and its result must
+# carry the same critical speeds as the single-point API (or, for the Whipple benchmark, the
+# published ones of Meijaard et al. 2007 to 1e-8, the tolerance of issue 3).
+SURVEY_SCRIPTS = ["paper_design", "rake_trail", "sobol_design_space", "whipple_benchmark"]
+
+
+@pytest.mark.parametrize("name", SURVEY_SCRIPTS)
+def test_survey_script_writes_hdf5_rrd_and_figures(name, tmp_path):
+    import json
+
+    import jaxmoto
+
+    subprocess.run([sys.executable, str(ROOT / "surveys" / f"{name}.py"), "--quick", "--workers", "1",
+                    "--out-dir", str(tmp_path)], check=True, capture_output=True, text=True)  # fmt: skip
+    assert (tmp_path / f"{name}.h5").exists() and (tmp_path / f"{name}.rrd").stat().st_size > 0
+    assert any(p.stat().st_size > 10_000 for p in tmp_path.glob("*.png"))
+    result = jaxmoto.open_survey(tmp_path / f"{name}.h5")
+    assert result.complete.all()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    if name == "whipple_benchmark":
+        speeds = summary["critical_speeds"]
+        assert abs(speeds["weave"]["min"] - 4.29238253634111) < 1e-8
+        assert abs(speeds["capsize"]["min"] - 6.02426201538837) < 1e-8
+    else:
+        # First design of the file against the single-point API (root finder tolerance 1e-6 m/s).
+        p = jaxmoto.weir_125cc(**{n: float(result.designs[n][0]) for n in jaxmoto.params.PARAMETER_NAMES})
+        want = jaxmoto.critical_speeds(p, speed_range=tuple(summary["speed_range"]))
+        for key, value in want.items():
+            got = float(result.designs["critical_speed"][key][0])
+            assert (np.isnan(got) and np.isnan(value)) or abs(got - value) < 1e-6, key
