@@ -35,6 +35,16 @@ def require_x64() -> None:
         raise TypeError(X64_HINT)
 
 
+def check_names(names, known, where: str, model: str) -> None:
+    """Raise ``TypeError`` naming every entry of ``names`` not in ``known`` (a model's symbols)."""
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise TypeError(
+            f"{where}: unknown parameter name(s) {', '.join(map(repr, unknown))}; "
+            f"the {model} parameters are {' '.join(known)}"
+        )
+
+
 def as_float64(x, name: str):
     """Return ``x`` as a float64 JAX array, refusing lower-precision floating input.
 

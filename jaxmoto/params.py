@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float64, is_traced
+from ._checks import as_float64, check_names, is_traced
 
 __all__ = [
     "PARAMETERS",
@@ -198,12 +198,7 @@ jax.tree_util.register_dataclass(Params, data_fields=list(PARAMETER_NAMES), meta
 
 
 def _check_names(names, where: str) -> None:
-    unknown = [n for n in names if n not in INFO]
-    if unknown:
-        raise TypeError(
-            f"{where}: unknown parameter name(s) {', '.join(map(repr, unknown))}; "
-            f"the Yeh & Chen parameters are {' '.join(PARAMETER_NAMES)}"
-        )
+    check_names(names, PARAMETER_NAMES, where, "Yeh & Chen")
 
 
 def weir_125cc(**overrides) -> Params:

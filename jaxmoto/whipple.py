@@ -48,7 +48,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float64, is_traced
+from ._checks import as_float64, check_names, is_traced
 from .hurwitz import poly_det
 from .model import solve_small
 from .params import ParamInfo, Validity
@@ -199,12 +199,7 @@ jax.tree_util.register_dataclass(WhippleParams, data_fields=list(PARAMETER_NAMES
 
 
 def _check_names(names, where: str) -> None:
-    unknown = [n for n in names if n not in INFO]
-    if unknown:
-        raise TypeError(
-            f"{where}: unknown parameter name(s) {', '.join(map(repr, unknown))}; "
-            f"the Whipple bicycle parameters are {' '.join(PARAMETER_NAMES)}"
-        )
+    check_names(names, PARAMETER_NAMES, where, "Whipple bicycle")
 
 
 def meijaard_2007(**overrides) -> WhippleParams:
