@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import jaxmoto
@@ -31,8 +31,8 @@ def away_from_poles(p, U, control):
 @given(fs=factors, U=st.floats(1.0, 45.0))
 def test_fixed_control_closed_forms_equal_the_numerical_steady_state(fs, U):
     p = design(fs)
-    if p is None or not away_from_poles(p, U, "fixed"):
-        return
+    # assume(), not an early return: hypothesis then fails the test if it finds too few usable examples.
+    assume(p is not None and away_from_poles(p, U, "fixed"))
     g = jaxmoto.steady_state(p, U, "fixed")
     t = {k: float(v) for k, v in jaxmoto.fixed_control_terms(p, U).items()}
     den = t["denominator"]
@@ -48,8 +48,8 @@ def test_fixed_control_closed_forms_equal_the_numerical_steady_state(fs, U):
 @given(fs=factors, U=st.floats(1.0, 45.0))
 def test_free_control_closed_forms_equal_the_numerical_steady_state(fs, U):
     p = design(fs)
-    if p is None or not away_from_poles(p, U, "free"):
-        return
+    # assume(), not an early return: hypothesis then fails the test if it finds too few usable examples.
+    assume(p is not None and away_from_poles(p, U, "free"))
     g = jaxmoto.steady_state(p, U, "free")
     t = {k: float(v) for k, v in jaxmoto.free_control_terms(p, U).items()}
     den = t["denominator"]
