@@ -78,13 +78,6 @@ def check_choice(value, name: str, choices: Iterable[str]) -> str:
     return value
 
 
-def reject_unknown(kwargs: dict, allowed: Iterable[str], where: str) -> None:
-    """Refuse keyword arguments that are not in ``allowed``, naming them."""
-    unknown = sorted(set(kwargs) - set(allowed))
-    if unknown:
-        raise TypeError(f"{where}: unknown keyword argument(s) {', '.join(unknown)}")
-
-
 def configure_jax(cache_dir: str | os.PathLike | None = None) -> None:
     """Set up JAX for a jaxmoto entry point (CLI, survey scripts, worker processes).
 

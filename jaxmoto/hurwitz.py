@@ -32,57 +32,13 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 __all__ = [
-    "charpoly",
     "charpoly_at_speed",
-    "hessenberg",
     "hurwitz_determinant",
     "poly_det",
     "rhp_counts",
     "routh_count",
     "sturm_positive_roots",
 ]
-
-
-def hessenberg(A):
-    """Upper Hessenberg matrix similar to ``A`` (Householder reflections; static size n <= ~10)."""
-    n = A.shape[-1]
-    H = A
-    for k in range(n - 2):
-        x = H[k + 1 :, k]
-        alpha = jnp.linalg.norm(x)
-        sign = jnp.where(x[0] >= 0, 1.0, -1.0)
-        v = x.at[0].add(sign * alpha)
-        vnorm2 = jnp.dot(v, v)
-        # A zero column needs no reflection (v = 0); avoid dividing by zero.
-        beta = jnp.where(vnorm2 > 0, 2.0 / jnp.where(vnorm2 > 0, vnorm2, 1.0), 0.0)
-        sub = H[k + 1 :, :]
-        H = H.at[k + 1 :, :].set(sub - beta * jnp.outer(v, v @ sub))
-        sub = H[:, k + 1 :]
-        H = H.at[:, k + 1 :].set(sub - beta * jnp.outer(sub @ v, v))
-    return H
-
-
-def charpoly(A):
-    """Coefficients ``c`` of ``det(s I - A) = c[0] s^n + c[1] s^(n-1) + ... + c[n]``, ``c[0] = 1``.
-
-    Highest degree first.  For a general matrix: Householder Hessenberg form, then La Budde's
-    recurrence ``p_k = (s - h_kk) p_(k-1) - sum_i h_ik (prod_(m=i+1..k) h_(m,m-1)) p_(i-1)``.
-    """
-    H = hessenberg(A)
-    n = H.shape[-1]
-    p = [jnp.zeros(n + 1, H.dtype).at[n].set(1.0)]
-    for k in range(1, n + 1):
-        prev = p[k - 1]
-        acc = jnp.roll(prev, -1) - H[k - 1, k - 1] * prev
-        prod = 1.0
-        for i in range(k - 1, 0, -1):
-            prod = prod * H[i, i - 1]
-            acc = acc - H[i - 1, k - 1] * prod * p[i - 1]
-        p.append(acc)
-    return p[n]
-
-
-# -- sparse bivariate polynomials: {(a, b): coefficient of lambda^a U^b} ------------------
 
 
 def _pmul(a: dict, b: dict) -> dict:

@@ -75,13 +75,6 @@ STATES = {
 }
 #: Input vector ordering of :func:`input_matrix` per control.
 INPUTS = {"fixed": ("delta", "theta"), "free": ("tau", "theta")}
-#: Units of the states and inputs, for labels and HDF5 attributes.
-UNITS = {
-    "v": "m/s", "r": "rad/s", "phi": "rad", "phi_dot": "rad/s", "delta": "rad",
-    "delta_dot": "rad/s", "theta": "rad", "tau": "N m",
-}  # fmt: skip
-#: Equation (row) order of :class:`EquationsOfMotion`: the paper's eqs (1), (3), (2), (4).
-EQUATIONS = ("lateral", "yaw", "roll", "steer")
 
 
 class EquationsOfMotion(NamedTuple):

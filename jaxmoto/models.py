@@ -14,8 +14,8 @@ Shipped: ``"yeh_chen_1990"`` (fixed and free control, :mod:`jaxmoto.model`) and
 Per design and control the kernel computes, on the survey's speed grid: the class of each point
 (:class:`jaxmoto.StabilityClass`, from Routh and Sturm counts of the characteristic polynomial),
 optionally the state matrices (whose eigenvalues the engine computes on the host with NumPy) and
-the steady-state gains; the stability boundaries (bracketed on a fine grid, bisected to far below
-1e-6 m/s), the stable speed intervals, and the model's named critical speeds.  An invalid
+the steady-state gains; the stability boundaries (bracketed on a fine grid, refined by regula
+falsi to far below 1e-6 m/s), the stable speed intervals, and the model's named critical speeds.  An invalid
 design is replaced by the base design inside the kernel (so LAPACK never sees NaN) and its
 outputs are masked: class ``-1``, NaN speeds, strategy ``-1``.
 """

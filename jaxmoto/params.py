@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float64, check_names, is_traced
+from ._checks import as_float64, check_names
 
 __all__ = [
     "PARAMETERS",
@@ -109,7 +109,6 @@ PARAMETERS: tuple[ParamInfo, ...] = (
 # fmt: on
 
 PARAMETER_NAMES: tuple[str, ...] = tuple(info.name for info in PARAMETERS)
-INFO: dict[str, ParamInfo] = {info.name: info for info in PARAMETERS}
 
 #: Weir & Zellner's 125 cc street motorcycle as printed in Yeh & Chen (1990), Table 1,
 #: with g = 9.81 m/s^2.  The table is rounded (H, Z1 and c1 are not exactly consistent with
@@ -344,7 +343,3 @@ def describe_invalid(p: Params, code: int, U=None) -> str:
         if not np.all(ok):
             offenders.append(f"{info.name} = {v} {info.unit} ({info.meaning}) {rule[info.constraint]}")
     return f"{code.name.lower().replace('_', ' ')}: " + "; ".join(offenders)
-
-
-def is_concrete(p: Params) -> bool:
-    return not any(is_traced(v) for v in p.to_dict().values())

@@ -19,8 +19,10 @@ reliable sign of oscillation).  A point exactly on a boundary is therefore ``STA
 Boundaries in speed are where the number of eigenvalues in the right half-plane, ``N(U)``,
 changes; a real eigenvalue crossing zero changes ``N`` by one (its parity flips with the sign of
 ``det A``), a complex pair crossing the imaginary axis by two.  A real pair turning complex is
-not a boundary.  Boundaries are bracketed on a speed grid and refined by bisection on the sign
-of the real parts (no tolerance), to well below 1e-6 m/s; two crossings closer together than the
+not a boundary.  Boundaries are bracketed on a speed grid where the Routh count of the
+characteristic polynomial changes and refined by regula falsi on det A (a real crossing) or the
+Hurwitz determinant Delta_(n-1) (a complex pair), with bisection on the count as the fallback
+(:func:`boundaries_from_poly`), to well below 1e-6 m/s; two crossings closer together than the
 grid spacing are not resolved.
 """
 
@@ -36,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import as_float64, check_choice
-from .hurwitz import charpoly, charpoly_at_speed, hurwitz_determinant, poly_det, routh_count
+from .hurwitz import charpoly_at_speed, hurwitz_determinant, poly_det, routh_count
 from .model import CONTROLS, STATES, _checked, _checked_speeds, poly_matrix_kernel, state_space_kernel
 from .params import Params, as_float64_params
 from .steady import curvature_coefficients_kernel
@@ -60,10 +62,8 @@ RE_RTOL = 1e-10
 IM_RTOL = 1e-8
 #: Default speed range (m/s) for critical speeds, boundaries and intervals.
 SPEED_RANGE = (0.5, 60.0)
-#: Default grid spacing (m/s) used to bracket boundaries before bisection.
+#: Default grid spacing (m/s) used to bracket boundaries before they are refined.
 GRID_STEP = 0.05
-#: Bisection steps: (grid step) / 2**N_BISECT is below float64 resolution of the speed.
-N_BISECT = 44
 #: Refinement steps of :func:`boundaries_from_poly`: the regula falsi converges to ~1e-13 m/s in
 #: ten (measured on 58,000 boundaries of 20,000 random designs); the count-bisection fallback,
 #: needed for about 0.05 % of them, reaches (cell) / 2**20, below 3e-7 m/s for 0.25 m/s cells.
@@ -158,57 +158,6 @@ def classify_kernel(p: Params, U, control: str):
     return class_from_counts(*counts_from_eigenvalues(eigenvalues_kernel(p, U, control)))
 
 
-def rhp_count_of_matrix(A):
-    """Number of eigenvalues of ``A`` with strictly positive real part (no tolerance).
-
-    Routh-Hurwitz on the characteristic polynomial (:mod:`jaxmoto.hurwitz`), not LAPACK: it is
-    used inside bisection loops, where the ``geev`` custom call can hang XLA's CPU runtime.
-    """
-    return routh_count(charpoly(A))
-
-
-def rhp_count_kernel(p: Params, U, control: str):
-    """Right-half-plane eigenvalue count of the state matrix (used to refine boundaries)."""
-    return rhp_count_of_matrix(state_space_kernel(p, U, control)[0])
-
-
-def boundaries_from_count(count, grid, *, n_grid=None, max_boundaries=MAX_BOUNDARIES, n_bisect=N_BISECT):
-    """Stability boundaries on a speed grid from a right-half-plane count, refined by bisection.
-
-    ``count(U)`` is any vmappable function giving the number of right-half-plane eigenvalues
-    at speed U (eigenvalue- or Routh-based, any model); ``n_grid`` optionally supplies its
-    values on ``grid`` when the caller has them already.  Returns ``(speed, kind, direction)``
-    arrays of length ``max_boundaries``: speed in m/s (NaN where unused),
-    :class:`BoundaryKind` codes and +1 (destabilising with increasing speed) / -1 / 0.
-    """
-    count = jax.vmap(count)
-    n = count(grid) if n_grid is None else n_grid
-    changed = n[1:] != n[:-1]
-    idx = jnp.nonzero(changed, size=max_boundaries, fill_value=-1)[0]
-    used = idx >= 0
-    safe = jnp.where(used, idx, 0)
-    lo, hi = grid[safe], grid[safe + 1]
-    n_lo = n[safe]
-
-    def step(_, bracket):
-        lo, hi = bracket
-        mid = 0.5 * (lo + hi)
-        same = count(mid) == n_lo
-        return jnp.where(same, mid, lo), jnp.where(same, hi, mid)
-
-    lo, hi = jax.lax.fori_loop(0, n_bisect, step, (lo, hi))
-    # The kind comes from the grid counts either side of the bracket, not from the final
-    # bisection bracket, whose ends are a few ulps from the root where the count is round-off.
-    # A real eigenvalue through the origin changes the count by one (det A changes sign);
-    # a complex pair through the imaginary axis changes it by two.
-    jump = n[safe + 1] - n[safe]
-    kind = jnp.where(jump % 2 != 0, BoundaryKind.DIVERGENCE, BoundaryKind.OSCILLATORY)
-    speed = jnp.where(used, 0.5 * (lo + hi), jnp.nan)
-    kind = jnp.where(used, kind, BoundaryKind.NONE).astype(jnp.int8)
-    direction = jnp.where(used, jnp.sign(jump), 0).astype(jnp.int8)
-    return speed, kind, direction
-
-
 def intervals_from_grid(grid, n_grid, speed, max_intervals):
     """Stable speed intervals ``(max_intervals, 2)`` (NaN-padded) from boundary speeds and the
     right-half-plane counts on the bracketing grid, without evaluating the model again.
@@ -246,8 +195,9 @@ def boundaries_from_poly(Q, grid, *, n_grid=None, max_boundaries=MAX_BOUNDARIES,
     coefficient (det A) for an odd change of the count -- a real eigenvalue through the origin --
     and the Hurwitz determinant Delta_(n-1) for an even one -- a complex pair through the
     imaginary axis.  If that function unexpectedly has no sign change across the cell, bisection
-    on the count is used instead.  Returns ``(speed, kind, direction)`` as
-    :func:`boundaries_from_count`.
+    on the count is used instead.  Returns ``(speed, kind, direction)`` arrays of length
+    ``max_boundaries``: speed in m/s (NaN where unused), :class:`BoundaryKind` codes and +1
+    (destabilising with increasing speed) / -1 / 0.
     """
     deg = Q.shape[0] - 1
 
@@ -308,7 +258,7 @@ def boundaries_kernel(p: Params, grid, control: str):
 
 
 def boundaries_to_list(speed, kind, direction) -> list[Boundary]:
-    """Convert :func:`boundaries_from_count` arrays of one design to :class:`Boundary` tuples."""
+    """Convert :func:`boundaries_from_poly` arrays of one design to :class:`Boundary` tuples."""
     out = []
     for s, k, d in zip(np.asarray(speed), np.asarray(kind), np.asarray(direction), strict=True):
         if np.isfinite(s):
@@ -492,7 +442,7 @@ def critical_speeds(p: Params, speed_range=SPEED_RANGE, *, step: float = GRID_ST
       control crosses zero (det A is proportional to 1 + P1 U^2);
     * ``"free_divergence"``: U_c', eq (20), ``sqrt(-1/P2)``, likewise for free control;
     * ``"free_oscillatory"``: U_c'', the lowest speed where a complex pair of free control
-      crosses the imaginary axis, found by bisection (to < 1e-9 m/s).
+      crosses the imaginary axis, refined by regula falsi on the Hurwitz determinant (to < 1e-6 m/s).
 
     Parameters
     ----------

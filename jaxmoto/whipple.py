@@ -61,7 +61,6 @@ from .stability import (
     class_from_counts,
     counts_from_eigenvalues,
     intervals_between,
-    rhp_count_of_matrix,
     sorted_eigenvalues,
     speed_grid,
 )
@@ -130,7 +129,6 @@ PARAMETERS: tuple[ParamInfo, ...] = (
 # fmt: on
 
 PARAMETER_NAMES: tuple[str, ...] = tuple(info.name for info in PARAMETERS)
-INFO: dict[str, ParamInfo] = {info.name: info for info in PARAMETERS}
 
 #: The benchmark bicycle, Meijaard et al. (2007), Table 1.
 MEIJAARD_2007: dict[str, float] = {
@@ -350,15 +348,10 @@ def classify_kernel(p: WhippleParams, v):
     return class_from_counts(*counts_from_eigenvalues(eigenvalues_kernel(p, v)))
 
 
-def rhp_count_kernel(p: WhippleParams, v):
-    """Number of eigenvalues with strictly positive real part (no tolerance; for bisection)."""
-    return rhp_count_of_matrix(state_space_kernel(p, v)[0])
-
-
 def boundaries_kernel(p: WhippleParams, grid):
     """Stability boundaries of one design on a speed grid: ``(speed, kind, direction)`` arrays.
 
-    See :func:`jaxmoto.stability.boundaries_from_count`.
+    See :func:`jaxmoto.stability.boundaries_from_poly`.
     """
     return boundaries_from_poly(poly_det(poly_matrix_kernel(p), 4, 4), grid)
 
@@ -585,8 +578,9 @@ def classify(p: WhippleParams, v) -> StabilityClass:
 def stability_boundaries(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = GRID_STEP) -> list[Boundary]:
     """Every stability boundary of one design within ``speed_range``.
 
-    Bracketed on a grid and refined by bisection on the count of right-half-plane
-    eigenvalues (:func:`jaxmoto.stability.boundaries_from_count`).
+    Bracketed on a grid where the Routh count of right-half-plane eigenvalues changes and
+    refined by regula falsi on det A or the Hurwitz determinant
+    (:func:`jaxmoto.stability.boundaries_from_poly`).
 
     Parameters
     ----------
@@ -641,7 +635,8 @@ def critical_speeds(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = 
       half-plane as speed increases (lowest destabilising ``"divergence"`` boundary);
       6.02426201538837 m/s for the benchmark.
 
-    Both are refined by bisection to well below 1e-8 m/s.
+    Both are refined by regula falsi (:func:`jaxmoto.stability.boundaries_from_poly`) to well
+    below 1e-8 m/s.
 
     Parameters
     ----------

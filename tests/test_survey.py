@@ -74,7 +74,7 @@ def test_every_point_matches_the_single_point_api(grid_result):
         crit = jaxmoto.critical_speeds(p, (lo, hi))
         for name, v in crit.items():
             got = r.designs["critical_speed"][name][i]
-            # The survey brackets on its 3 m/s grid, the API on 0.05 m/s; both bisect to ~1e-12.
+            # The survey brackets on its 3 m/s grid, the API on 0.05 m/s; both refine to ~1e-12.
             assert (math.isnan(v) and math.isnan(got)) or got == pytest.approx(v, abs=1e-9), name
         for c in ("fixed", "free"):
             want = jaxmoto.stable_intervals(p, c, (lo, hi))

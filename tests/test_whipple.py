@@ -15,7 +15,7 @@ Tolerances
   so LAPACK's error is ~ eps ||A|| ~ 1e-13 1/s; with the 5e-15 rounding of the table,
   ``atol = 1e-11`` 1/s.
 * Critical speeds: 1e-8 m/s (absolute), as specified for the survey engine's outside check;
-  the bisection resolves them to ~1e-14 m/s and the published values carry 14 decimals.
+  the regula falsi resolves them to ~1e-14 m/s and the published values carry 14 decimals.
 """
 
 from __future__ import annotations
@@ -159,9 +159,7 @@ def test_vmap_over_speeds_equals_single_point_calls(bench):
 def test_boundaries_kernel_vmapped_over_designs_matches_critical_speeds(bench):
     designs = batch(W.meijaard_2007(c=np.array([0.08, 0.06])), 2)
     grid = jnp.asarray(np.linspace(0.5, 10.0, 191))
-    # Jitted, as the survey engine runs it.  (Unjitted, the kind and direction come out wrong:
-    # boundaries_from_count recounts at the bisection's final bracket, a few ulp from the
-    # root, where the count is round-off and differs between eager and compiled code.)
+    # Jitted, as the survey engine runs it.
     speed, _, direction = jax.jit(jax.vmap(W.boundaries_kernel, in_axes=(0, None)))(designs, grid)
     assert speed.shape == (2, 8)
     for i, c in enumerate((0.08, 0.06)):
