@@ -28,6 +28,7 @@ numerically from the model matrices instead; the tests check one against the oth
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax
@@ -36,7 +37,7 @@ import numpy as np
 
 from ._checks import as_float64
 from .model import INPUTS, _checked, _checked_speeds, eom_kernel, solve_small
-from .params import Params, as_float64_params
+from .params import Params
 
 __all__ = [
     "CurvatureCoefficients",
@@ -371,9 +372,13 @@ def handling_diagram(p: Params, control: str, *, speeds=(5.0, 10.0, 20.0, 30.0, 
     cc = _curv_jit(p)
     P = float(cc.P1 if control == "fixed" else cc.P2)
     ay = np.linspace(0.0, float(max_lateral_acceleration), int(n))
-    crit = critical_speeds(p, (0.1, 1000.0))
-    names = ("fixed",) if control == "fixed" else ("fixed", "free_divergence", "free_oscillatory")
-    crit = {k: crit[k] for k in names}
+    speed_range = (0.1, 1000.0)
+    if control == "fixed":
+        # Only U_c, a closed form (eq (10)): searching free control for U_c'' would cost seconds.
+        Uc = math.sqrt(-1.0 / P) if P < 0 else math.nan
+        crit = {"fixed": Uc if speed_range[0] <= Uc <= speed_range[1] else math.nan}
+    else:
+        crit = critical_speeds(p, speed_range)
     return HandlingDiagram(
         control=control,
         lateral_acceleration=ay,
@@ -404,10 +409,8 @@ def semi_direct_steering(p: Params, U) -> dict:
         each speed; ``"right_turn_theta_sign"``: +1 where a positive (clockwise) twist turns
         right, -1 where a right turn needs a counter-clockwise twist (the paper: below U_c').
     """
-    p = as_float64_params(p)
     U = as_float64(U, "U")
-    _checked(p, jnp.min(U), "free")
-    gains = jax.vmap(lambda u: _steady_jit(p, u, control="free")["theta"])(jnp.atleast_1d(U))
-    gains = {k: v.reshape(jnp.shape(U)) for k, v in gains.items()}
+    p, speeds, _ = _checked_speeds(p, U.reshape(-1), "free")
+    gains = {k: v.reshape(U.shape) for k, v in _sweep_jit(p, speeds, control="free")["theta"].items()}
     gains["right_turn_theta_sign"] = jnp.sign(gains["curvature"]).astype(jnp.int8)
     return gains
