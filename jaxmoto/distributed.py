@@ -21,6 +21,8 @@ memory stays bounded whatever the survey size.
 
 from __future__ import annotations
 
+import hashlib
+
 __all__ = ["JaxWorker", "dask_chunks", "dask_setup"]
 
 
@@ -107,12 +109,15 @@ def dask_chunks(spec, pending, *, workers: int = 1, scheduler: str | None = None
         client.register_plugin(JaxWorker())
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
         spec_json = spec.to_json()
+        # Task keys name the whole definition, not just the survey's name: on a shared scheduler a
+        # different survey of the same name must never be handed this one's results.
+        tag = hashlib.sha1(spec_json.encode()).hexdigest()[:16]
         todo = list(pending)
         in_flight = as_completed()
         keys = {}
 
         def submit(k):
-            fut = client.submit(worker_compute, spec_json, k, key=f"jaxmoto-{spec.name}-chunk-{k}", pure=False)
+            fut = client.submit(worker_compute, spec_json, k, key=f"jaxmoto-{spec.name}-{tag}-chunk-{k}", pure=False)
             keys[fut.key] = k
             in_flight.add(fut)
 
