@@ -16,10 +16,10 @@ names)::
                                                           free_oscillatory; Whipple: weave, capsize
     /designs/strategy_case             (D,)      int8     Yeh & Chen only; jaxmoto.StrategyCase
     /designs/stable_intervals/<ctrl>   (D, 4, 2) float64  m/s, [low, high] rows, NaN-padded
-    /designs/boundaries/<ctrl>/speed   (D, 6)    float64  m/s, NaN-padded, increasing
-    /designs/boundaries/<ctrl>/kind    (D, 6)    int8     1 divergence, 2 oscillatory, 0 none
-    /designs/boundaries/<ctrl>/direction (D, 6)  int8     +1 destabilising with speed, -1, 0
-    /designs/boundaries/<ctrl>/count   (D,)      int16    boundaries seen on the grid (> 6: truncated)
+    /designs/boundaries/<ctrl>/speed   (D, 4)    float64  m/s, NaN-padded, increasing
+    /designs/boundaries/<ctrl>/kind    (D, 4)    int8     1 divergence, 2 oscillatory, 0 none
+    /designs/boundaries/<ctrl>/direction (D, 4)  int8     +1 destabilising with speed, -1, 0
+    /designs/boundaries/<ctrl>/count   (D,)      int16    boundaries seen on the grid (> 4: truncated)
     /points/speed                      (S,)      float64  m/s
     /points/class/<ctrl>               (D, S)    int8     0 stable, 1 divergent, 2 oscillatory,
                                                           3 both, -1 invalid point
@@ -148,6 +148,7 @@ def _set_meta(ds, d: DatasetSpec):
 def writer_lock(path: Path):
     """Exclusive lock on ``<path>.lock`` for the lifetime of a writer; clear error if taken."""
     lock_path = Path(str(path) + ".lock")
+    lock_path.parent.mkdir(parents=True, exist_ok=True)  # the lock is taken before the file exists
     fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:

@@ -655,8 +655,8 @@ def run_survey(
                                    else (spec.n_designs - k * spec.chunk) * spec.speeds.count)  # fmt: skip
                     if on_chunk is not None:
                         on_chunk(k)
-                    if stop.is_set():
-                        break
+                    # No break on Ctrl-C: the executors stop submitting and hand over the chunks
+                    # already in flight, which are written rather than thrown away.
                 if bar is not None:
                     bar.close()
                 if writer.done.all():

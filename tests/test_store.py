@@ -100,6 +100,22 @@ def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
         assert np.all(f["chunks/complete"][()] == 1)
 
 
+def test_per_design_shapes_in_the_store_docstring_match_the_file(reference):
+    # The documented layout is what other people's code is written against; keep it true.
+    import re
+
+    import jaxmoto.store
+
+    path, _ = reference
+    rows = re.findall(r"^\s+(/designs/\S+)\s+\(D,([ \d,]*)\)", jaxmoto.store.__doc__, flags=re.M)
+    assert len(rows) >= 8
+    with h5py.File(path, "r") as f:
+        for name, dims in rows:
+            name = name.replace("<ctrl>", "free").replace("<parameter>", "t").replace("<name>", "fixed")
+            want = tuple(int(d) for d in dims.split(",") if d.strip())
+            assert f[name].shape[1:] == want, name
+
+
 def test_open_survey_returns_arrays_and_an_xarray_dataset(reference):
     path, raw = reference
     r = open_survey(path)
@@ -218,3 +234,24 @@ def test_ctrl_c_stops_after_the_current_chunk_and_resume_completes(reference, tm
         assert 2 <= f["chunks/complete"][()].sum() < 10
     run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)
     assert_same(read_all(path), raw)
+
+
+def test_ctrl_c_in_a_pool_run_writes_every_chunk_already_in_flight(reference, tmp_path):
+    _, raw = reference
+    path = tmp_path / "pool.h5"
+
+    def interrupt(k):
+        os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C does; run_survey's handler sets its stop flag
+
+    # 2 workers keep 2 x 2 chunks in flight; after the interrupt none is submitted, all 4 are written.
+    run_survey(SurveySpec.from_dict(SPEC), path, workers=2, progress=False, on_chunk=interrupt)
+    with h5py.File(path, "r") as f:
+        assert f["chunks/complete"][()].sum() == 4
+    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)
+    assert_same(read_all(path), raw)
+
+
+def test_a_survey_into_a_folder_that_does_not_exist_yet_creates_it(tmp_path):
+    path = tmp_path / "results" / "new" / "survey.h5"  # as the CLI's default results/<name>/<name>.h5
+    run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
+    assert open_survey(path).complete.all()
