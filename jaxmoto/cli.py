@@ -90,9 +90,11 @@ def _survey(args) -> int:
             raise ValueError("--rerun takes save, spawn, or connect ADDR")
         stream = SurveyStream(mode, rest[0] if rest else None)
     workers = max(1, args.workers)
+    if args.chunk:
+        spec = spec.replace(chunk=int(args.chunk))  # so the chunk count printed below is right
     print(
         f"survey {spec.name}: {spec.n_designs} designs x {spec.speeds.count} speeds = {spec.n_points:,} points, "
-        f"{spec.n_chunks} chunks of {args.chunk or spec.chunk} -> {out}",
+        f"{spec.n_chunks} chunks of {spec.chunk} -> {out}",
         file=sys.stderr,
     )
     run_survey(spec, out, resume=args.resume, overwrite=args.overwrite, chunk=args.chunk, workers=workers,
@@ -101,13 +103,16 @@ def _survey(args) -> int:
     return 0
 
 
-def summarise(path) -> dict:
-    """Sizes, class fractions and critical-speed ranges of a survey file (``inspect``)."""
+def summarise(path, result=None) -> dict:
+    """Sizes, class fractions and critical-speed ranges of a survey file (``inspect``).
+
+    ``result``: the file's :class:`jaxmoto.store.SurveyResult` if the caller has read it already.
+    """
     import numpy as np
 
-    from .store import open_survey
+    from .store import CLASS_CODES, STRATEGY_CODES, open_survey
 
-    r = open_survey(path)
+    r = open_survey(path) if result is None else result
     a = r.attrs
     valid = r.designs["valid"]
     out = {
@@ -125,9 +130,8 @@ def summarise(path) -> dict:
         "class_fractions": {},
         "critical_speeds": {},
     }
-    names = {-2: "not computed", -1: "invalid", 0: "stable", 1: "divergent", 2: "oscillatory", 3: "both"}
     for c, cls in r.points["class"].items():
-        counts = {names[int(k)]: int(n) for k, n in zip(*np.unique(cls, return_counts=True), strict=True)}
+        counts = {CLASS_CODES[int(k)]: int(n) for k, n in zip(*np.unique(cls, return_counts=True), strict=True)}
         out["class_fractions"][c] = {k: round(n / cls.size, 6) for k, n in counts.items()}
     for name, v in r.designs.get("critical_speed", {}).items():
         fin = v[np.isfinite(v)]
@@ -136,17 +140,9 @@ def summarise(path) -> dict:
             **({"min": float(fin.min()), "median": float(np.median(fin)), "max": float(fin.max())} if fin.size else {}),
         }
     if "strategy_case" in r.designs:
-        codes = json.loads(_attr_codes(path, "designs/strategy_case"))
         u, n = np.unique(r.designs["strategy_case"], return_counts=True)
-        out["strategy_cases"] = {codes[str(int(k))]: int(c) for k, c in zip(u, n, strict=True)}
+        out["strategy_cases"] = {STRATEGY_CODES[int(k)]: int(c) for k, c in zip(u, n, strict=True)}
     return out
-
-
-def _attr_codes(path, name) -> str:
-    import h5py
-
-    with h5py.File(path, "r") as f:
-        return f[name].attrs["codes"]
 
 
 def _inspect(args) -> int:

@@ -87,7 +87,6 @@ class DatasetSpec:
     units: str
     meaning: str
     codes: dict | None = None
-    per_design: bool = True  #: first axis is the design index (written chunk by chunk)
 
 
 def layout(spec, model: SurveyModel) -> list[DatasetSpec]:

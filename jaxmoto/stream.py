@@ -620,17 +620,14 @@ def design_eigenvalues(model: str, values: dict, speeds, control: str, *, base: 
     numpy.ndarray
         ``(len(speeds), n_states)`` complex128, each row sorted by decreasing real part.
     """
-    from . import whipple
+    import jax
+
     from .models import get_model
-    from .stability import eigenvalue_sweep, sorted_eigenvalues
+    from .survey import host_eigenvalues
 
     info = get_model(model)
     p = info.base_sets[base or info.default_base](**values)
-    speeds = np.asarray(speeds, dtype=np.float64)
-    if info.name == "yeh_chen_1990":
-        return np.asarray(eigenvalue_sweep(p, speeds, control))
-    if info.name == "whipple_meijaard_2007":
-        return np.stack([np.asarray(whipple.eigenvalues(p, v)) for v in speeds])
-    import jax  # a model added later: the survey kernel's own formula
-
-    return np.asarray(jax.vmap(lambda U: sorted_eigenvalues(info.state_space(p, U, control)[0]))(speeds))
+    speeds = jax.numpy.asarray(np.asarray(speeds, dtype=np.float64))
+    # The survey's own route for any model: its state matrices, then NumPy's eigvals on the host.
+    A = jax.vmap(lambda U: info.state_space(p, U, control)[0])(speeds)
+    return host_eigenvalues(np.asarray(A))

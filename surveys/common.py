@@ -65,7 +65,7 @@ def run_script(make_spec, figures, argv=None, description=""):
         path = out_dir / f"{name}.png"
         fig.savefig(path, dpi=110)
         written.append(path.name)
-    summary = summarise(h5)
+    summary = summarise(h5, result)
     summary["wall_seconds"] = round(wall, 2)
     summary["figures"] = written
     summary["rrd"] = str(h5.with_suffix(".rrd")) if stream is not None else None
