@@ -20,6 +20,22 @@ def test_main_job_writes_figures_3_to_15_and_prints_the_table(tmp_path):
     keys = ("U_c (fixed", "U_c' (free", "U_c'' (free", "stable range", "r2/r1", "ratio zero", "strategy case")
     for key in keys:
         assert key in out.stdout
+    # What it reports is what the library computes for Table 1 (the paper's numbers themselves
+    # are pinned, with their tolerances, in test_paper.py).
+    import json
+
+    import jaxmoto
+
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    P = jaxmoto.weir_125cc()
+    crit = jaxmoto.critical_speeds(P)
+    assert summary["U_c (fixed, eq 10) [m/s]"] == pytest.approx(crit["fixed"], rel=1e-12)
+    assert summary["U_c' (free divergence, eq 20) [m/s]"] == pytest.approx(crit["free_divergence"], rel=1e-12)
+    assert summary["U_c'' (free oscillatory) [m/s]"] == pytest.approx(crit["free_oscillatory"], abs=1e-9)
+    free_range = summary["free-control stable range [m/s]"]
+    np.testing.assert_allclose(free_range, jaxmoto.stable_intervals(P, "free"), atol=1e-9)
+    assert summary["roll-response ratio zero at [m/s]"] == pytest.approx(jaxmoto.roll_ratio_zero_speed(P), rel=1e-12)
+    assert summary["strategy case (section 4.5)"] == jaxmoto.strategy_case(P) == "A"
 
 
 # The survey scripts (a)-(d) at their --quick size: each must run end to end and its result must

@@ -26,6 +26,17 @@ def test_weir_125cc_reproduces_table_1_as_printed():
     # Values transcribed from Table 1 of the paper (../shared/MODEL.md), g added.
     assert (p.m1, p.m2, p.Z1, p.eps, p.Ixz, p.c1, p.H) == (21.9, 160.5, -582.7, 0.4745, -6.92, 0.0213, 0.68)
     assert p.to_dict() == WEIR_125CC
+    # Every value, typed in again from MODEL.md's Table 1 (not read from the library), so a
+    # mistyped entry in jaxmoto.params fails here; no other test would notice it, since the
+    # symbolic derivation and the paper checks start from the library's own values.
+    table_1 = {
+        "a": 0.908, "b": 0.311, "B": 0.0, "Ca1": 11031, "Ca2": 12410, "Cg1": 636, "Cg2": 1036,
+        "c1": 0.0213, "H": 0.68, "hb": 0.748, "h1": 0.567, "h2": 0.695, "Ix": 19.8, "Iz": 15.36,
+        "Ixz": -6.92, "Ixx1": 2.22, "Izz1": 0.4067, "iyy1": 0.31, "iyy2": 0.38, "iyy3": 0.0054,
+        "j": 0.181, "k": 0.732, "m1": 21.9, "m2": 160.5, "Rf": 0.3078, "Rr": 0.3018, "t": 0.0793,
+        "Z1": -582.7, "xi": 9.9, "eps": 0.4745, "g": 9.81,
+    }  # fmt: skip
+    assert p.to_dict() == table_1
 
 
 def test_unknown_parameter_name_is_an_error_naming_it():
@@ -62,6 +73,7 @@ def test_consistent_recomputes_h_j_z1_from_masses_and_geometry():
     # MODEL.md: (m1 h1 + m2 h2)/M = 0.6797 m; statics give Z1 = -585.5 N; j = hb - h1.
     # MODEL.md's figures are hand-rounded to the last digit shown: allow 1.5 units of it.
     assert p.H == pytest.approx(0.6797, abs=1.5e-4)
+    assert p.H == pytest.approx((21.9 * 0.567 + 160.5 * 0.695) / (21.9 + 160.5), rel=1e-14)  # the definition
     assert p.Z1 == pytest.approx(-585.5, abs=0.05)
     assert p.j == pytest.approx(0.748 - 0.567, abs=1e-15)
     assert p.c1 == 0.0213  # unchanged unless asked for

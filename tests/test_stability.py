@@ -2,12 +2,15 @@
 
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 import jaxmoto
 from jaxmoto import StabilityClass as S
+from jaxmoto.model import state_space_kernel
 
 P = jaxmoto.weir_125cc()
 # A design found by random search whose free-control critical speed lies just above the
@@ -31,6 +34,29 @@ def random_designs(n, seed, base=P):
 
 def det_A(p, U, control):
     return float(np.linalg.det(np.asarray(jaxmoto.state_matrix(p, U, control))))
+
+
+# The state matrix kernel without the public API's per-call checks, for root finding on many designs.
+_state_matrices = jax.jit(jax.vmap(lambda p, U, c: state_space_kernel(p, U, c)[0], in_axes=(None, 0, None)),
+                          static_argnums=2)  # fmt: skip
+
+
+def lowest_real_crossing(p, control, hi):
+    """Lowest speed in [0.5, hi] where det A (LAPACK LU) changes sign, by brentq; NaN if none.
+
+    Independent of jaxmoto's closed forms and of its polynomial route: a real eigenvalue crosses
+    zero exactly where det A does."""
+
+    def det(U):
+        return float(np.linalg.det(np.asarray(_state_matrices(p, jnp.array([U]), control))[0]))
+
+    grid = np.geomspace(0.5, hi, 400)
+    d = np.linalg.det(np.asarray(_state_matrices(p, jnp.asarray(grid), control)))
+    change = np.nonzero(np.sign(d[1:]) != np.sign(d[:-1]))[0]
+    if change.size == 0:
+        return math.nan
+    i = change[0]
+    return brentq(det, grid[i], grid[i + 1], xtol=1e-13)
 
 
 def test_classes_follow_the_signs_of_real_and_complex_eigenvalues():
@@ -66,7 +92,8 @@ def test_closed_form_critical_speeds_equal_the_numerical_zero_crossings():
                 assert np.all(np.sign(d) == np.sign(d[0])), key
                 continue
             root = brentq(lambda U, c=control, q=p: det_A(q, U, c), u * 0.99, u * 1.01, xtol=1e-12)
-            assert u == pytest.approx(root, abs=1e-6)
+            # Both are exact up to round-off (observed <= 2e-13 m/s); 1e-9 m/s leaves room.
+            assert u == pytest.approx(root, abs=1e-9)
 
 
 def test_oscillatory_critical_speed_is_where_the_complex_pair_crosses():
@@ -121,8 +148,9 @@ def test_strategy_case_agrees_with_the_order_of_the_numerical_crossings():
     seen = set()
     for p in random_designs(20, seed=11) + random_designs(20, seed=12, base=CASE_C):
         case = jaxmoto.strategy_case(p)
-        crit = jaxmoto.critical_speeds(p, (0.5, 500.0))
-        Uc, Ucp = crit["fixed"], crit["free_divergence"]
+        # The crossings found numerically (not critical_speeds, which uses the same closed
+        # forms as strategy_case).
+        Uc, Ucp = lowest_real_crossing(p, "fixed", 500.0), lowest_real_crossing(p, "free", 500.0)
         if case == "A":
             assert Ucp < Uc
         elif case == "C":

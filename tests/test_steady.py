@@ -120,3 +120,7 @@ def test_gain_is_infinite_exactly_at_the_critical_speed_only_in_the_closed_form(
     den = float(jaxmoto.fixed_control_terms(P, Uc)["denominator"])
     assert abs(den) < 1e-12
     assert math.isfinite(float(jaxmoto.fixed_control_terms(P, 10.0)["denominator"]))
+    # The numerical solve sees the pole too: either side of U_c the curvature gain is huge and
+    # changes sign (1 + P1 U^2 passes through zero), unlike at 10 m/s (0.88 1/m per rad).
+    below, above = (float(jaxmoto.steady_state(P, Uc * f, "fixed")["delta"]["curvature"]) for f in (1 - 1e-7, 1 + 1e-7))
+    assert min(abs(below), abs(above)) > 1e5 and below * above < 0

@@ -162,6 +162,7 @@ def test_progress_counts_points_and_chunks_on_the_chunk_timeline(grid_run):
     points = [r["Scalars:scalars"][0] for r in _rows(rrd, "/survey/progress/points_done")]
     assert points == [k * spec.chunk * spec.speeds.count for k in range(1, spec.n_chunks + 1)]
     rows = _rows(rrd, "/survey/progress/points_per_second")
+    assert len(rows) == spec.n_chunks  # one throughput sample per chunk (all() of nothing is True)
     assert all(r["Scalars:scalars"][0] > 0 and r["wall_time"] is not None for r in rows)
 
 

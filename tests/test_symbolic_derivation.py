@@ -42,7 +42,9 @@ error -- a missing term, a wrong sign, a misplaced length -- changes a coefficie
 1e-10 separates the two by many orders of magnitude.  Entries that are exactly zero on
 either side (e.g. the lateral-row roll-rate coefficient, which the symbolic evaluation gives
 as ~1e-14 N s of cancelled round-off) are compared with an absolute tolerance of 1e-10 times
-the largest magnitude in that matrix row.  The state and input matrices involve a solve with
+the largest magnitude in that matrix row; every entry also gets a floor of 1e-12 times that
+row scale, so a true zero that both sides give as different round-off (~1e-14 of the row)
+passes, while a missing term (>= 1e-6 of the row) still fails.  The state and input matrices involve a solve with
 the 4x4 mass matrix (condition number ~1e3), which still leaves round-off far below 1e-10.
 """
 
@@ -114,14 +116,15 @@ RANDOM_CASES = [(f"seed{seed}", U) for seed in SEEDS for U in SPEEDS]
 # ----------------------------------------------------------------------------- helpers
 
 
-def assert_coefficients_match(actual, expected, what: str, rows=None, cols=None):
-    """Entry-wise rtol 1e-10; exactly-zero entries get atol 1e-10 * max |row|."""
+def assert_coefficients_match(actual, expected, what: str, rows=None, cols=None, sides=("jaxmoto", "Kane")):
+    """Entry-wise rtol 1e-10; exactly-zero entries get atol 1e-10 * max |row|, every entry a
+    floor of 1e-12 * max |row| (round-off of a true zero); ``sides`` name the two in messages."""
     actual = np.asarray(actual, dtype=np.float64)
     expected = np.asarray(expected, dtype=np.float64)
     assert actual.shape == expected.shape, (what, actual.shape, expected.shape)
     row_scale = np.maximum(np.abs(actual), np.abs(expected)).max(axis=1, keepdims=True)
     exact_zero = (actual == 0.0) | (expected == 0.0)
-    tol = np.where(exact_zero, RTOL * row_scale, RTOL * np.abs(expected))
+    tol = np.where(exact_zero, RTOL * row_scale, np.maximum(RTOL * np.abs(expected), 1e-12 * row_scale))
     err = np.abs(actual - expected)
     bad = np.argwhere(err > tol)
     if bad.size:
@@ -131,9 +134,10 @@ def assert_coefficients_match(actual, expected, what: str, rows=None, cols=None)
             cj = cols[j] if cols else j
             rel = err[i, j] / max(abs(expected[i, j]), 1e-300)
             lines.append(
-                f"  {what}[{ri}, {cj}]: jaxmoto {actual[i, j]!r}, Kane {expected[i, j]!r}, rel. difference {rel:.3e}"
+                f"  {what}[{ri}, {cj}]: {sides[0]} {actual[i, j]!r}, {sides[1]} {expected[i, j]!r}, "
+                f"rel. difference {rel:.3e}"
             )
-        pytest.fail(f"{what}: {len(bad)} coefficient(s) differ from the Kane derivation\n" + "\n".join(lines))
+        pytest.fail(f"{what}: {len(bad)} coefficient(s) differ ({sides[0]} vs {sides[1]})\n" + "\n".join(lines))
 
 
 def kane_free(kane_numeric, p, U):
@@ -193,13 +197,13 @@ def test_kane_linear_equations_do_not_depend_on_the_heading(kane_numeric):
     ref = kane_numeric(values, 12.0, psi=0.0)
     turned = kane_numeric(values, 12.0, psi=2.1, Iy2=37.0, Iyy1=-5.0)
     for name in ("M", "C", "K", "F"):
-        assert_coefficients_match(turned[name], ref[name], f"{name}(psi=2.1)")
+        assert_coefficients_match(turned[name], ref[name], f"{name}(psi=2.1)", sides=("Kane psi=2.1", "Kane psi=0"))
 
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_kane_mass_matrix_is_symmetric_positive_definite(kane_numeric, seed):
     M = kane_numeric(as_floats(consistent_params(random_design(seed))), 10.0)["M"]
-    assert_coefficients_match(M, M.T, "M - M^T")
+    assert_coefficients_match(M, M.T, "M - M^T", sides=("Kane M", "Kane M^T"))
     assert np.all(np.linalg.eigvalsh(M) > 0)
 
 
