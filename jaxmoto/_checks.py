@@ -35,6 +35,16 @@ def require_x64() -> None:
         raise TypeError(X64_HINT)
 
 
+def require_one_design(leaves: dict) -> None:
+    """Raise ``ValueError`` if any parameter leaf is an array: the single-point API takes one
+    design (a batch would otherwise fail deep in a kernel with a shape error)."""
+    shaped = [f"{k} {jnp.shape(x)}" for k, x in leaves.items() if jnp.ndim(x) != 0]
+    if shaped:
+        raise ValueError(
+            "one design expected (scalar parameters; use jax.vmap for batches), got shapes " + ", ".join(shaped)
+        )
+
+
 def check_names(names, known, where: str, model: str) -> None:
     """Raise ``TypeError`` naming every entry of ``names`` not in ``known`` (a model's symbols)."""
     unknown = [n for n in names if n not in known]

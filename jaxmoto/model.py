@@ -49,7 +49,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._checks import as_float64, check_choice, is_traced
+from ._checks import as_float64, check_choice, is_traced, require_one_design
 from .params import Params, Validity, as_float64_params, describe_invalid, parameter_validity
 
 __all__ = [
@@ -184,12 +184,6 @@ def free_speed_terms(p: Params, xp=jnp) -> SpeedTerms:
     return SpeedTerms(mass, tyre, damper, per_speed, stiff, forcing)
 
 
-def _free_eom(p: Params, U) -> EquationsOfMotion:
-    """Free-control coefficients for one design and speed (pure jnp, vmap-able)."""
-    t = free_speed_terms(p)
-    return EquationsOfMotion(t.M, t.Cm1 / U + t.C0 + t.C1 * U, t.K, t.F)
-
-
 def speed_terms_kernel(p: Params, control: str) -> SpeedTerms:
     """:class:`SpeedTerms` of one control (fixed: the first three equations, delta an input)."""
     t = free_speed_terms(p)
@@ -225,13 +219,6 @@ def poly_matrix_kernel(p: Params, control: str):
                             (0, 1): t.K[i, q]})  # fmt: skip
         E.append(row)
     return E
-
-
-def _fixed_eom(p: Params, U) -> EquationsOfMotion:
-    """Fixed control: eqs (1)-(3) with delta moved to the input side (inputs delta, theta)."""
-    e = _free_eom(p, U)
-    forcing = jnp.stack([-e.K[:3, 1], e.F[:3, 1]], axis=1)
-    return EquationsOfMotion(e.M[:3, :3], e.C[:3, :3], e.K[:3, :1], forcing)
 
 
 def det_small(A):
@@ -289,8 +276,9 @@ def _first_order(e: EquationsOfMotion):
 
 
 def eom_kernel(p: Params, U, control: str) -> EquationsOfMotion:
-    """Unchecked second-order coefficients (for use inside jit/vmap)."""
-    return _fixed_eom(p, U) if control == "fixed" else _free_eom(p, U)
+    """Unchecked second-order coefficients (for use inside jit/vmap): C = Cm1/U + C0 + C1 U."""
+    t = speed_terms_kernel(p, control)
+    return EquationsOfMotion(t.M, t.Cm1 / U + t.C0 + t.C1 * U, t.K, t.F)
 
 
 def state_space_kernel(p: Params, U, control: str):
@@ -300,7 +288,7 @@ def state_space_kernel(p: Params, U, control: str):
 
 def mass_matrix_kernel(p: Params):
     """The free-control mass matrix of eqs (1)-(4) (speed independent)."""
-    return _free_eom(p, 1.0).M
+    return free_speed_terms(p).M
 
 
 def validity_kernel(p: Params, U=None):
@@ -313,11 +301,14 @@ def validity_kernel(p: Params, U=None):
     for k in range(1, 5):
         minors_ok = minors_ok & (det_small(Mm[..., :k, :k]) > 0)
     code = jnp.where((code == 0) & ~minors_ok, jnp.int8(Validity.INERTIA_NOT_POSITIVE_DEFINITE), code)
-    if U is not None:
-        code = jnp.broadcast_to(code, jnp.broadcast_shapes(code.shape, jnp.shape(U)))
-        code = jnp.where((code == 0) & ~jnp.isfinite(U), jnp.int8(Validity.NONFINITE), code)
-        code = jnp.where((code == 0) & ~(U > 0), jnp.int8(Validity.NONPOSITIVE_SPEED), code)
-    return code
+    return code if U is None else _speed_codes(code, U)
+
+
+def _speed_codes(code, U):
+    """Add the speed's reason codes (non-finite, U <= 0) to valid entries of ``code``."""
+    code = jnp.broadcast_to(code, jnp.broadcast_shapes(code.shape, jnp.shape(U)))
+    code = jnp.where((code == 0) & ~jnp.isfinite(U), jnp.int8(Validity.NONFINITE), code)
+    return jnp.where((code == 0) & ~(U > 0), jnp.int8(Validity.NONPOSITIVE_SPEED), code)
 
 
 _validity_batch = jax.jit(jax.vmap(validity_kernel))
@@ -343,11 +334,7 @@ def validity(p: Params, U=None):
     shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in p.to_dict().values()))
     flat = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, shape).reshape(-1), p)
     codes = _validity_batch(flat).reshape(shape)
-    if U is not None:
-        codes = jnp.broadcast_to(codes, jnp.broadcast_shapes(codes.shape, jnp.shape(U)))
-        codes = jnp.where((codes == 0) & ~jnp.isfinite(U), jnp.int8(Validity.NONFINITE), codes)
-        codes = jnp.where((codes == 0) & ~(U > 0), jnp.int8(Validity.NONPOSITIVE_SPEED), codes)
-    return codes
+    return codes if U is None else _speed_codes(codes, U)
 
 
 def check_valid(p: Params, U=None) -> None:
@@ -372,9 +359,13 @@ def check_valid(p: Params, U=None) -> None:
 
 
 def _checked(p, U, control):
+    """Input checks of the single-point API: control name, float64, one design, physical values."""
     control = check_choice(control, "control", CONTROLS)
     p = as_float64_params(p)
     U = as_float64(U, "U")
+    leaves = p.to_dict()
+    if not any(is_traced(x) for x in leaves.values()):
+        require_one_design(leaves)
     check_valid(p, U)
     return p, U, control
 

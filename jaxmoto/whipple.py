@@ -48,7 +48,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float64, check_names, is_traced
+from ._checks import as_float64, check_names, is_traced, require_one_design
 from .hurwitz import poly_det
 from .model import solve_small
 from .params import ParamInfo, Validity
@@ -470,11 +470,7 @@ def _checked(p: WhippleParams, v=None):
     v = None if v is None else as_float64(v, "v")
     leaves = p.to_dict()
     if not any(is_traced(x) for x in leaves.values()):
-        shaped = [f"{k} {jnp.shape(x)}" for k, x in leaves.items() if jnp.ndim(x) != 0]
-        if shaped:
-            raise ValueError(
-                "one design expected (scalar parameters; use jax.vmap for batches), got shapes " + ", ".join(shaped)
-            )
+        require_one_design(leaves)
         code = int(_validity_jit(p))
         if code != 0:
             raise ValueError(f"non-physical input: {_describe_invalid(p, code)}")

@@ -178,3 +178,10 @@ def test_params_from_dict_requires_every_field():
     del d["g"]
     with pytest.raises(TypeError, match="missing parameter"):
         Params.from_dict(d)
+
+
+def test_a_batch_of_designs_at_the_single_point_api_is_a_clear_error():
+    p = jaxmoto.weir_125cc(t=np.array([0.05, 0.08]))
+    with pytest.raises(ValueError, match=r"one design expected .* t \(2,\)"):
+        jaxmoto.state_matrix(p, 10.0, "free")
+    assert jaxmoto.validity(p).shape == (2,)  # the batch API takes it
