@@ -91,6 +91,18 @@ def _numpy_state_matrices(M, C, K):
     return A
 
 
+def _numpy_damping(t, U):
+    """C = Cm1/U + C0 + C1 U of stacked free-control speed terms at speeds U: (designs, S, 4, 4)."""
+    u = np.asarray(U, float)[None, :, None, None]
+    return t.Cm1[:, None] / u + t.C0[:, None] + t.C1[:, None] * u
+
+
+def _numpy_control_matrices(t, C, control):
+    """Stacked state matrices of one control from the free-control terms (fixed: first 3 rows)."""
+    n, nq = (3, 1) if control == "fixed" else (4, 2)
+    return _numpy_state_matrices(t.M[:, None, :n, :n], C[..., :n, :n], t.K[:, None, :n, :nq])
+
+
 def numpy_baseline(spec, *, eigenvalues: bool = False, chunk_points: int = 65536):
     """Classify every point of ``spec`` with NumPy/LAPACK: ``({control: classes (D, S)}, eig, seconds)``.
 
@@ -105,6 +117,7 @@ def numpy_baseline(spec, *, eigenvalues: bool = False, chunk_points: int = 65536
     """
     from .model import free_speed_terms
     from .stability import class_from_counts, counts_from_eigenvalues
+    from .survey import host_eigenvalues
 
     U = spec.speed_grid()
     D = spec.n_designs
@@ -117,16 +130,15 @@ def numpy_baseline(spec, *, eigenvalues: bool = False, chunk_points: int = 65536
     for lo in range(0, D, per):
         hi = min(D, lo + per)
         t = free_speed_terms(_design_params(spec, lo, hi), xp=np)
-        u = U[None, :, None, None]
-        C = t.Cm1[:, None] / u + t.C0[:, None] + t.C1[:, None] * u  # (B, S, 4, 4)
-        for control, n in (("fixed", 3), ("free", 4)):
-            nq = 1 if control == "fixed" else 2
-            A = _numpy_state_matrices(t.M[:, None, :n, :n], C[..., :n, :n], t.K[:, None, :n, :nq])
-            lam = np.linalg.eigvals(A)
-            classes[control][lo:hi] = class_from_counts(*counts_from_eigenvalues(lam, xp=np), xp=np)
+        C = _numpy_damping(t, U)  # once for both controls
+        for control in ("fixed", "free"):
+            A = _numpy_control_matrices(t, C, control)
             if eigenvalues:
-                order = np.lexsort((-lam.imag, -lam.real), axis=-1)
-                eigs[control][lo:hi] = np.take_along_axis(lam, order, axis=-1)
+                lam = host_eigenvalues(A)  # sorted as the survey stores them
+                eigs[control][lo:hi] = lam
+            else:
+                lam = np.linalg.eigvals(A)
+            classes[control][lo:hi] = class_from_counts(*counts_from_eigenvalues(lam, xp=np), xp=np)
     return classes, eigs, time.perf_counter() - t0
 
 
@@ -226,6 +238,7 @@ def _critical_vs_classification(spec):
     import jax.numpy as jnp
 
     from .hurwitz import charpoly_at_speed, rhp_counts, routh_count
+    from .models import MAX_BOUNDARIES
     from .stability import (
         boundaries_from_poly,
         class_from_counts,
@@ -250,7 +263,7 @@ def _critical_vs_classification(spec):
         for c in ("fixed", "free"):
             Q = poly_kernel(q, c)
             counts = jax.vmap(lambda u, Q=Q: routh_count(charpoly_at_speed(Q, u)))(U)
-            out.append(boundaries_from_poly(Q, U, n_grid=counts, max_boundaries=4))
+            out.append(boundaries_from_poly(Q, U, n_grid=counts, max_boundaries=MAX_BOUNDARIES))
         return out
 
     times = {}
@@ -442,12 +455,7 @@ def adversarial(n_designs: int = 200, seed: int = 7) -> dict:
         from .model import free_speed_terms
 
         t = free_speed_terms(jax.tree_util.tree_map(np.atleast_1d, p), xp=np)
-        n, nq = (3, 1) if control == "fixed" else (4, 2)
-        U = np.asarray(U, float)
-        u = U[None, :, None, None]
-        C = t.Cm1[:, None] / u + t.C0[:, None] + t.C1[:, None] * u
-        A = _numpy_state_matrices(t.M[:, None, :n, :n], C[..., :n, :n], t.K[:, None, :n, :nq])
-        lam = np.linalg.eigvals(A)[0]
+        lam = np.linalg.eigvals(_numpy_control_matrices(t, _numpy_damping(t, U), control))[0]
         return class_from_counts(*counts_from_eigenvalues(lam, xp=np), xp=np)
 
     def one_class(Q, u):

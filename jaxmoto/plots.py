@@ -14,6 +14,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from .steady import INPUT_UNITS
+from .store import CLASS_CODES, STRATEGY_CODES
+
 __all__ = [
     "paper_figures",
     "plot_critical_speed_histograms",
@@ -29,7 +32,6 @@ __all__ = [
 ]
 
 _INPUT_LABEL = {"delta": r"steer $\delta$", "theta": r"twist $\theta$", "tau": r"torque $\tau$"}
-_INPUT_UNIT = {"delta": "rad", "theta": "rad", "tau": "N m"}
 _OUTPUT_LABEL = {
     "curvature": ("Curvature response", r"$(1/R)$ per unit input", "1/m"),
     "roll": ("Roll response", r"$\phi$ per unit input", "rad"),
@@ -86,11 +88,11 @@ def plot_responses(speeds, gains, output, *, critical=None, title=None) -> Figur
     inputs = list(gains)
     name, symbol, unit = _OUTPUT_LABEL[output]
     # Inputs with different units (tau vs theta) get their own panel.
-    units = sorted({_INPUT_UNIT[i] for i in inputs})
+    units = sorted({INPUT_UNITS[i] for i in inputs})
     fig = Figure(figsize=(6.4, 3.2 * len(units)), layout="constrained")
     axes = fig.subplots(len(units), 1, sharex=True, squeeze=False)[:, 0]
     for ax, in_unit in zip(axes, units, strict=True):
-        group = [i for i in inputs if _INPUT_UNIT[i] == in_unit]
+        group = [i for i in inputs if INPUT_UNITS[i] == in_unit]
         ys = [np.asarray(gains[i][output]) for i in group]
         lim = _robust_limit(speeds, ys, critical)
         for i, y in zip(group, ys, strict=True):
@@ -304,12 +306,12 @@ def _head(gains, n):
 # ---------------------------------------------------------------------------------------
 # Survey figures (data from jaxmoto.open_survey)
 
-#: Class colours shared with the rerun stream: stable, divergent, oscillatory, both, invalid.
+#: Class colours of the figures (matplotlib's palette; the rerun stream has its own RGB table).
 CLASS_COLOURS = {0: "#2ca02c", 1: "#d62728", 2: "#1f77b4", 3: "#9467bd", -1: "#7f7f7f", -2: "#000000"}
-CLASS_NAMES = {0: "stable", 1: "divergent", 2: "oscillatory", 3: "both", -1: "invalid", -2: "not computed"}
+#: Names of the codes, as in the HDF5 ``codes`` attributes.
+CLASS_NAMES = CLASS_CODES
 STRATEGY_COLOURS = {0: "#2ca02c", 1: "#ff7f0e", 2: "#1f77b4", 3: "#bcbd22", 4: "#e377c2", 5: "#8c564b", -1: "#7f7f7f"}
-STRATEGY_NAMES = {0: "A", 1: "B", 2: "C", 3: "fixed understeer", 4: "free understeer", 5: "both understeer",
-                  -1: "invalid"}  # fmt: skip
+STRATEGY_NAMES = {code: name.replace("_", " ") for code, name in STRATEGY_CODES.items()}
 
 
 def _grid_axes(result, x, y):

@@ -60,6 +60,7 @@ from h5py import h5d, h5p
 from .models import MAX_BOUNDARIES, MAX_INTERVALS, SurveyModel
 from .params import Validity
 from .stability import BoundaryKind, StabilityClass, StrategyCase
+from .steady import INPUT_UNITS, OUTPUT_UNITS
 
 __all__ = ["SCHEMA_VERSION", "SurveyFileLocked", "SurveyResult", "open_survey"]
 
@@ -125,9 +126,8 @@ def layout(spec, model: SurveyModel) -> list[DatasetSpec]:
         if spec.store.gains:
             for inp, outputs in model.gains[c].items():
                 for o in outputs:
-                    units = {"curvature": "1/m", "roll": "rad", "sideslip": "rad", "steer": "rad"}[o]
-                    per = "N m" if inp == "tau" else "rad"
-                    out.append(DatasetSpec(f"points/gains/{c}/{inp}/{o}", (D, S), "f8", np.nan, f"{units}/{per}",
+                    units = f"{OUTPUT_UNITS[o]}/{INPUT_UNITS[inp]}"
+                    out.append(DatasetSpec(f"points/gains/{c}/{inp}/{o}", (D, S), "f8", np.nan, units,
                                            f"steady-state {o} per unit {inp}, {c} control"))  # fmt: skip
     return out
 

@@ -96,6 +96,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from .store import CLASS_UNSET
+
 __all__ = [
     "CLASS_COLORS",
     "HISTOGRAM_BINS",
@@ -120,7 +122,7 @@ CLASS_COLORS = {
     2: (40, 90, 230),  # oscillatory: blue
     3: (150, 60, 200),  # both: purple
 }
-_UNSET = -2
+_UNSET = CLASS_UNSET
 _LUT = np.array([CLASS_COLORS[c] for c in range(-2, 4)], dtype=np.uint8)
 _SPEED_RAMP = np.array([(68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37)], float)
 _HIST_COLORS = [(230, 120, 30), (40, 120, 220), (150, 60, 200), (40, 170, 70), (220, 40, 40)]
