@@ -278,22 +278,40 @@ def parameter_validity(p: Params):
     inertia tensor (Ix Iz > Ixz^2).  The system mass matrix is checked in
     :func:`jaxmoto.validity`, which builds on this.
     """
-    values = p.to_dict()
+    return table_validity(p.to_dict(), PARAMETERS, [(_C.INERTIA_NOT_POSITIVE_DEFINITE, ~(p.Ix * p.Iz - p.Ixz**2 > 0))])
+
+
+#: Constraint of a :class:`ParamInfo` -> predicate "the value breaks it", and its wording.
+_BREAKS = {
+    "positive": lambda v: ~(v > 0),
+    "nonnegative": lambda v: ~(v >= 0),
+    "negative": lambda v: ~(v < 0),
+    "rake": lambda v: ~(jnp.abs(v) < math.pi / 2),
+    "any": lambda v: jnp.zeros(jnp.shape(v), bool),
+}
+RULES = {"positive": "must be > 0", "nonnegative": "must be >= 0", "negative": "must be < 0",
+         "rake": "must lie in (-pi/2, pi/2)"}  # fmt: skip
+
+
+def violates(constraint: str, v):
+    """Boolean array: ``v`` breaks ``constraint`` (``jnp.asarray`` first: ``~`` of a Python bool is an int)."""
+    return _BREAKS[constraint](jnp.asarray(v))
+
+
+def table_validity(values: dict, table, extra_checks=()):
+    """Lowest failing :class:`Validity` code (int8, vmap-able) of a model's parameters.
+
+    ``values``: field -> value; ``table``: the model's :class:`ParamInfo` rows, each checked
+    against its constraint; ``extra_checks``: ``(code, bad)`` pairs (e.g. inertia tensors);
+    finiteness of every value is checked too.  Shared by every model's parameter set.
+    """
+    values = {k: jnp.asarray(v) for k, v in values.items()}
     shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in values.values()))
+    checks = list(extra_checks)
+    checks += [(info.code, violates(info.constraint, values[info.name])) for info in table]
+    checks.append((_C.NONFINITE, ~_all_finite(values.values())))
     code = jnp.zeros(shape, dtype=jnp.int8)
     # Walk from the highest code down so the lowest failing code wins.
-    checks = [(_C.INERTIA_NOT_POSITIVE_DEFINITE, ~(p.Ix * p.Iz - p.Ixz**2 > 0))]
-    for info in PARAMETERS:
-        v = values[info.name]
-        bad = {
-            "positive": lambda v: ~(v > 0),
-            "nonnegative": lambda v: ~(v >= 0),
-            "negative": lambda v: ~(v < 0),
-            "rake": lambda v: ~(jnp.abs(v) < math.pi / 2),
-            "any": lambda v: jnp.zeros(jnp.shape(v), bool),
-        }[info.constraint](v)
-        checks.append((info.code, bad))
-    checks.append((_C.NONFINITE, ~_all_finite(values.values())))
     for c, bad in sorted(checks, key=lambda cb: -int(cb[0])):
         code = jnp.where(bad, jnp.int8(c), code)
     return code
@@ -323,23 +341,11 @@ def describe_invalid(p: Params, code: int, U=None) -> str:
             f"Ixz = {values['Ixz']} (need Ix*Iz > Ixz^2), or the system mass matrix of eqs (1)-(4) "
             "is singular (check H and c1 against the masses and geometry; see jaxmoto.consistent)"
         )
-    rule = {
-        "positive": "must be > 0",
-        "nonnegative": "must be >= 0",
-        "negative": "must be < 0",
-        "rake": "must lie in (-pi/2, pi/2)",
-    }
     offenders = []
     for info in PARAMETERS:
         if info.code != code or info.constraint == "any":
             continue
         v = values[info.name]
-        ok = {
-            "positive": v > 0,
-            "nonnegative": v >= 0,
-            "negative": v < 0,
-            "rake": np.abs(v) < math.pi / 2,
-        }[info.constraint]
-        if not np.all(ok):
-            offenders.append(f"{info.name} = {v} {info.unit} ({info.meaning}) {rule[info.constraint]}")
+        if np.any(np.asarray(violates(info.constraint, v))):
+            offenders.append(f"{info.name} = {v} {info.unit} ({info.meaning}) {RULES[info.constraint]}")
     return f"{code.name.lower().replace('_', ' ')}: " + "; ".join(offenders)

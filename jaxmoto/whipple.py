@@ -51,7 +51,7 @@ import numpy as np
 from ._checks import as_float64, check_names, is_traced, require_one_design
 from .hurwitz import poly_det
 from .model import solve_small
-from .params import ParamInfo, Validity
+from .params import RULES, ParamInfo, Validity, table_validity, violates
 from .stability import (
     GRID_STEP,
     Boundary,
@@ -356,38 +356,13 @@ def boundaries_kernel(p: WhippleParams, grid):
     return boundaries_from_poly(poly_det(poly_matrix_kernel(p), 4, 4), grid)
 
 
-_BAD = {
-    "positive": lambda v: ~(v > 0),
-    "nonnegative": lambda v: ~(v >= 0),
-    "negative": lambda v: ~(v < 0),
-    "rake": lambda v: ~(jnp.abs(v) < math.pi / 2),
-    "any": lambda v: jnp.zeros(jnp.shape(v), bool),
-}
-
-
-def _violates(constraint: str, v):
-    """Boolean array: ``v`` breaks ``constraint`` (``jnp.asarray`` first: ``~`` of a Python bool is an int)."""
-    return _BAD[constraint](jnp.asarray(v))
-
-
 def _parameter_validity(p: WhippleParams):
     """Validity code (int8) from the parameters alone: the table, finiteness, inertia tensors."""
-    values = {k: jnp.asarray(v) for k, v in p.to_dict().items()}
-    shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in values.values()))
-    not_pd = jnp.zeros(shape, bool)
+    values = p.to_dict()
+    not_pd = False
     for _, xx, zz, xz in _INERTIA_TENSORS:
-        not_pd = not_pd | ~(values[xx] * values[zz] - values[xz] ** 2 > 0)
-    checks = [(_C.INERTIA_NOT_POSITIVE_DEFINITE, not_pd)]
-    checks += [(info.code, _violates(info.constraint, values[info.name])) for info in PARAMETERS]
-    finite = jnp.ones(shape, bool)
-    for v in values.values():
-        finite = finite & jnp.isfinite(v)
-    checks.append((_C.NONFINITE, ~finite))
-    code = jnp.zeros(shape, dtype=jnp.int8)
-    # Walk from the highest code down so the lowest failing code wins.
-    for c, bad in sorted(checks, key=lambda cb: -int(cb[0])):
-        code = jnp.where(bad, jnp.int8(c), code)
-    return code
+        not_pd = not_pd | ~(jnp.asarray(values[xx] * values[zz] - values[xz] ** 2) > 0)
+    return table_validity(values, PARAMETERS, [(_C.INERTIA_NOT_POSITIVE_DEFINITE, not_pd)])
 
 
 def _mass_matrix_ok(p: WhippleParams):
@@ -431,9 +406,6 @@ _validity_jit = jax.jit(validity_kernel)
 # Checks of the public functions
 
 
-_RULE = {"positive": "must be > 0", "nonnegative": "must be >= 0", "rake": "must lie in (-pi/2, pi/2)"}
-
-
 def _describe_invalid(p: WhippleParams, code: int) -> str:
     """Human-readable reason for a parameter :class:`Validity` code, naming the offending values."""
     code = Validity(int(code))
@@ -455,8 +427,8 @@ def _describe_invalid(p: WhippleParams, code: int) -> str:
         if info.code != code or info.constraint == "any":
             continue
         v = values[info.name]
-        if bool(_violates(info.constraint, v)):
-            offenders.append(f"{info.name} = {v} {info.unit} ({info.meaning}) {_RULE[info.constraint]}")
+        if bool(violates(info.constraint, v)):
+            offenders.append(f"{info.name} = {v} {info.unit} ({info.meaning}) {RULES[info.constraint]}")
     return f"{code.name.lower().replace('_', ' ')}: " + "; ".join(offenders)
 
 
