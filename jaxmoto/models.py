@@ -269,3 +269,12 @@ def get_model(name: str) -> SurveyModel:
         return MODELS[name]
     except KeyError:
         raise ValueError(f"unknown model {name!r}; known models: {', '.join(MODELS)}") from None
+
+
+def _state_matrix_sweep(p, speeds, model: str, control: str):
+    return jax.vmap(lambda U: get_model(model).state_space(p, U, control)[0])(speeds)
+
+
+#: State matrices of one design over a 1-D array of speeds, ``(len(speeds), n, n)``, for any
+#: model (``model`` and ``control`` static); jitted once here, not per call.
+state_matrix_sweep = jax.jit(_state_matrix_sweep, static_argnames=("model", "control"))

@@ -622,14 +622,13 @@ def design_eigenvalues(model: str, values: dict, speeds, control: str, *, base: 
     numpy.ndarray
         ``(len(speeds), n_states)`` complex128, each row sorted by decreasing real part.
     """
-    import jax
+    import jax.numpy as jnp
 
-    from .models import get_model
+    from .models import get_model, state_matrix_sweep
     from .survey import host_eigenvalues
 
     info = get_model(model)
     p = info.base_sets[base or info.default_base](**values)
-    speeds = jax.numpy.asarray(np.asarray(speeds, dtype=np.float64))
+    speeds = jnp.asarray(np.asarray(speeds, dtype=np.float64))
     # The survey's own route for any model: its state matrices, then NumPy's eigvals on the host.
-    A = jax.vmap(lambda U: info.state_space(p, U, control)[0])(speeds)
-    return host_eigenvalues(np.asarray(A))
+    return host_eigenvalues(np.asarray(state_matrix_sweep(p, speeds, model=info.name, control=control)))
