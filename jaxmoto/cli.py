@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -58,6 +59,25 @@ def main(argv=None) -> int:
     itself never changes JAX's configuration)."""
     from ._checks import configure_jax
 
+    # Until run_survey takes over SIGTERM (stop after the chunks in flight), it ends the command
+    # like Ctrl-C: with a message and status 143, not silently.
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        return _main(argv, configure_jax)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(KeyboardInterrupt):
+    signum = signal.SIGTERM
+
+
+def _raise_terminated(signum, frame):
+    del signum, frame
+    raise _Terminated
+
+
+def _main(argv, configure_jax) -> int:
     configure_jax()
     args = _parser().parse_args(argv)
     try:
@@ -73,11 +93,16 @@ def main(argv=None) -> int:
     except (ValueError, FileExistsError, RuntimeError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as exc:  # SurveyInterrupted is handled in _survey; this is before any chunk
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(f"interrupted by {signal.Signals(signum).name} before any chunk was computed", file=sys.stderr)
+        return 128 + signum
     return 1
 
 
 def _survey(args) -> int:
-    from .survey import SurveySpec, default_output, run_survey
+    from .store import file_stage
+    from .survey import SurveyInterrupted, SurveySpec, default_output, run_survey
 
     spec = SurveySpec.from_toml(args.spec)
     out = args.out or default_output(spec)
@@ -97,51 +122,91 @@ def _survey(args) -> int:
         f"{spec.n_chunks} chunks of {spec.chunk} -> {out}",
         file=sys.stderr,
     )
-    run_survey(spec, out, resume=args.resume, overwrite=args.overwrite, chunk=args.chunk, workers=workers,
-               progress=not args.no_progress, stream=stream, executor=args.executor,
-               scheduler=args.scheduler)  # fmt: skip
+    was_complete = args.resume and file_stage(out) == "complete"
+    try:
+        run_survey(spec, out, resume=args.resume, overwrite=args.overwrite, chunk=args.chunk, workers=workers,
+                   progress=not args.no_progress, stream=stream, executor=args.executor,
+                   scheduler=args.scheduler)  # fmt: skip
+    except SurveyInterrupted as exc:
+        print(f"{exc}; continue with: {_resume_command(args.spec, out)}", file=sys.stderr)
+        return exc.exit_status
+    if was_complete:
+        print(f"{out} is already complete ({spec.n_points:,} points: {spec.n_designs:,} designs x "
+              f"{spec.speeds.count} speeds); nothing to do", file=sys.stderr)  # fmt: skip
+        return 0
+    invalid = _invalid_line(out)
+    print(f"done: {out}" + (f"; {invalid}" if invalid else ""), file=sys.stderr)
     return 0
+
+
+def _resume_command(spec, out) -> str:
+    import shlex
+
+    return f"python -m jaxmoto survey {shlex.quote(str(spec))} --out {shlex.quote(str(out))} --resume"
+
+
+def _invalid_line(path) -> str:
+    """``"invalid designs: N of D (reason n, ...)"`` from a finished file, or ``""`` if all are valid."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        counts = json.loads(f.attrs.get("invalid_designs", "{}"))
+        total = int(f.attrs["n_designs"])
+    if not counts:
+        return ""
+    reasons = ", ".join(f"{k.replace('_', ' ')} {v:,}" for k, v in counts.items())
+    return f"invalid designs: {sum(counts.values()):,} of {total:,} ({reasons})"
 
 
 def summarise(path, result=None) -> dict:
     """Sizes, class fractions and critical-speed ranges of a survey file (``inspect``).
 
+    Designs of chunks not yet computed (an interrupted run) count as "not computed" everywhere:
+    validity, strategy cases and critical speeds are over computed designs only.
     ``result``: the file's :class:`jaxmoto.store.SurveyResult` if the caller has read it already.
     """
     import numpy as np
 
-    from .store import CLASS_CODES, STRATEGY_CODES, open_survey
+    from .store import CLASS_CODES, STRATEGY_CODES, invalid_counts, open_survey
 
     r = open_survey(path) if result is None else result
     a = r.attrs
-    valid = r.designs["valid"]
+    D = int(a["n_designs"])
+    computed = np.repeat(r.complete, int(a["chunk_size"]))[:D]
+    valid = r.designs["valid"][computed]
     out = {
         "file": str(path),
         "bytes": os.path.getsize(path),
         "stage": a["stage"],
         "model": a["model"],
         "survey": json.loads(a["survey"])["name"],
-        "designs": int(a["n_designs"]),
+        "designs": D,
         "speeds": int(a["n_speeds"]),
-        "points": int(a["n_designs"]) * int(a["n_speeds"]),
+        "points": D * int(a["n_speeds"]),
         "chunks_complete": f"{int(r.complete.sum())}/{r.complete.size}",
+        "computed_designs": int(computed.sum()),
         "valid_designs": int(np.sum(valid == 0)),
+        "invalid_designs": invalid_counts(valid),
         "speed_range": [float(r.points["speed"][0]), float(r.points["speed"][-1])],
         "class_fractions": {},
         "critical_speeds": {},
     }
+    if "base_design" in a:  # schema 2: the baseline that per-design results compare against
+        out["base"] = {"set": json.loads(a["survey"]).get("base"), **json.loads(a["base_results"])}
     for c, cls in r.points["class"].items():
         counts = {CLASS_CODES[int(k)]: int(n) for k, n in zip(*np.unique(cls, return_counts=True), strict=True)}
         out["class_fractions"][c] = {k: round(n / cls.size, 6) for k, n in counts.items()}
     for name, v in r.designs.get("critical_speed", {}).items():
-        fin = v[np.isfinite(v)]
+        fin = v[computed][np.isfinite(v[computed])]
         out["critical_speeds"][name] = {
-            "exists": f"{fin.size}/{v.size}",
+            "exists": f"{fin.size}/{out['computed_designs']}",
             **({"min": float(fin.min()), "median": float(np.median(fin)), "max": float(fin.max())} if fin.size else {}),
         }
     if "strategy_case" in r.designs:
-        u, n = np.unique(r.designs["strategy_case"], return_counts=True)
+        u, n = np.unique(r.designs["strategy_case"][computed], return_counts=True)
         out["strategy_cases"] = {STRATEGY_CODES[int(k)]: int(c) for k, c in zip(u, n, strict=True)}
+        if D > out["computed_designs"]:
+            out["strategy_cases"]["not computed"] = D - out["computed_designs"]
     return out
 
 
@@ -152,13 +217,32 @@ def _inspect(args) -> int:
         return 0
     print(f"{s['file']}: {s['survey']} ({s['model']}), {s['stage']}, {s['bytes'] / 1e6:.2f} MB")
     print(f"  {s['designs']:,} designs x {s['speeds']} speeds = {s['points']:,} points; "
-          f"chunks complete {s['chunks_complete']}; valid designs {s['valid_designs']:,}")  # fmt: skip
+          f"chunks complete {s['chunks_complete']}")  # fmt: skip
+    if s["stage"] != "complete":
+        print(f"  interrupted: {s['designs'] - s['computed_designs']:,} designs not computed; continue with "
+              f"python -m jaxmoto survey SPEC.toml --out {s['file']} --resume")  # fmt: skip
+    invalid = sum(s["invalid_designs"].values())
+    reasons = ", ".join(f"{k.replace('_', ' ')} {v:,}" for k, v in s["invalid_designs"].items())
+    print(f"  computed designs {s['computed_designs']:,}: valid {s['valid_designs']:,}, invalid {invalid:,}"
+          + (f" ({reasons})" if reasons else ""))  # fmt: skip
     print(f"  speeds {s['speed_range'][0]:g}-{s['speed_range'][1]:g} m/s")
+    if "base" in s:
+        b = s["base"]
+        crit = ", ".join(f"{k} {_speed(v)}" for k, v in b["critical_speed"].items())
+        stable = "; ".join(f"{c} " + (", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in iv) or "none")
+                           for c, iv in b["stable_intervals"].items())  # fmt: skip
+        case = f"; strategy case {b['strategy_case']}" if "strategy_case" in b else ""
+        print(f"  base design ({b['set']}, overrides and consistent applied): critical speeds {crit} m/s; "
+              f"stable {stable} m/s{case}")  # fmt: skip
     for c, fr in s["class_fractions"].items():
         print(f"  class fractions ({c}): " + ", ".join(f"{k} {v:.4f}" for k, v in fr.items()))
     for name, d in s["critical_speeds"].items():
         rng = f", min {d['min']:.4g} / median {d['median']:.4g} / max {d['max']:.4g} m/s" if "min" in d else ""
-        print(f"  critical speed {name}: exists for {d['exists']} designs{rng}")
+        print(f"  critical speed {name}: exists for {d['exists']} computed designs{rng}")
     if "strategy_cases" in s:
         print("  strategy cases: " + ", ".join(f"{k} {v}" for k, v in s["strategy_cases"].items()))
     return 0
+
+
+def _speed(v) -> str:
+    return "none" if v is None else f"{v:.4g}"

@@ -282,20 +282,25 @@ def parameter_validity(p: Params):
 
 
 #: Constraint of a :class:`ParamInfo` -> predicate "the value breaks it", and its wording.
+#: Written with operators only, so that the same rule checks traced arrays and, without JAX
+#: dispatch, NumPy values (survey definitions are checked on the host).
 _BREAKS = {
     "positive": lambda v: ~(v > 0),
     "nonnegative": lambda v: ~(v >= 0),
     "negative": lambda v: ~(v < 0),
-    "rake": lambda v: ~(jnp.abs(v) < math.pi / 2),
-    "any": lambda v: jnp.zeros(jnp.shape(v), bool),
+    "rake": lambda v: ~(abs(v) < math.pi / 2),
+    "any": lambda v: (v > 0) & (v <= 0),  # never (NaN included: finiteness is its own check)
 }
 RULES = {"positive": "must be > 0", "nonnegative": "must be >= 0", "negative": "must be < 0",
          "rake": "must lie in (-pi/2, pi/2)"}  # fmt: skip
 
 
-def violates(constraint: str, v):
-    """Boolean array: ``v`` breaks ``constraint`` (``jnp.asarray`` first: ``~`` of a Python bool is an int)."""
-    return _BREAKS[constraint](jnp.asarray(v))
+def violates(constraint: str, v, xp=jnp):
+    """Boolean array: ``v`` breaks ``constraint`` (``xp.asarray`` first: ``~`` of a Python bool is an int).
+
+    ``xp=numpy`` checks host values without JAX dispatch (survey definitions).
+    """
+    return _BREAKS[constraint](xp.asarray(v))
 
 
 def table_validity(values: dict, table, extra_checks=()):

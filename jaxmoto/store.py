@@ -8,7 +8,13 @@ names)::
                                               finished, stage ("running" | "complete"), model,
                                               model_reference, survey (the whole definition, JSON),
                                               parameter_names, varied_parameters, controls,
-                                              n_designs, n_speeds, chunk_size, n_chunks
+                                              n_designs, n_speeds, chunk_size, n_chunks,
+                                              base_design (JSON: parameter -> value of the base
+                                              design, overrides and consistent applied),
+                                              base_results (JSON: its valid code, critical_speed,
+                                              stable_intervals, strategy_case on this speed grid),
+                                              invalid_designs (JSON: Validity name -> count; set
+                                              when complete)
     /designs/<parameter>               (D,)      float64  every parameter, fixed ones included
     /designs/valid                     (D,)      int8     jaxmoto.Validity code, 0 = valid
     /designs/critical_speed/<name>     (D,)      float64  m/s, NaN = none in the speed range
@@ -62,9 +68,11 @@ from .params import Validity
 from .stability import BoundaryKind, StabilityClass, StrategyCase
 from .steady import INPUT_UNITS, OUTPUT_UNITS
 
-__all__ = ["SCHEMA_VERSION", "SurveyFileLocked", "SurveyResult", "open_survey"]
+__all__ = ["SCHEMA_VERSION", "NotASurveyFile", "SurveyFileLocked", "SurveyResult", "open_survey"]
 
-SCHEMA_VERSION = 1
+#: Version of the file layout.  2 added the root attributes ``base_design``, ``base_results``
+#: and ``invalid_designs``; version 1 files (without them) still open.
+SCHEMA_VERSION = 2
 #: Fill value of class codes not yet computed.
 CLASS_UNSET = -2
 
@@ -168,7 +176,9 @@ def writer_lock(path: Path):
 class SurveyWriter:
     """Creates or reopens a survey file and writes chunks into it (see the module docstring)."""
 
-    def __init__(self, path, spec, model: SurveyModel, *, resume: bool, overwrite: bool = False):
+    def __init__(self, path, spec, model: SurveyModel, *, resume: bool, overwrite: bool = False, base_results=None):
+        """``base_results``: a callable returning the base design's results
+        (:func:`jaxmoto.survey.base_design_results`), called only when the file is created."""
         from . import __version__
 
         self.path = Path(path)
@@ -188,9 +198,13 @@ class SurveyWriter:
             "chunk_size": spec.chunk,
             "n_chunks": spec.n_chunks,
         }
+        self.base_results = base_results
         self.already_complete = False
         if self.path.exists() and not resume and not overwrite:
-            raise FileExistsError(f"{self.path} exists; pass --resume to continue it or choose another --out")
+            raise FileExistsError(
+                f"{self.path} exists; pass --resume to continue it, --overwrite to replace it, "
+                "or choose another --out (run_survey: resume=True, overwrite=True or another path)"
+            )
         if self.path.exists() and resume:
             self._reopen()
         else:
@@ -200,9 +214,13 @@ class SurveyWriter:
     def _create(self):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(str(self.path) + ".creating")
+        base = dict(self.base_results()) if self.base_results is not None else None  # before any file exists
         with h5py.File(tmp, "w") as f:
             for k, v in self.attrs.items():
                 f.attrs[k] = v
+            if base is not None:
+                f.attrs["base_design"] = json.dumps(base.pop("design"))
+                f.attrs["base_results"] = json.dumps(base)
             f.attrs["created"] = _now()
             f.attrs["stage"] = "running"
             for d in self.datasets:
@@ -279,6 +297,7 @@ class SurveyWriter:
                 dst.attrs[k] = v
             dst.attrs["stage"] = "complete"
             dst.attrs["finished"] = _now()
+            dst.attrs["invalid_designs"] = json.dumps(invalid_counts(src["designs/valid"][()]))
             for d in self.datasets:
                 s = src[d.path]
                 ds = dst.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d),
@@ -291,6 +310,13 @@ class SurveyWriter:
             for name in ("points/speed", "chunks/complete", "chunks/seconds"):
                 src.copy(src[name], dst, name=name)
         os.replace(tmp, self.path)
+
+
+def invalid_counts(valid: np.ndarray) -> dict[str, int]:
+    """Designs that are not physical, by :class:`jaxmoto.Validity` reason (name -> count, nonzero
+    counts only); ``valid`` holds the codes of computed designs."""
+    codes, counts = np.unique(valid[valid != 0], return_counts=True)
+    return {VALIDITY_CODES.get(int(c), str(int(c))): int(n) for c, n in zip(codes, counts, strict=True)}
 
 
 def _fill(d: DatasetSpec):
@@ -311,6 +337,40 @@ def _chunk_shape(shape, itemsize, rows, target=1 << 20):
 
 # ---------------------------------------------------------------------------------------
 # Reading
+
+
+def file_stage(path) -> str | None:
+    """The ``stage`` attribute of a survey file (``"running"`` or ``"complete"``), ``None`` if it
+    does not exist or is not a survey file (the writer then gives the precise error)."""
+    try:
+        with _open_survey_file(Path(path)) as f:
+            return str(f.attrs["stage"])
+    except (OSError, ValueError):
+        return None
+
+
+class NotASurveyFile(ValueError):
+    """A file that is not a (readable) jaxmoto survey file."""
+
+
+@contextlib.contextmanager
+def _open_survey_file(path: Path):
+    """``h5py.File(path, "r")`` with one-line errors for a missing, non-HDF5 or foreign file."""
+    if not path.exists():
+        raise FileNotFoundError(f"no such file: {path}")
+    if not h5py.is_hdf5(path):
+        raise NotASurveyFile(f"{path} is not an HDF5 file")
+    with h5py.File(path, "r") as f:
+        missing = [k for k in ("schema_version", "survey", "stage") if k not in f.attrs]
+        missing += [g for g in ("designs", "points", "chunks/complete") if g not in f]
+        if missing:
+            raise NotASurveyFile(f"{path} is an HDF5 file but not a jaxmoto survey (no {missing[0]!r})")
+        if int(f.attrs["schema_version"]) > SCHEMA_VERSION:
+            from . import __version__
+
+            raise NotASurveyFile(f"{path} has schema version {int(f.attrs['schema_version'])}; jaxmoto "
+                                 f"{__version__} reads up to {SCHEMA_VERSION}: upgrade jaxmoto")  # fmt: skip
+        yield f
 
 
 @dataclasses.dataclass
@@ -376,7 +436,7 @@ def open_survey(path, *, xarray: bool = False):
     :mod:`jaxmoto.store`.  Rows of chunks not marked complete hold fill values.
     """
     path = Path(path)
-    with h5py.File(path, "r") as f:
+    with _open_survey_file(path) as f:
         attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
         attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}
         res = SurveyResult(path, attrs, _read_group(f["designs"]), _read_group(f["points"]),

@@ -61,7 +61,15 @@ import numpy as np
 from ._checks import configure_jax, require_x64
 from .models import SurveyModel, design_kernel, get_model
 
-__all__ = ["SpecError", "SurveySpec", "compute_chunk", "design_values", "run_survey"]
+__all__ = [
+    "SpecError",
+    "SurveyInterrupted",
+    "SurveySpec",
+    "base_design_results",
+    "compute_chunk",
+    "design_values",
+    "run_survey",
+]
 
 METHODS = ("grid", "sobol", "lhs", "uniform")
 #: Designs per random-number block of the "uniform" method (independent of the chunk size).
@@ -69,8 +77,31 @@ UNIFORM_BLOCK = 4096
 DEFAULT_CHUNK = 256
 
 
+#: Signals after which a survey stops once the chunks in flight are written (SIGTERM is what a
+#: cluster scheduler sends before it kills a job).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
 class SpecError(ValueError):
     """An invalid survey definition; the message names the offending key."""
+
+
+class SurveyInterrupted(KeyboardInterrupt):
+    """A survey stopped by a signal (:data:`STOP_SIGNALS`) with every chunk it computed written.
+
+    Attributes: ``path`` (the resumable file), ``chunks_left`` and ``n_chunks``, ``signum``;
+    :attr:`exit_status` is the shell's convention for death by that signal (130 after SIGINT,
+    143 after SIGTERM), which the CLI returns so that scripts and schedulers see the stop.
+    """
+
+    def __init__(self, path, chunks_left: int, n_chunks: int, signum: int):
+        self.path, self.chunks_left, self.n_chunks, self.signum = Path(path), chunks_left, n_chunks, int(signum)
+        super().__init__(f"interrupted by {signal.Signals(self.signum).name}: {chunks_left} of {n_chunks} chunks "
+                         f"left in {self.path}, which is consistent and resumable")  # fmt: skip
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + self.signum
 
 
 @dataclasses.dataclass(frozen=True)
@@ -304,6 +335,7 @@ class SurveySpec:
         except ValueError as exc:
             raise SpecError(f"model: {exc}") from None
         names = set(model.parameter_names)
+        infos = {i.name: i for i in model.parameters}
         if self.base is not None and self.base not in model.base_sets:
             raise SpecError(f"base: unknown parameter set {self.base!r} for {model.name}; "
                             f"known: {', '.join(model.base_sets)}")  # fmt: skip
@@ -343,6 +375,7 @@ class SurveySpec:
                     raise SpecError(f"{key}: give either values or min/max[/count], not both")
                 if len(a.values) == 0 or not all(math.isfinite(v) for v in a.values):
                     raise SpecError(f"{key}.values: must be a non-empty list of finite numbers")
+                _check_domain(key, infos[a.name], {f"values[{i}]": v for i, v in enumerate(a.values)})
                 continue
             if a.min is None or a.max is None:
                 raise SpecError(f"{key}: needs min and max (or values for a grid)")
@@ -350,6 +383,7 @@ class SurveySpec:
                 raise SpecError(f"{key}: min and max must be finite")
             if not a.min < a.max:
                 raise SpecError(f"{key}: empty or inverted range min = {a.min} >= max = {a.max}")
+            _check_domain(key, infos[a.name], {"min": a.min, "max": a.max})  # every domain is an interval
             if m == "grid" and (a.count is None or a.count < 1):
                 raise SpecError(f"{key}.count: a grid axis needs count >= 1 (or values)")
             if m != "grid" and a.count is not None:
@@ -380,6 +414,17 @@ class SurveySpec:
 
             raise SpecError(f"overrides: the base design {self.base_name} with these overrides is non-physical "
                             f"({Validity(code).name})")  # fmt: skip
+
+
+def _check_domain(key: str, info, bounds: dict) -> None:
+    """A :class:`SpecError` if any of ``bounds`` (label -> value) lies outside the parameter's
+    own domain (sign, rake range): such a range would fill the survey with non-physical designs."""
+    from .params import RULES, violates
+
+    for label, v in bounds.items():
+        if bool(violates(info.constraint, v, xp=np)):
+            raise SpecError(f"{key}.{label} = {v:g} is outside the domain of {info.name} ({info.meaning}, "
+                            f"{info.unit}): {info.name} {RULES[info.constraint]}")  # fmt: skip
 
 
 def _default_base(model: str):
@@ -524,12 +569,51 @@ def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], floa
     """Compute chunk ``k``: ``({dataset path: rows}, seconds)``, rows trimmed to the real designs."""
     require_x64()
     t0 = time.perf_counter()
-    model = spec.model_info
     lo = k * spec.chunk
     hi = min(spec.n_designs, lo + spec.chunk)
-    values = design_values(spec, lo, hi)
-    pad = spec.chunk - (hi - lo)
-    varied = {n: jnp.asarray(np.pad(v, (0, pad), mode="edge")) for n, v in values.items()}
+    rows = _rows(spec, design_values(spec, lo, hi), hi - lo, eigenvalues=True)
+    return rows, time.perf_counter() - t0
+
+
+def base_design_results(spec: SurveySpec) -> dict:
+    """The base design (overrides and ``consistent`` applied) and its outputs on the survey's own
+    speed grid: what a design of the survey equal to it gets, the baseline to compare against.
+
+    Computed by the survey's own kernel (a chunk of copies of the base design: same shapes, so no
+    second compilation).  Returns ``{"design": {parameter: value}, "valid": code,
+    "critical_speed": {name: m/s or None}, "stable_intervals": {control: [[low, high], ...]}}``
+    plus ``"strategy_case"`` where the model has one.
+    """
+    from .store import STRATEGY_CODES
+
+    require_x64()
+    base = spec.base_params()
+    rows = _rows(spec, {n: np.array([float(getattr(base, n))]) for n in spec.varied}, 1, eigenvalues=False)
+
+    def num(x):
+        return None if not np.isfinite(x) else float(x)
+
+    model = spec.model_info
+    out = {
+        "design": {n: float(rows[f"designs/{n}"][0]) for n in model.parameter_names},
+        "valid": int(rows["designs/valid"][0]),
+        "critical_speed": {n: num(rows[f"designs/critical_speed/{n}"][0]) for n in model.critical_speed_names},
+        "stable_intervals": {
+            c: [[float(a), float(b)] for a, b in rows[f"designs/stable_intervals/{c}"][0] if np.isfinite(a)]
+            for c in model.controls
+        },
+    }
+    if model.has_strategy:
+        out["strategy_case"] = STRATEGY_CODES[int(rows["designs/strategy_case"][0])]
+    return out
+
+
+def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalues: bool) -> dict[str, np.ndarray]:
+    """``{dataset path: rows}`` of ``n`` designs (``values``: the varied parameters), computed as
+    one padded chunk; ``eigenvalues=False`` skips the host eigenvalues even if the spec stores them."""
+    model = spec.model_info
+    pad = spec.chunk - n
+    varied = {name: jnp.asarray(np.pad(v, (0, pad), mode="edge")) for name, v in values.items()}
     base = jax.tree_util.tree_map(jnp.float64, spec.base_params())
     speeds = jnp.asarray(spec.speed_grid())
     if not varied:  # a survey of the base design alone: vmap needs one mapped leaf
@@ -538,7 +622,6 @@ def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], floa
     bracket = None if bracket is None else jnp.asarray(bracket)
     p, out = _chunk_jit(varied, base, speeds, bracket, model_name=model.name,
                         consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
-    n = hi - lo
     valid = np.asarray(out["valid"])[:n]
     rows = {f"designs/{name}": np.asarray(getattr(p, name))[:n] for name in model.parameter_names}
     rows["designs/valid"] = valid
@@ -547,6 +630,8 @@ def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], floa
     if model.has_strategy:
         rows["designs/strategy_case"] = np.asarray(out["design"]["strategy_case"])[:n]
     for o in out["controls"].values():
+        if "state_matrix" in o and not eigenvalues:
+            del o["state_matrix"]
         if "state_matrix" in o:
             lam = host_eigenvalues(np.asarray(o.pop("state_matrix"))[:n])
             lam[valid != 0] = complex(np.nan, np.nan)
@@ -565,7 +650,7 @@ def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], floa
         for inp, outs in o.get("gains", {}).items():
             for name, v in outs.items():
                 rows[f"points/gains/{c}/{inp}/{name}"] = np.asarray(v)[:n]
-    return rows, time.perf_counter() - t0
+    return rows
 
 
 # ---------------------------------------------------------------------------------------
@@ -622,8 +707,15 @@ def run_survey(
 
     Returns
     -------
-    Path of the file.  Ctrl-C (SIGINT) stops after the chunks in flight are written; the file
-    stays consistent and ``resume=True`` continues it.
+    Path of the file.
+
+    Raises
+    ------
+    SurveyInterrupted
+        After SIGINT (Ctrl-C) or SIGTERM (what a batch scheduler sends before it kills a job),
+        once the chunks in flight are written: the file stays consistent and ``resume=True``
+        continues it.  A subclass of :class:`KeyboardInterrupt`, so ``except Exception`` does
+        not swallow it.
     """
     from .store import SurveyWriter, writer_lock
 
@@ -634,12 +726,21 @@ def run_survey(
     elif resume and out.exists():
         spec = spec.replace(chunk=_stored_chunk(out, spec))
     stop = threading.Event()
-    previous = signal.getsignal(signal.SIGINT)
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, lambda *_: stop.set())
+    received: list[int] = []
+
+    def on_signal(signum, frame):
+        del frame
+        received.append(signum)
+        stop.set()
+
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS} if in_main else {}
+    for sig in previous:
+        signal.signal(sig, on_signal)
     try:
         with writer_lock(out):
-            writer = SurveyWriter(out, spec, spec.model_info, resume=resume, overwrite=overwrite)
+            writer = SurveyWriter(out, spec, spec.model_info, resume=resume, overwrite=overwrite,
+                                  base_results=functools.partial(base_design_results, spec))  # fmt: skip
             try:
                 pending = writer.pending()
                 if stream is not None:
@@ -664,15 +765,15 @@ def run_survey(
                     if stream is not None:
                         stream.finish(out)
                 else:
-                    left = int((~writer.done).sum())
-                    print(f"interrupted: {left} of {spec.n_chunks} chunks left; continue with --resume")
+                    raise SurveyInterrupted(out, int((~writer.done).sum()), spec.n_chunks,
+                                            received[0] if received else signal.SIGINT)  # fmt: skip
             finally:
                 writer.close()
                 if stream is not None:
                     stream.close()  # idempotent: after finish() it does nothing
     finally:
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return out
 
 
@@ -764,7 +865,7 @@ def pin_to_core(index: int) -> None:
 
 
 def worker_init(counter=None, warm_spec_json: str | None = None) -> None:
-    """Configure a spawned worker: float64, no SIGINT, its own core.
+    """Configure a spawned worker: float64, SIGINT and SIGTERM ignored, its own core.
 
     Parameters
     ----------
@@ -773,7 +874,8 @@ def worker_init(counter=None, warm_spec_json: str | None = None) -> None:
     warm_spec_json : str, optional
         Compile that survey's kernel now (the benchmark times steady state).
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
+    for sig in STOP_SIGNALS:  # the parent decides when to stop (a scheduler signals the whole group)
+        signal.signal(sig, signal.SIG_IGN)
     if counter is not None:
         with counter.get_lock():
             index = counter.value

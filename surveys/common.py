@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
+import sys
 import time
 from pathlib import Path
 
@@ -20,7 +22,7 @@ jaxmoto.configure_jax()  # an entry point: float64 and the compilation cache
 
 from jaxmoto.cli import summarise  # noqa: E402
 from jaxmoto.store import open_survey  # noqa: E402
-from jaxmoto.survey import run_survey  # noqa: E402
+from jaxmoto.survey import SurveyInterrupted, run_survey  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,7 +59,13 @@ def run_script(make_spec, figures, argv=None, description=""):
 
         stream = SurveyStream("save")
     t0 = time.perf_counter()
-    run_survey(spec, h5, resume=args.resume, overwrite=not args.resume, workers=args.workers, stream=stream)
+    try:
+        run_survey(spec, h5, resume=args.resume, overwrite=not args.resume, workers=args.workers, stream=stream)
+    except SurveyInterrupted as exc:  # the file is consistent: say how to continue, exit as the signal would
+        words = ["python", sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
+        words += [] if "--resume" in words else ["--resume"]
+        print(f"{exc}; continue with: {shlex.join(words)}", file=sys.stderr)
+        raise SystemExit(exc.exit_status) from None
     wall = time.perf_counter() - t0
     result = open_survey(h5)
     written = []

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from jaxmoto.store import SurveyFileLocked, layout, open_survey, writer_lock
-from jaxmoto.survey import SurveySpec, run_survey
+from jaxmoto.survey import SurveyInterrupted, SurveySpec, run_survey
 
 SPEC = {
     "name": "crash",
@@ -30,12 +30,16 @@ DRIVER = """
 import json, sys
 import jaxmoto
 jaxmoto.configure_jax()
-from jaxmoto.survey import SurveySpec, run_survey
+from jaxmoto.survey import SurveyInterrupted, SurveySpec, run_survey
 spec = SurveySpec.from_dict(json.loads(sys.argv[1]))
 def tick(k):
     print("chunk", k, flush=True)
 print("start", flush=True)
-run_survey(spec, sys.argv[2], resume=sys.argv[3] == "resume", progress=False, on_chunk=tick)
+try:
+    run_survey(spec, sys.argv[2], resume=sys.argv[3] == "resume", progress=False, on_chunk=tick)
+except KeyboardInterrupt as exc:  # SurveyInterrupted: every computed chunk is written
+    print(exc, flush=True)
+    sys.exit(exc.exit_status)
 print("done", flush=True)
 """
 
@@ -65,7 +69,7 @@ def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
     path, _ = reference
     spec = SurveySpec.from_dict(SPEC)
     with h5py.File(path, "r") as f:
-        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 1
+        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 2
         assert json.loads(f.attrs["survey"]) == spec.to_dict()
         for key in ("jaxmoto_version", "created", "finished", "model", "parameter_names", "n_chunks"):
             assert key in f.attrs
@@ -227,8 +231,8 @@ def test_ctrl_c_stops_after_the_current_chunk_and_resume_completes(reference, tm
             break
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0, err
-    assert "interrupted" in out
+    assert proc.returncode == 130, err
+    assert "interrupted by SIGINT" in out
     with h5py.File(path, "r") as f:
         assert f.attrs["stage"] == "running"
         assert 2 <= f["chunks/complete"][()].sum() < 10
@@ -244,7 +248,8 @@ def test_ctrl_c_in_a_pool_run_writes_every_chunk_already_in_flight(reference, tm
         os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C does; run_survey's handler sets its stop flag
 
     # 2 workers keep 2 x 2 chunks in flight; after the interrupt none is submitted, all 4 are written.
-    run_survey(SurveySpec.from_dict(SPEC), path, workers=2, progress=False, on_chunk=interrupt)
+    with pytest.raises(SurveyInterrupted, match="6 of 10 chunks left"):
+        run_survey(SurveySpec.from_dict(SPEC), path, workers=2, progress=False, on_chunk=interrupt)
     with h5py.File(path, "r") as f:
         assert f["chunks/complete"][()].sum() == 4
     run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)

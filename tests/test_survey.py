@@ -17,7 +17,13 @@ GRID = {
     "overrides": {"B": 0.8},
     "speeds": {"start": 1.0, "stop": 40.0, "count": 14},
     "sampling": {"method": "grid"},
-    "parameters": {"t": {"min": 0.05, "max": 0.11, "count": 3}, "m1": {"values": [-1.0, 18.0, 26.0]}},
+    # Ixz = -20 kg m^2 is inside its own domain (any sign) but with Ix Iz = 304 kg^2 m^4 < Ixz^2 the
+    # rear-frame inertia tensor is not positive definite: a design invalid only in combination.
+    "parameters": {
+        "t": {"min": 0.05, "max": 0.11, "count": 3},
+        "m1": {"values": [18.0, 26.0]},
+        "Ixz": {"values": [-20.0, -6.92]},
+    },
     "store": {"eigenvalues": True, "gains": True},
 }
 
@@ -36,18 +42,20 @@ def single_design(spec, r, i):
 
 def test_grid_designs_are_the_cartesian_product_in_c_order(grid_result):
     spec, r = grid_result
-    assert spec.n_designs == 9 and spec.n_chunks == 3
-    np.testing.assert_array_equal(r.designs["t"], np.repeat([0.05, 0.08, 0.11], 3))
-    np.testing.assert_array_equal(r.designs["m1"], np.tile([-1.0, 18.0, 26.0], 3))
+    assert spec.n_designs == 12 and spec.n_chunks == 3
+    np.testing.assert_array_equal(r.designs["t"], np.repeat([0.05, 0.08, 0.11], 4))
+    np.testing.assert_array_equal(r.designs["m1"], np.tile(np.repeat([18.0, 26.0], 2), 3))
+    np.testing.assert_array_equal(r.designs["Ixz"], np.tile([-20.0, -6.92], 6))
     # Fixed parameters are stored too; consistent ones recomputed per design.
     np.testing.assert_array_equal(r.designs["B"], 0.8)
-    assert r.designs["Z1"][1] != r.designs["Z1"][2]
+    assert r.designs["Z1"][1] != r.designs["Z1"][2]  # m1 18 -> 26 kg moves the load forward
 
 
 def test_invalid_designs_get_a_code_and_invalid_points_without_crashing(grid_result):
     _, r = grid_result
-    bad = r.designs["m1"] < 0
-    assert np.all(r.designs["valid"][bad] == jaxmoto.Validity.NONPOSITIVE_MASS)
+    bad = r.designs["Ixz"] == -20.0
+    assert bad.sum() == 6
+    assert np.all(r.designs["valid"][bad] == jaxmoto.Validity.INERTIA_NOT_POSITIVE_DEFINITE)
     assert np.all(r.designs["valid"][~bad] == 0)
     for c in ("fixed", "free"):
         assert np.all(r.points["class"][c][bad] == -1)
@@ -122,6 +130,11 @@ BAD_SPECS = [
     ({"store": {"eigenvalues": "yes"}}, "store.eigenvalues"),
     ({"chunk": 0}, "chunk"),
     ({"parameters": {"t": {"min": 0.05, "max": 0.1, "count": 2, "width": 1}}}, "parameters.t.'width'|'width'"),
+    # A range or list reaching outside a parameter's own domain, naming the key and the bound.
+    ({"parameters": {"m1": {"min": -5.0, "max": 20.0, "count": 2}}}, r"parameters\.m1\.min = -5 .*m1 must be > 0"),
+    ({"parameters": {"Cg1": {"min": -1.0, "max": 900.0, "count": 2}}}, r"parameters\.Cg1\.min .*must be >= 0"),
+    ({"parameters": {"eps": {"values": [0.3, 2.0]}}}, r"parameters\.eps\.values\[1\] = 2 .*\(-pi/2, pi/2\)"),
+    ({"parameters": {"Ca2": {"min": 0.0, "max": 1e4, "count": 2}}}, r"parameters\.Ca2\.min = 0 .*must be > 0"),
 ]
 
 

@@ -1,0 +1,204 @@
+"""The command line as a new user meets it: exit statuses, messages, inspect of partial files,
+the stored base design and invalid-design counts."""
+
+import json
+import signal
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+import jaxmoto
+from jaxmoto.cli import main, summarise
+from jaxmoto.store import open_survey
+from jaxmoto.survey import SurveyInterrupted, SurveySpec, run_survey
+
+SPEC_TOML = """
+name = "cli"
+model = "yeh_chen_1990"
+consistent = ["H", "j", "Z1"]
+chunk = 3
+[speeds]
+start = 2.0
+stop = 30.0
+count = 12
+bracket_step = 0.5
+[sampling]
+method = "grid"
+[parameters]
+t = { min = 0.05, max = 0.11, count = 4 }
+# Ixz = -20 kg m^2 makes the rear-frame inertia tensor indefinite (Ix Iz = 304 < 400): invalid
+# only in combination, so the spec is accepted and the designs are counted by reason.
+Ixz = { values = [-20.0, -6.92, -3.0] }
+[store]
+max_real = true
+"""
+
+# Wraps compute_chunk so that the test knows when chunk k is written; then runs the real CLI.
+DRIVER = """
+import sys
+import jaxmoto.survey as s
+real = s.compute_chunk
+def announced(spec, k):
+    out = real(spec, k)
+    print("chunk", k, flush=True)
+    return out
+s.compute_chunk = announced
+from jaxmoto.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.fixture(scope="module")
+def spec_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("spec") / "cli.toml"
+    path.write_text(SPEC_TOML)
+    return path
+
+
+@pytest.fixture(scope="module")
+def finished(spec_file, tmp_path_factory):
+    """An uninterrupted CLI run: (path, exit status, stderr)."""
+    out = tmp_path_factory.mktemp("done") / "cli.h5"
+    proc = subprocess.run([sys.executable, "-m", "jaxmoto", "survey", str(spec_file), "--out", str(out),
+                           "--no-progress"], capture_output=True, text=True, timeout=300)  # fmt: skip
+    return out, proc.returncode, proc.stderr
+
+
+def read_all(path):
+    with h5py.File(path, "r") as f:
+        out = {}
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None)
+        return out
+
+
+@pytest.mark.parametrize(("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_stops_the_cli_with_the_shell_status_and_the_file_resumes_identically(
+    sig, status, spec_file, finished, tmp_path
+):
+    out = tmp_path / "int.h5"
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER, "survey", str(spec_file), "--out", str(out),
+                             "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    for line in proc.stdout:
+        if line.strip() == "chunk 0":
+            break
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == status, stderr
+    assert "interrupted" not in stdout  # the message is for the user, on stderr
+    assert f"interrupted by {signal.Signals(sig).name}" in stderr
+    assert f"--out {out} --resume" in stderr
+    with h5py.File(out, "r") as f:
+        assert f.attrs["stage"] == "running"
+        assert 1 <= f["chunks/complete"][()].sum() < 4
+    assert main(["survey", str(spec_file), "--out", str(out), "--resume", "--no-progress"]) == 0
+    want, got = read_all(finished[0]), read_all(out)
+    assert set(want) == set(got)
+    for k in set(want) - {"chunks/seconds"}:
+        assert np.array_equal(want[k], got[k], equal_nan=want[k].dtype.kind in "fc"), k
+
+
+@pytest.fixture(scope="module")
+def interrupted(spec_file, tmp_path_factory):
+    """A file with exactly one of its four chunks computed (Ctrl-C after the first)."""
+    path = tmp_path_factory.mktemp("partial") / "partial.h5"
+    spec = SurveySpec.from_toml(spec_file)
+    with pytest.raises(SurveyInterrupted) as info:
+        run_survey(spec, path, progress=False, on_chunk=lambda k: signal.raise_signal(signal.SIGINT))
+    assert (info.value.chunks_left, info.value.n_chunks, info.value.exit_status) == (3, 4, 130)
+    return path
+
+
+def test_inspect_of_an_interrupted_file_counts_uncomputed_designs_as_not_computed(interrupted, finished):
+    s = summarise(interrupted)
+    assert s["chunks_complete"] == "1/4" and s["computed_designs"] == 3
+    # The first chunk (t = 0.05, Ixz = -20, -6.92, -3) has one indefinite inertia tensor.
+    assert s["valid_designs"] == 2 and s["invalid_designs"] == {"inertia_not_positive_definite": 1}
+    assert s["strategy_cases"]["not computed"] == 9
+    assert sum(s["strategy_cases"].values()) == 12 and s["strategy_cases"].get("invalid", 0) == 1
+    for name, d in s["critical_speeds"].items():
+        assert d["exists"].endswith("/3"), name
+    assert s["class_fractions"]["free"]["not computed"] == pytest.approx(0.75)
+    whole = summarise(finished[0])
+    assert whole["computed_designs"] == 12 and whole["valid_designs"] == 8
+
+
+def test_inspect_prints_how_to_continue_an_interrupted_file(interrupted, capsys):
+    assert main(["inspect", str(interrupted)]) == 0
+    text = capsys.readouterr().out
+    assert "chunks complete 1/4" in text and "9 designs not computed" in text and "--resume" in text
+    assert "invalid 1 (inertia not positive definite 1)" in text
+
+
+def test_invalid_designs_are_counted_by_reason_in_the_file_and_at_the_end_of_the_run(finished):
+    path, status, stderr = finished
+    assert status == 0, stderr
+    with h5py.File(path, "r") as f:
+        assert json.loads(f.attrs["invalid_designs"]) == {"inertia_not_positive_definite": 4}
+    assert "invalid designs: 4 of 12 (inertia not positive definite 4)" in stderr
+
+
+def test_the_base_design_after_consistent_is_stored_with_its_critical_speeds_and_stable_ranges(tmp_path):
+    # Issue 9's numbers: with consistent = ["H", "j", "Z1"] the free-control stable range of the
+    # base design is 5.893-8.397 m/s, not Table 1's 5.866-8.148.
+    spec = SurveySpec.from_dict({"name": "base", "model": "yeh_chen_1990", "consistent": ["H", "j", "Z1"],
+                                 "speeds": {"start": 1.0, "stop": 40.0, "count": 40},
+                                 "sampling": {"method": "grid"},
+                                 "parameters": {"t": {"values": [0.07, 0.09]}}})  # fmt: skip
+    path = run_survey(spec, tmp_path / "base.h5", progress=False)
+    r = open_survey(path)
+    design = json.loads(r.attrs["base_design"])
+    base = json.loads(r.attrs["base_results"])
+    p = jaxmoto.consistent(jaxmoto.weir_125cc(), ("H", "j", "Z1"))
+    assert design == pytest.approx({k: float(v) for k, v in p.to_dict().items()}, rel=1e-15)
+    (lo, hi), *_ = base["stable_intervals"]["free"]
+    assert (lo, hi) == pytest.approx((5.893, 8.397), abs=5e-4)
+    # The single-point API brackets on its own 0.05 m/s grid; both refine to far below 1e-9 m/s.
+    assert [lo, hi] == pytest.approx(jaxmoto.stable_intervals(p, "free", (1.0, 40.0))[0], abs=1e-9)
+    api = jaxmoto.critical_speeds(p, (1.0, 40.0))
+    assert base["critical_speed"] == pytest.approx(api, abs=1e-9)
+    assert base["strategy_case"] == jaxmoto.strategy_case(p) == "A"
+    assert summarise(path, r)["base"]["stable_intervals"]["free"] == base["stable_intervals"]["free"]
+
+
+def test_inspect_of_a_missing_or_foreign_file_is_one_clear_line(tmp_path, capsys):
+    text = tmp_path / "notes.h5"
+    text.write_text("not hdf5")
+    foreign = tmp_path / "other.h5"
+    with h5py.File(foreign, "w") as f:
+        f["x"] = [1.0]
+    cases = [(tmp_path / "nope.h5", "error: no such file: "), (text, "is not an HDF5 file"),
+             (foreign, "is an HDF5 file but not a jaxmoto survey")]  # fmt: skip
+    for path, message in cases:
+        assert main(["inspect", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert message in err and "Errno" not in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_an_existing_output_names_all_three_ways_out(spec_file, finished, capsys):
+    assert main(["survey", str(spec_file), "--out", str(finished[0]), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "--resume" in err and "--overwrite" in err and "another --out" in err
+
+
+def test_resume_of_a_finished_file_says_it_is_complete_and_how_many_points_it_holds(spec_file, finished, capsys):
+    before = read_all(finished[0])
+    assert main(["survey", str(spec_file), "--out", str(finished[0]), "--resume", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "already complete" in err and "144 points" in err
+    after = read_all(finished[0])
+    assert all(np.array_equal(before[k], after[k], equal_nan=before[k].dtype.kind in "fc") for k in before)
+
+
+def test_a_schema_1_file_without_the_new_attributes_still_opens_and_inspects(finished, tmp_path):
+    old = tmp_path / "v1.h5"
+    old.write_bytes(finished[0].read_bytes())
+    with h5py.File(old, "r+") as f:
+        f.attrs["schema_version"] = 1
+        for key in ("base_design", "base_results", "invalid_designs"):
+            del f.attrs[key]
+    s = summarise(old)
+    assert "base" not in s and s["invalid_designs"] == {"inertia_not_positive_definite": 4}
+    assert main(["inspect", str(old)]) == 0
