@@ -1,7 +1,7 @@
 """Command line: ``python -m jaxmoto {survey,inspect,bench} ...``.
 
-``survey SPEC.toml [--out PATH] [--resume] [--overwrite] [--rerun save|spawn|connect [ADDR]]
-[--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]``
+``survey SPEC.toml [--out PATH] [--resume] [--overwrite] [--rerun save|spawn [PORT]|connect [ADDR]]
+[--rerun-bind ADDR] [--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]``
 runs a survey into HDF5 with a progress bar; Ctrl-C stops after the current chunk with the file
 consistent.  ``inspect FILE.h5`` summarises a result.  ``bench`` measures throughput.
 """
@@ -26,7 +26,14 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--out", type=Path, help="output HDF5 file (default results/<name>/<name>.h5)")
     s.add_argument("--resume", action="store_true", help="continue an interrupted run from its first incomplete chunk")
     s.add_argument("--overwrite", action="store_true", help="replace an existing output file")
-    s.add_argument("--rerun", nargs="+", metavar="MODE", help="stream to rerun: save | spawn | connect ADDR")
+    s.add_argument("--rerun", nargs="+", metavar="MODE",
+                   help="stream to rerun: save | spawn [PORT] (start a viewer listening on --rerun-bind's "
+                   "address, port PORT, default 127.0.0.1:9876) "
+                   "| connect [URL] (connects out; default rerun+http://127.0.0.1:9876/proxy)")  # fmt: skip
+    s.add_argument("--rerun-bind", metavar="ADDR",
+                   help="IP address the --rerun spawn viewer listens on (default 127.0.0.1, this machine only); "
+                   "e.g. 0.0.0.0 lets anyone who can reach this machine read the stream and push data "
+                   "into the viewer")  # fmt: skip
     s.add_argument("--chunk", type=int, help="designs per chunk (memory is bounded by it)")
     s.add_argument(
         "--workers",
@@ -36,7 +43,9 @@ def _parser() -> argparse.ArgumentParser:
         "more pay off when eigenvalues are stored; dask: LocalCluster size)",
     )
     s.add_argument("--executor", choices=("local", "dask"), default="local", help="where chunks are computed")
-    s.add_argument("--scheduler", help="dask scheduler address (default: a LocalCluster of --workers processes)")
+    s.add_argument("--scheduler",
+                   help="dask scheduler address to connect out to (default: a LocalCluster of --workers processes "
+                   "listening on 127.0.0.1 only)")  # fmt: skip
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     i = sub.add_parser("inspect", help="summarise a survey result file")
@@ -86,9 +95,13 @@ def _survey(args) -> int:
         from .stream import SurveyStream
 
         mode, *rest = args.rerun
-        if mode not in ("save", "spawn", "connect") or len(rest) > 1 or (mode != "connect" and rest):
-            raise ValueError("--rerun takes save, spawn, or connect ADDR")
-        stream = SurveyStream(mode, rest[0] if rest else None)
+        if mode not in ("save", "spawn", "connect") or len(rest) > 1 or (mode == "save" and rest):
+            raise ValueError("--rerun takes save, spawn [PORT], or connect [URL]")
+        if args.rerun_bind is not None and mode != "spawn":
+            raise ValueError("--rerun-bind needs --rerun spawn (only a spawned viewer listens)")
+        stream = SurveyStream(mode, rest[0] if rest else None, bind=args.rerun_bind)
+    elif args.rerun_bind is not None:
+        raise ValueError("--rerun-bind needs --rerun spawn (only a spawned viewer listens)")
     workers = max(1, args.workers)
     if args.chunk:
         spec = spec.replace(chunk=int(args.chunk))  # so the chunk count printed below is right

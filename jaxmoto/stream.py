@@ -7,6 +7,10 @@ sees only its remaining chunks), ``finish`` once every chunk is done.  It writes
 always through its own :class:`rerun.RecordingStream`, never the global one.  This module is
 the only one that imports rerun; ``import jaxmoto`` does not import it.
 
+Only ``"spawn"`` opens a listening socket: the viewer's gRPC server, bound to 127.0.0.1 unless
+``bind`` says otherwise (:mod:`jaxmoto.viewer`; ``rerun.spawn`` would bind it to 0.0.0.0).
+``"connect"`` only connects out, to the URL given; ``"save"`` writes a file.
+
 Timelines
 ---------
 ``speed``
@@ -89,6 +93,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import warnings
 from pathlib import Path
 
@@ -96,6 +101,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from . import viewer as _viewer
 from .store import CLASS_UNSET
 
 __all__ = [
@@ -155,33 +161,50 @@ class SurveyStream:
     Parameters
     ----------
     mode : {"save", "spawn", "connect"}
-        ``"save"``: write a ``.rrd`` file; ``"spawn"``: start a rerun viewer and stream to it;
-        ``"connect"``: stream to a running viewer over gRPC.
+        ``"save"``: write a ``.rrd`` file; ``"spawn"``: start a rerun viewer listening on
+        ``bind`` and stream to it over gRPC (without a display: a window-less gRPC server, see
+        :mod:`jaxmoto.viewer`; it outlives the run, see :attr:`viewer`); ``"connect"``: stream
+        to a running viewer over gRPC (connects out; listens on nothing).
     target : str, optional
         ``"save"``: the ``.rrd`` path (default: the HDF5 file's path with suffix ``.rrd``, set in
         :meth:`start`).  ``"connect"``: the viewer's gRPC URL (default rerun's,
-        ``"rerun+http://127.0.0.1:9876/proxy"``).  ``"spawn"``: the viewer's port (default 9876).
+        ``"rerun+http://127.0.0.1:9876/proxy"``).  ``"spawn"``: the viewer's TCP port, 1..65535
+        (default 9876).
     application_id : str
         rerun application id of the recording (the viewer groups recordings by it).
+    bind : str, optional
+        ``"spawn"`` only: the IP address the viewer listens on.  Default ``"127.0.0.1"``: only
+        processes on this machine can reach it.  Anything wider (``"0.0.0.0"``, ``"::"``, a
+        network address) is an explicit choice: anyone who can reach that address and port can
+        read the survey's stream and push data into the viewer.
 
     Raises
     ------
     ValueError
-        For an unknown ``mode`` (naming it) or a ``"spawn"`` target that is not a port number.
+        For an unknown ``mode`` (naming it), a ``"spawn"`` target that is not a port number, a
+        ``bind`` that is not an IP address, or a ``bind`` with a mode other than ``"spawn"``.
 
     Examples
     --------
     >>> run_survey(spec, "rake_trail.h5", stream=SurveyStream("save"))  # doctest: +SKIP
     """
 
-    def __init__(self, mode: str = "save", target: str | None = None, *, application_id: str = "jaxmoto"):
+    def __init__(self, mode: str = "save", target: str | None = None, *, application_id: str = "jaxmoto",
+                 bind: str | None = None):  # fmt: skip
         if mode not in MODES:
             raise ValueError(f"unknown rerun stream mode {mode!r}; expected one of {', '.join(map(repr, MODES))}")
         if mode == "spawn" and target is not None:
             try:
-                int(target)
-            except (TypeError, ValueError):
-                raise ValueError(f"spawn mode: target must be a port number, got {target!r}") from None
+                _viewer.check_port(target)
+            except ValueError:
+                raise ValueError(f"spawn mode: target must be a port number in 1..65535, got {target!r}") from None
+        if bind is not None and mode != "spawn":
+            raise ValueError(f"bind is the address a spawned viewer listens on: it needs mode 'spawn', not {mode!r}")
+        #: Address the spawned viewer listens on (mode "spawn").
+        self.bind = _viewer.check_bind(bind) if bind is not None else _viewer.LOOPBACK
+        #: The started viewer (:class:`jaxmoto.viewer.Viewer`, mode "spawn", once :meth:`start`
+        #: ran).  It keeps running after the survey; ``stream.viewer.stop()`` ends it.
+        self.viewer = None
         self.mode = mode
         self.target = target
         self.application_id = application_id
@@ -242,7 +265,17 @@ class SurveyStream:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             rec.save(self.path)
         elif self.mode == "spawn":
-            rec.spawn(port=int(self.target) if self.target is not None else 9876)
+            port = int(self.target) if self.target is not None else _viewer.DEFAULT_PORT
+            self.viewer = _viewer.start_viewer(port, self.bind)
+            try:
+                rec.connect_grpc(self.viewer.url)
+            except Exception:
+                self.viewer.stop()  # no viewer left behind that nothing streams to
+                raise
+            what = "gRPC server without a window (no display)" if self.viewer.headless else "viewer"
+            print(f"rerun: {what} pid {self.viewer.process.pid} listening on {self.viewer.bind}:{port}"
+                  + (f"; view it with `rerun {self.viewer.url}`" if self.viewer.headless else ""),
+                  file=sys.stderr)  # fmt: skip
         else:
             rec.connect_grpc(self.target)  # None: rerun's default URL
         rec.send_recording_name(spec.name)
