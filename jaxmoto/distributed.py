@@ -5,7 +5,10 @@ chunk is a Dask task (:func:`jaxmoto.survey.worker_compute`, a pure function of 
 definition and the chunk index), computed in Dask worker processes; the results come back to
 the one writer -- the process that runs the command -- which writes them into the same HDF5
 layout as a local run (byte-for-byte identical datasets: the same kernel on the same designs).
-Without ``--scheduler`` a ``LocalCluster`` of N single-threaded worker processes is started.
+Without ``--scheduler`` a ``LocalCluster`` of N single-threaded worker processes is started;
+its scheduler, workers and nannies listen on 127.0.0.1 only (the dashboard is off), so nothing
+else on the network can submit tasks to it or read its data.  ``--scheduler ADDRESS`` connects
+out to a scheduler the user runs; what that one listens on is the user's choice.
 
 Workers are configured by :class:`JaxWorker` (a Dask worker plugin; ``dask worker ...
 --preload jaxmoto.distributed`` does the same): float64, and on a LocalCluster each worker
@@ -23,7 +26,10 @@ from __future__ import annotations
 
 import hashlib
 
-__all__ = ["JaxWorker", "dask_chunks", "dask_setup"]
+__all__ = ["LOOPBACK", "JaxWorker", "dask_chunks", "dask_setup"]
+
+#: The address the LocalCluster of ``--workers N`` listens on.
+LOOPBACK = "127.0.0.1"
 
 
 def _configure_process(worker=None) -> None:
@@ -78,7 +84,9 @@ def _client(workers: int, scheduler: str | None):
         raise RuntimeError("--executor dask needs Dask: pip install 'jaxmoto[dask]'") from exc
     if scheduler:
         return Client(scheduler), None
-    cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
+    # host: every listener of the cluster (scheduler, workers, nannies) on loopback, whatever
+    # Dask's default; anyone who could reach the scheduler could run code in its workers.
+    cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True, host=LOOPBACK,
                            dashboard_address=None)  # fmt: skip
     return Client(cluster), cluster
 

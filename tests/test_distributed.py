@@ -99,3 +99,30 @@ def test_killing_the_dask_client_leaves_a_file_that_resume_completes(local_resul
         assert 1 <= f["chunks/complete"][()].sum() < f["chunks/complete"].size
     run_survey(SurveySpec.from_dict(SPEC), path, resume=True, executor="dask", workers=2, progress=False)
     assert_identical(datasets(path), local_result)
+
+
+def _listeners(procs) -> set[tuple[str, int]]:
+    out = set()
+    for p in procs:
+        out |= {(c.laddr.ip, c.laddr.port) for c in p.net_connections(kind="tcp") if c.status == "LISTEN"}
+    return out
+
+
+def test_the_local_cluster_listens_on_loopback_only():
+    psutil = pytest.importorskip("psutil")
+    from jaxmoto.distributed import _client
+
+    me = psutil.Process()
+    before = _listeners([me])
+    client, cluster = _client(2, None)
+    try:
+        info = client.scheduler_info()
+        addresses = [client.scheduler.address, *info["workers"], *(w["nanny"] for w in info["workers"].values())]
+        assert len(addresses) == 5 and all(a.startswith("tcp://127.0.0.1:") for a in addresses), addresses
+        # Everything else the cluster opened too: the scheduler's and workers' HTTP (health/metrics)
+        # servers, which Dask starts even with the dashboard off.
+        opened = (_listeners([me]) - before) | _listeners(me.children(recursive=True))
+        assert opened and {ip for ip, _ in opened} == {"127.0.0.1"}, opened
+    finally:
+        client.close()
+        cluster.close()
