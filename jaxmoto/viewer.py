@@ -33,7 +33,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["DEFAULT_PORT", "LOOPBACK", "Viewer", "find_executable", "has_display", "start_viewer"]
+__all__ = ["DEFAULT_PORT", "LOOPBACK", "Viewer", "check_bind", "check_port", "find_executable", "has_display",
+           "start_viewer"]  # fmt: skip
 
 #: The address a spawned viewer listens on unless another one is asked for: this machine only.
 LOOPBACK = "127.0.0.1"
@@ -61,7 +62,10 @@ class Viewer:
     def stop(self, timeout: float = 10.0) -> None:
         """Terminate the process (and its session, which holds any wrapper script's child); idempotent.
 
-        ``timeout``: seconds to wait after SIGTERM before SIGKILL.
+        Parameters
+        ----------
+        timeout : float
+            Seconds to wait after SIGTERM before SIGKILL (default 10).
         """
         if self.process.poll() is not None:
             return
