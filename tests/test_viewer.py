@@ -67,6 +67,7 @@ def started():
     yield viewers
     for v in viewers:
         v.stop()
+        v.log_path.unlink(missing_ok=True)
 
 
 def test_spawned_survey_viewer_is_reachable_on_loopback_only(started):
