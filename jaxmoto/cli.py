@@ -2,8 +2,12 @@
 
 ``survey SPEC.toml [--out PATH] [--resume] [--overwrite] [--rerun save|spawn [PORT]|connect [ADDR]]
 [--rerun-bind ADDR] [--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]``
-runs a survey into HDF5 with a progress bar; Ctrl-C stops after the current chunk with the file
-consistent.  ``inspect FILE.h5`` summarises a result.  ``bench`` measures throughput.
+runs a survey into HDF5 with a progress bar; Ctrl-C (SIGINT) or SIGTERM stops it after the chunks
+in flight with the file consistent and resumable.  ``inspect FILE.h5`` summarises a result.
+``bench`` measures throughput.
+
+Exit status: 0 done; 2 an error, one line on stderr; 128 + the signal's number (130 SIGINT,
+143 SIGTERM) after an interruption, with the command that continues the run on stderr.
 """
 
 from __future__ import annotations
