@@ -18,6 +18,9 @@ from .steady import INPUT_UNITS
 from .store import CLASS_CODES, STRATEGY_CODES
 
 __all__ = [
+    "MODE_COLOURS",
+    "mode_names",
+    "paper_figure_objects",
     "paper_figures",
     "plot_critical_speed_histograms",
     "plot_critical_speed_maps",
@@ -59,12 +62,37 @@ def _robust_limit(speeds, ys, critical, margin=1.0):
 
 
 def _mark_critical(ax, critical, xmax):
-    for k, (name, u) in enumerate(critical.items()):
+    marks = []
+    for name, u in critical.items():
         if np.isfinite(u) and u <= xmax:
             colour, style, label = _CRIT_STYLE[name]
-            ax.axvline(u, color=colour, ls=style, lw=1)
-            ax.text(u, 0.98 - 0.08 * k, f" {label} = {u:.2f}", color=colour, va="top", ha="left",
-                    transform=ax.get_xaxis_transform(), fontsize=8)  # fmt: skip
+            marks.append((u, f"{label} = {u:.2f}", colour, style))
+    _mark_speeds(ax, marks)
+
+
+def _mark_speeds(ax, marks, fontsize=8):
+    """Vertical lines at speeds ``[(u, text, colour, style), ...]``, each labelled just above the
+    top of the axes, where no curve can run through the label; of two close lines the lower
+    speed's label goes to the left of its line and the higher one's to the right."""
+    marks = sorted(marks)
+    lo, hi = ax.get_xlim()  # set the limits before marking
+    span = max(hi - lo, 1e-9)
+    for k, (u, text, colour, style) in enumerate(marks):
+        ax.axvline(u, color=colour, ls=style, lw=1)
+        near_right = k + 1 < len(marks) and marks[k + 1][0] - u < 0.15 * span
+        near_left = k > 0 and u - marks[k - 1][0] < 0.15 * span
+        ha, text = ("right", f"{text} ") if near_right else ("left", f" {text}") if near_left else ("center", text)
+        ax.text(u, 1.01, text, color=colour, va="bottom", ha=ha, transform=ax.get_xaxis_transform(),
+                fontsize=fontsize, clip_on=False)  # fmt: skip
+
+
+def _break_at_poles(y, lim):
+    """``y`` with a gap where it jumps across a pole (a sign change beyond the visible ``lim``), so
+    that no vertical connecting segment is drawn there."""
+    y = np.array(y, dtype=float)
+    jump = (np.sign(y[1:]) * np.sign(y[:-1]) < 0) & (np.maximum(np.abs(y[1:]), np.abs(y[:-1])) > lim)
+    y[1:][jump] = np.nan
+    return y
 
 
 def plot_responses(speeds, gains, output, *, critical=None, title=None) -> Figure:
@@ -97,14 +125,14 @@ def plot_responses(speeds, gains, output, *, critical=None, title=None) -> Figur
         lim = _robust_limit(speeds, ys, critical)
         for i, y in zip(group, ys, strict=True):
             y = np.where(np.abs(y) > 50 * lim, np.nan, y)  # break the line at the pole
-            ax.plot(speeds, y, label=_INPUT_LABEL[i])
+            ax.plot(speeds, _break_at_poles(y, lim), label=_INPUT_LABEL[i])
         ax.set_ylim(-lim, lim)
+        ax.set_xlim(0, speeds.max())
         ax.axhline(0, color="0.6", lw=0.5)
         ax.set_ylabel(f"{symbol} ({unit}/{in_unit})")
         ax.legend(loc="lower left", fontsize=8)
         _mark_critical(ax, critical, speeds.max())
     axes[-1].set_xlabel("SPEED (m/s)")
-    axes[-1].set_xlim(0, speeds.max())
     fig.suptitle(title or name)
     return fig
 
@@ -131,9 +159,11 @@ def plot_ratio(speeds, ratio, *, ylabel, critical=None, title=None, ylim=None) -
     fig = Figure(figsize=(6.4, 3.6), layout="constrained")
     ax = fig.subplots()
     lim = _robust_limit(speeds, [ratio], critical or {})
-    ax.plot(speeds, np.where(np.abs(ratio) > 50 * lim, np.nan, ratio))
+    ylim = ylim or (-lim, lim)
+    y = np.where(np.abs(ratio) > 50 * lim, np.nan, ratio)
+    ax.plot(speeds, _break_at_poles(y, max(map(abs, ylim))))
     ax.axhline(0, color="0.6", lw=0.5)
-    ax.set_ylim(*(ylim or (-lim, lim)))
+    ax.set_ylim(*ylim)
     ax.set_xlim(0, speeds.max())
     ax.set_xlabel("SPEED (m/s)")
     ax.set_ylabel(ylabel)
@@ -142,15 +172,82 @@ def plot_ratio(speeds, ratio, *, ylabel, critical=None, title=None, ylim=None) -
     return fig
 
 
-def plot_real_parts(speeds, eigenvalues, *, critical=None, title=None, ylim=(-20.0, 10.0)) -> Figure:
-    """Real parts of the eigenvalues vs speed, one line per sorted eigenvalue (Figs 8, 10).
+#: Colours of the modes named by :func:`mode_names`.
+MODE_COLOURS = {
+    "capsize": "tab:red",
+    "weave": "tab:blue",
+    "wobble": "tab:green",
+    "roll": "tab:red",
+    "roll-yaw oscillation": "tab:blue",
+    "yaw/sideslip": "tab:orange",
+    "other real": "0.45",
+}
+
+
+def mode_names(p, speeds, control):
+    """Eigenvalues of the Yeh & Chen model over ``speeds`` and the name of the mode of each.
+
+    LAPACK (NumPy) eigenvalues and eigenvectors of :func:`jaxmoto.state_matrix`; each row sorted
+    by decreasing real part.  The name comes from the eigenvector, comparing the angles
+    phi (roll), delta (steer) and the sideslip v/U, all in rad:
+
+    free control
+        a complex pair is *wobble* if |delta| > 3 |phi| (steer-dominated) and its frequency is
+        above 1 Hz (Table 1: up to 7.6 Hz), else *weave* (roll, yaw and steer together, up
+        to about 4 Hz; steer-heavy only near 0.6 m/s, where it is slow); of the real
+        eigenvalues with |phi| > |delta| the one with the largest real part is *capsize*, the
+        other real ones (fast steer and tyre roots, off the chart of Fig. 10) are *other real*.
+    fixed control (steer locked: no steer state)
+        a complex pair is the *roll-yaw oscillation*; a real eigenvalue is *roll* if
+        |phi| > 3 |v|/U, else *yaw/sideslip*.
+
+    Returns
+    -------
+    (lam, names) : ``(len(speeds), n)`` complex array and object array of str.
+    """
+    from .models import state_matrix_sweep
+
+    speeds = np.asarray(speeds, dtype=float)
+    A = np.asarray(state_matrix_sweep(p, speeds, model="yeh_chen_1990", control=control))
+    w, V = np.linalg.eig(A)
+    order = np.argsort(-w.real, axis=-1, kind="stable")
+    w = np.take_along_axis(w, order, axis=-1)
+    V = np.take_along_axis(V, order[:, None, :], axis=-1)
+    names = np.empty(w.shape, dtype=object)
+    for s_, u in enumerate(speeds):
+        scale = max(1.0, float(np.abs(w[s_]).max()))
+        has_capsize = False
+        for i, lam in enumerate(w[s_]):
+            vec = np.abs(V[s_, :, i])
+            complex_ = abs(lam.imag) > 1e-8 * scale
+            phi = vec[2]
+            if control == "free":
+                delta = vec[4]
+                if complex_:
+                    names[s_, i] = "wobble" if delta > 3 * phi and abs(lam.imag) > 2 * np.pi else "weave"
+                elif phi > delta and not has_capsize:
+                    names[s_, i], has_capsize = "capsize", True
+                else:
+                    names[s_, i] = "other real"
+            elif complex_:
+                names[s_, i] = "roll-yaw oscillation"
+            else:
+                names[s_, i] = "roll" if phi > 3 * vec[0] / u else "yaw/sideslip"
+    return w, names
+
+
+def plot_real_parts(speeds, eigenvalues, *, modes=None, critical=None, title=None, ylim=(-20.0, 10.0)) -> Figure:
+    """Real parts of the eigenvalues vs speed (Figs 8, 10).
 
     Parameters
     ----------
     speeds : array
         Speeds, m/s.
     eigenvalues : array
-        ``(len(speeds), n)`` complex, each row sorted (as :func:`jaxmoto.eigenvalue_sweep`).
+        ``(len(speeds), n)`` complex (as :func:`jaxmoto.eigenvalue_sweep`).
+    modes : array of str, optional
+        Mode name of each eigenvalue (as :func:`mode_names`): the curves are then coloured and
+        labelled by mode.  Without it, one line per rank of the real part, unlabelled.
     critical : dict, optional
         Critical speeds to mark.
     title : str, optional
@@ -162,9 +259,29 @@ def plot_real_parts(speeds, eigenvalues, *, critical=None, title=None, ylim=(-20
     speeds, lam = np.asarray(speeds), np.asarray(eigenvalues)
     fig = Figure(figsize=(6.4, 4.0), layout="constrained")
     ax = fig.subplots()
-    re = np.sort(lam.real, axis=1)
-    for k in range(re.shape[1]):
-        ax.plot(speeds, re[:, k], lw=1.2)
+    order = np.argsort(lam.real, axis=1, kind="stable")
+    re = np.take_along_axis(lam.real, order, axis=1)
+    if modes is None:
+        for k in range(re.shape[1]):
+            ax.plot(speeds, re[:, k], lw=1.2)
+    else:
+        names = np.take_along_axis(np.asarray(modes, dtype=object), order, axis=1)
+        hz = np.abs(np.take_along_axis(lam.imag, order, axis=1)) / (2 * np.pi)
+        inside = (re >= ylim[0]) & (re <= ylim[1])
+        for name in sorted(set(names.ravel()), key=list(MODE_COLOURS).index):
+            on = names == name
+            seen = on & inside
+            # A legend entry only for a mode drawn as a visible segment (two neighbouring points).
+            visible = bool(np.any(seen[1:] & seen[:-1]))
+            label = name if visible else None
+            if visible and np.any(hz[seen] > 0):
+                label = f"{name} (up to {hz[seen].max():.1f} Hz)"
+            for k in range(re.shape[1]):
+                if on[:, k].any():
+                    ax.plot(speeds, np.where(on[:, k], re[:, k], np.nan), lw=1.4, color=MODE_COLOURS[name],
+                            label=label)  # fmt: skip
+                    label = None
+        ax.legend(loc="upper right", fontsize=8, title="mode (from eigenvectors)", title_fontsize=8)
     ax.axhline(0, color="k", lw=0.8)
     ax.set_ylim(*ylim)
     ax.set_xlim(0, speeds.max())
@@ -189,33 +306,46 @@ def plot_handling_diagram(hd, *, title=None) -> Figure:
     title : str, optional
         Figure title.
     """
-    fig = Figure(figsize=(6.4, 4.8), layout="constrained")
+    fig = Figure(figsize=(6.4, 5.6), layout="constrained")
     ax = fig.subplots()
     ay = hd.lateral_acceleration
+    xmax = float(ay.max())
     top = 1.2 * max(float(np.nanmax(hd.characteristic)), float(np.nanmax(hd.speed_lines[-1])), 1e-3)
     for u, line in zip(hd.speeds, hd.speed_lines, strict=True):
         ax.plot(ay, line, color="0.55", lw=0.8)
-        x = min(0.8 * ay.max(), 0.85 * top * u**2)  # label where the line is still on the chart
-        ax.text(x, x / u**2, f" U = {u:g} m/s", fontsize=7, color="0.35", va="bottom")
+        # Label each constant-speed line where it leaves the chart, outside the axes (above the
+        # top or right of the right edge), where no other line can cross the label.
+        if xmax / u**2 > top:
+            ax.text(top * u**2, 1.005 * top, f"U = {u:g} m/s", fontsize=8, color="0.3", ha="center", va="bottom",
+                    clip_on=False)  # fmt: skip
+        else:
+            ax.text(1.005 * xmax, xmax / u**2, f"U = {u:g} m/s", fontsize=8, color="0.3", ha="left",
+                    va="center", clip_on=False)  # fmt: skip
+    # In the linear model the characteristic line coincides with the critical-speed line of its
+    # own control: draw it wide and pale under the (dashed) critical lines so that both show.
+    same = [n for n, line in hd.critical_lines.items() if np.allclose(line, hd.characteristic, rtol=1e-9, atol=0)]
     for name, line in hd.critical_lines.items():
         colour, style, label = _CRIT_STYLE[name]
         speed = hd.critical_speeds[name]
-        ax.plot(ay, line, color=colour, ls=style, lw=1.3, label=f"{label} = {speed:.2f} m/s")
+        ax.plot(ay, line, color=colour, ls=style, lw=1.4, zorder=3, label=f"{label} = {speed:.2f} m/s")
     lines = hd.critical_lines
     if hd.control == "fixed" and "fixed" in lines:
         ax.fill_between(ay, 0, lines["fixed"], color="tab:green", alpha=0.12, label="stable")
     elif {"free_divergence", "free_oscillatory"} <= set(lines):
         ax.fill_between(ay, lines["free_divergence"], lines["free_oscillatory"], color="tab:green",
                         alpha=0.12, label="stable")  # fmt: skip
-    ax.plot(ay, hd.characteristic, color="tab:blue", lw=2.2, label=f"characteristic, P = {hd.P:.3g} s²/m²")
+    label = f"characteristic, P = {hd.P:.3g} s²/m²"
+    if same:
+        label += f" (under the {' and '.join(_CRIT_STYLE[n][2] for n in same)} line)"
+    ax.plot(ay, hd.characteristic, color="tab:blue", lw=5, alpha=0.45, zorder=2, solid_capstyle="butt", label=label)
     if math.isfinite(hd.curvature):
         ax.axhline(hd.curvature, color="tab:green", lw=1, label=f"curvature 1/R = {hd.curvature:g} 1/m")
     ax.set_ylim(0, top)
-    ax.set_xlim(0, ay.max())
+    ax.set_xlim(0, xmax)
     inp = r"r_1\delta + r_2\theta" if hd.control == "fixed" else r"r_3\tau + r_4\theta"
-    ax.set_xlabel(r"LATERAL ACCELERATION $U^2/R$ (m/s²)")
+    ax.set_xlabel(r"LATERAL ACCELERATION $U^2/R$ (m/s²);  grey: constant speed U (m/s)")
     ax.set_ylabel(rf"$1/R - ({inp})$ (1/m)")
-    ax.legend(loc="upper left", fontsize=7)
+    fig.legend(loc="outside lower center", ncol=2, fontsize=8)
     fig.suptitle(title or f"Handling diagram of {hd.control} control")
     return fig
 
@@ -237,10 +367,20 @@ def paper_figures(p, outdir, *, dpi: int = 120) -> dict[str, Path]:
     dict
         Figure name (``"fig03_fixed_curvature"``, ...) -> path written.
     """
-    import jaxmoto
-
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for name, fig in paper_figure_objects(p).items():
+        path = outdir / f"{name}.png"
+        fig.savefig(path, dpi=dpi)
+        paths[name] = path
+    return paths
+
+
+def paper_figure_objects(p) -> dict[str, Figure]:
+    """Figs 3-15 of Yeh & Chen (1990) for design ``p``: figure name -> :class:`Figure`."""
+    import jaxmoto
+
     crit = jaxmoto.critical_speeds(p)
     fixed_crit = {"fixed": crit["fixed"]}
     free_crit = {k: crit[k] for k in ("free_divergence", "free_oscillatory")}
@@ -265,14 +405,14 @@ def paper_figures(p, outdir, *, dpi: int = 120) -> dict[str, Path]:
             U50, gf["theta"]["sideslip"] / gf["delta"]["sideslip"],
             ylabel=r"$\beta_\theta / \beta_\delta$", critical=fixed_crit, ylim=(-1.0, 1.0),
             title="Fig. 7. Ratio of magnitude for lateral response of fixed control"),
-        "fig08_fixed_real_parts": plot_real_parts(
-            U50, jaxmoto.eigenvalue_sweep(p, U50, "fixed"), critical=fixed_crit,
+        "fig08_fixed_real_parts": _real_parts_by_mode(
+            p, U50, "fixed", critical=fixed_crit,
             title="Fig. 8. Real parts of eigenvalues of fixed control"),
         "fig09_fixed_handling_diagram": plot_handling_diagram(
             jaxmoto.handling_diagram(p, "fixed", speeds=(10, 20, 30, 40, 50), max_lateral_acceleration=8.0),
             title="Fig. 9. Handling diagram of fixed control"),
-        "fig10_free_real_parts": plot_real_parts(
-            U40, jaxmoto.eigenvalue_sweep(p, U40, "free"), critical=free_crit, ylim=(-6.0, 4.0),
+        "fig10_free_real_parts": _real_parts_by_mode(
+            p, U40, "free", critical=free_crit, ylim=(-6.0, 4.0),
             title="Fig. 10. Real parts of eigenvalues of free control"),
         "fig11_free_curvature": plot_responses(U50, gr, "curvature", critical=free_crit,
                                                title="Fig. 11. Curvature response of free control"),
@@ -287,12 +427,12 @@ def paper_figures(p, outdir, *, dpi: int = 120) -> dict[str, Path]:
                                      curvature=0.05),
             title="Fig. 15. Handling diagram of free control"),
     }  # fmt: skip
-    paths = {}
-    for name, fig in figs.items():
-        path = outdir / f"{name}.png"
-        fig.savefig(path, dpi=dpi)
-        paths[name] = path
-    return paths
+    return figs
+
+
+def _real_parts_by_mode(p, speeds, control, **kw):
+    lam, names = mode_names(p, speeds, control)
+    return plot_real_parts(speeds, lam, modes=names, **kw)
 
 
 def _to_numpy(gains):

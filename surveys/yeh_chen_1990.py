@@ -11,12 +11,14 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 import jaxmoto
 
 jaxmoto.configure_jax()  # an entry point: float64 and the compilation cache
 
 import jaxmoto  # noqa: E402
-from jaxmoto.plots import paper_figures  # noqa: E402
+from jaxmoto.plots import mode_names, paper_figures  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,6 +34,8 @@ def summary(p: jaxmoto.Params) -> dict:
         "U_c'' (free oscillatory) [m/s]": crit["free_oscillatory"],
         "free-control stable range [m/s]": free,
         "fixed-control stable range [m/s]": fixed,
+        **_beyond_the_paper(p, "fixed", crit["fixed"], "fixed-control boundary ending the stable range"),
+        **_beyond_the_paper(p, "free", crit["free_divergence"], "free-control boundary above U_c'"),
         "r1 [1/m/rad]": float(cc.r1),
         "r2 [1/m/rad]": float(cc.r2),
         "r2/r1": float(cc.r2 / cc.r1),
@@ -46,12 +50,35 @@ def summary(p: jaxmoto.Params) -> dict:
     }
 
 
+def _beyond_the_paper(p: jaxmoto.Params, control: str, above: float, key: str) -> dict:
+    """The boundary above the paper's last critical speed of ``control``: its speed (``key``),
+    kind, mode and the stability class just above it.
+
+    The paper's figures stop at 50 m/s (fixed) and 40 m/s (Fig. 10, free); the search range
+    (0.5-60 m/s) goes further.  The mode is named from the eigenvectors of the eigenvalue that
+    crosses (:func:`jaxmoto.plots.mode_names`), its frequency is Im(lambda)/(2 pi) there.
+    """
+    found = [b for b in jaxmoto.stability_boundaries(p, control) if b.speed > above + 1e-6]
+    if not found:
+        return {}
+    b = found[0]
+    lam, names = mode_names(p, [b.speed], control)
+    crossing = int(np.argmin(np.abs(lam[0].real)))  # the eigenvalue on the imaginary axis
+    what = f"{b.kind}, {'destabilising' if b.destabilising else 'stabilising'}: {names[0, crossing]}"
+    if b.kind == "oscillatory":
+        what += f" at {abs(lam[0, crossing].imag) / (2 * np.pi):.3g} Hz"
+    what += f"; above it: {jaxmoto.classify(p, b.speed + 0.1, control).name.lower()}"
+    return {f"{key} [m/s]": b.speed, f"{key}: kind, mode": what}
+
+
 PAPER = {
     "U_c (fixed, eq 10) [m/s]": "about 26",
     "U_c' (free divergence, eq 20) [m/s]": "about 8",
     "U_c'' (free oscillatory) [m/s]": "about 6",
     "free-control stable range [m/s]": "6-8",
     "fixed-control stable range [m/s]": "above U_c",
+    "fixed-control boundary ending the stable range [m/s]": "beyond what the paper reports (Fig. 8 stops at 50)",
+    "free-control boundary above U_c' [m/s]": "beyond what the paper reports (Fig. 10 stops at 40)",
     "r2/r1": "about 0.07",
     "mean Cg/Ca of the tyres": "close to r2/r1",
     "P1 [s^2/m^2]": "< 0 (oversteer)",

@@ -17,7 +17,8 @@ def test_main_job_writes_figures_3_to_15_and_prints_the_table(tmp_path):
     assert [n[:5] for n in pngs] == [f"fig{k:02d}" for k in range(3, 16)]
     assert all((tmp_path / n).stat().st_size > 10_000 for n in pngs)
     assert (tmp_path / "summary.json").exists()
-    keys = ("U_c (fixed", "U_c' (free", "U_c'' (free", "stable range", "r2/r1", "ratio zero", "strategy case")
+    keys = ("U_c (fixed", "U_c' (free", "U_c'' (free", "stable range", "r2/r1", "ratio zero", "strategy case",
+            "boundary ending the stable range", "boundary above U_c'", "beyond what the paper reports")  # fmt: skip
     for key in keys:
         assert key in out.stdout
     # What it reports is what the library computes for Table 1 (the paper's numbers themselves
@@ -36,6 +37,55 @@ def test_main_job_writes_figures_3_to_15_and_prints_the_table(tmp_path):
     np.testing.assert_allclose(free_range, jaxmoto.stable_intervals(P, "free"), atol=1e-9)
     assert summary["roll-response ratio zero at [m/s]"] == pytest.approx(jaxmoto.roll_ratio_zero_speed(P), rel=1e-12)
     assert summary["strategy case (section 4.5)"] == jaxmoto.strategy_case(P) == "A"
+
+
+def test_rows_beyond_the_paper_against_lapack_and_brentq():
+    """The boundaries above the paper's range (fixed 54.14, free 50.53 m/s) against an
+    independent route: NumPy (LAPACK) eigenvalues of the state matrix, brentq on the largest real
+    part of the complex eigenvalues, and the eigenvector of the crossing pair read directly."""
+    import importlib.util
+
+    from scipy.optimize import brentq
+
+    import jaxmoto
+
+    spec = importlib.util.spec_from_file_location("yeh_chen_1990", ROOT / "surveys" / "yeh_chen_1990.py")
+    job = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(job)
+    p = jaxmoto.weir_125cc()
+    table = job.summary(p)
+
+    def eig(U, control):
+        return np.linalg.eig(np.asarray(jaxmoto.state_matrix(p, U, control)))
+
+    def max_re_complex(U, control):
+        w = eig(U, control)[0]
+        return w.real[np.abs(w.imag) > 1e-6].max()
+
+    for control, key, lo, hi in [("fixed", "fixed-control boundary ending the stable range", 40.0, 60.0),
+                                 ("free", "free-control boundary above U_c'", 45.0, 58.0)]:  # fmt: skip
+        U = brentq(max_re_complex, lo, hi, args=(control,), xtol=1e-12)
+        assert table[f"{key} [m/s]"] == pytest.approx(U, abs=1e-6)
+        w, V = eig(U, control)
+        k = int(np.argmax(np.where(np.abs(w.imag) > 1e-6, w.real, -np.inf)))
+        hz = abs(w[k].imag) / (2 * np.pi)
+        vec = np.abs(V[:, k])
+        text = table[f"{key}: kind, mode"]
+        assert text.startswith("oscillatory, destabilising") and f"at {hz:.3g} Hz" in text
+        if control == "fixed":
+            # Steer locked: roll is the largest angle, with yaw (r/|lambda|) and sideslip (v/U).
+            assert vec[2] > max(vec[1] / abs(w[k]), vec[0] / U)
+            assert "roll-yaw oscillation" in text and text.endswith("above it: oscillatory")
+            assert hz == pytest.approx(2.38, abs=0.005)
+        else:
+            # Steer angle dominates roll: wobble; the capsize divergence persists, hence "both".
+            assert vec[4] > 3 * vec[2]
+            assert "wobble" in text and text.endswith("above it: both")
+            assert hz == pytest.approx(7.50, abs=0.005)
+        # Stable below (fixed) / only the capsize root unstable below (free); one more pair above.
+        for side, n_cplx in ((U - 0.05, 0), (U + 0.05, 2)):
+            wv = eig(side, control)[0]
+            assert np.sum((wv.real > 0) & (np.abs(wv.imag) > 1e-6)) == n_cplx
 
 
 # The survey scripts (a)-(d) at their --quick size: each must run end to end and its result must
