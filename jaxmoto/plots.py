@@ -523,7 +523,11 @@ def plot_critical_speed_maps(result, x, y, *, title=None) -> Figure:
         img[iy, ix] = result.designs["critical_speed"][name]
         m = ax.pcolormesh(xs, ys, img, shading="nearest", cmap="viridis")
         fig.colorbar(m, ax=ax, label="m/s")
-        ax.set_title(name.replace("_", " "), fontsize=9)
+        title = name.replace("_", " ")
+        fin = img[np.isfinite(img)]
+        if fin.size and np.ptp(fin) <= 1e-9 * max(1.0, abs(fin[0])):
+            title += f": {fin[0]:.4g} m/s everywhere"  # a constant map says so, not just its colour
+        ax.set_title(title, fontsize=9)
         ax.set_xlabel(_label(result, x))
         ax.set_ylabel(_label(result, y))
     fig.suptitle(title or "Critical speeds")
@@ -646,19 +650,19 @@ def plot_survey_real_parts(result, *, design=0, title=None, ylim=None) -> Figure
         im = np.abs(lam.imag).max(axis=1)
         ax.plot(speeds, im, color="0.5", ls=":", lw=1, label="largest |imaginary part|")
         ax.axhline(0, color="k", lw=0.8)
+        if ylim:
+            ax.set_ylim(*ylim)
+        ax.set_xlim(speeds[0], speeds[-1])
         crit = result.designs["critical_speed"]
         # Mark this control's critical speeds (Yeh & Chen: fixed / free_*; Whipple: all).
         names = [n for n in crit if n.startswith(c)] or list(crit)
-        for j, name in enumerate(names):
-            u = crit[name][design]
-            if np.isfinite(u):
-                ax.axvline(u, color="tab:red", ls="--", lw=0.8)
-                ax.text(u, 0.97 - 0.07 * j, f" {name} {u:.4f}", transform=ax.get_xaxis_transform(), fontsize=7,
-                        va="top")  # fmt: skip
-        if ylim:
-            ax.set_ylim(*ylim)
+        marks = [(float(crit[n][design]), f"{n} {float(crit[n][design]):.4f}", "tab:red", "--") for n in names]
+        _mark_speeds(ax, [m for m in marks if np.isfinite(m[0])], fontsize=7)
         ax.set_ylabel(f"eigenvalues, {c} (1/s)")
-        ax.legend(fontsize=7, loc="lower left")
+        from matplotlib.lines import Line2D
+
+        rank = Line2D([], [], color="tab:blue", lw=1.1, label="real parts: colour = rank, not mode")
+        ax.legend(handles=[rank, *ax.get_legend_handles_labels()[0]], fontsize=7, loc="lower left")
     axes[-1].set_xlabel("SPEED (m/s)")
     fig.suptitle(title or "Eigenvalues vs speed")
     return fig
