@@ -278,9 +278,10 @@ def plot_real_parts(speeds, eigenvalues, *, modes=None, critical=None, title=Non
                 label = f"{name} (up to {hz[seen].max():.1f} Hz)"
             for k in range(re.shape[1]):
                 if on[:, k].any():
+                    drawn = np.any(seen[1:, k] & seen[:-1, k])  # the label goes on a visible segment
                     ax.plot(speeds, np.where(on[:, k], re[:, k], np.nan), lw=1.4, color=MODE_COLOURS[name],
-                            label=label)  # fmt: skip
-                    label = None
+                            label=label if drawn else None)  # fmt: skip
+                    label = None if drawn else label
         ax.legend(loc="upper right", fontsize=8, title="mode (from eigenvectors)", title_fontsize=8)
     ax.axhline(0, color="k", lw=0.8)
     ax.set_ylim(*ylim)

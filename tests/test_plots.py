@@ -1,0 +1,50 @@
+"""Legends of the paper's figures: every curve that needs a name has one a reader can see."""
+
+import numpy as np
+import pytest
+from matplotlib.lines import Line2D
+
+import jaxmoto
+from jaxmoto.plots import paper_figure_objects
+
+
+@pytest.fixture(scope="module")
+def figures():
+    return paper_figure_objects(jaxmoto.weir_125cc())
+
+
+def _curves(ax):
+    """Data lines (not axhline/axvline, whose data are in axes coordinates)."""
+    return [ln for ln in ax.get_lines() if not np.allclose(np.ptp(np.asarray(ln.get_xdata(), float)), 0)
+            and not np.allclose(np.ptp(np.asarray(ln.get_ydata(), float)), 0)]  # fmt: skip
+
+
+def _visible(ax, line):
+    """At least two neighbouring points of the line lie inside the axes limits."""
+    x, y = (np.asarray(v, float) for v in line.get_data())
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    inside = (x >= x0) & (x <= x1) & (y >= min(y0, y1)) & (y <= max(y0, y1))
+    return bool(np.any(inside[1:] & inside[:-1]))
+
+
+def test_every_legend_entry_is_named_and_drawn_and_multi_curve_axes_have_a_legend(figures):
+    for name, fig in figures.items():
+        legends = [lg for lg in [*(ax.get_legend() for ax in fig.axes), *fig.legends] if lg is not None]
+        for lg in legends:
+            for text, handle in zip(lg.get_texts(), lg.legend_handles, strict=True):
+                assert text.get_text() and not text.get_text().startswith("_"), name
+                if isinstance(handle, Line2D):
+                    # the artist behind the entry is on the chart somewhere
+                    owners = [(ax, ln) for ax in fig.axes for ln in ax.get_lines() if ln.get_label() == text.get_text()]
+                    assert owners and any(_visible(ax, ln) for ax, ln in owners), (name, text.get_text())
+        for ax in fig.axes:
+            if len(_curves(ax)) > 1:
+                assert ax.get_legend() is not None or fig.legends, name
+
+
+def test_mode_legends_of_figs_8_and_10(figures):
+    def labels(fig):
+        return [t.get_text().split(" (")[0] for t in fig.axes[0].get_legend().get_texts()]
+
+    assert {"capsize", "weave", "wobble"} <= set(labels(figures["fig10_free_real_parts"]))
+    assert {"roll", "roll-yaw oscillation"} <= set(labels(figures["fig08_fixed_real_parts"]))
