@@ -41,6 +41,18 @@ class codes).  When the last chunk is done the file is rewritten chunked and gzi
 (HDF5 chunks aligned with survey chunks) to a temporary file that atomically replaces it
 (``stage = "complete"``).  A second writer on the same file gets a clear error (an exclusive
 ``flock`` on ``<file>.lock``, released by the OS if the writer dies).
+
+A full disk.  Before computing, :func:`check_space` compares what the run needs -- the staged
+file (:func:`staged_bytes`; all its space is allocated at creation) plus the compressed copy,
+bounded by the staged size (a worst case: gzip cannot shrink random mantissas much and grows
+nothing by more than 0.1 %) -- with the free space of the output filesystem, and refuses with
+:class:`NotEnoughSpace` (``force=True`` skips this).  Files are written through
+:class:`_GuardedFile`, so a write that fails anyway (ENOSPC, EDQUOT, EIO, EFBIG) never reaches
+HDF5, which does not survive one (closing fails too and the interpreter crashes at exit): the
+first error is kept, later writes are dropped -- the file on disk stays as a SIGKILL at that
+moment would leave it -- and the writer raises :class:`SurveyWriteError` after removing its
+``.creating`` or ``.finalizing`` side file.  The staged file, with every chunk marked complete,
+is kept for ``resume``.
 """
 
 from __future__ import annotations
@@ -48,6 +60,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as _dt
+import errno
 import fcntl
 import json
 import os
@@ -62,7 +75,7 @@ from .params import Validity
 from .stability import BoundaryKind, StabilityClass, StrategyCase
 from .steady import INPUT_UNITS, OUTPUT_UNITS
 
-__all__ = ["SCHEMA_VERSION", "SurveyFileLocked", "SurveyResult", "open_survey"]
+__all__ = ["SCHEMA_VERSION", "NotEnoughSpace", "SurveyFileLocked", "SurveyResult", "SurveyWriteError", "open_survey"]
 
 SCHEMA_VERSION = 1
 #: Fill value of class codes not yet computed.
@@ -77,6 +90,60 @@ DIRECTION_CODES = {1: "destabilising", -1: "stabilising", 0: "none"}
 
 class SurveyFileLocked(RuntimeError):
     """Another process is writing this survey file."""
+
+
+class SurveyWriteError(OSError):
+    """Writing a survey file failed: a full disk (ENOSPC), a quota (EDQUOT), an I/O error (EIO).
+
+    Attributes: ``path`` (the survey file), ``cause`` (the operating system's error, also
+    ``errno``/``strerror``), ``stage`` ("create": no file was made and nothing computed; "write":
+    writing chunk ``chunk``, or closing the file if None; "finalize": the compressed rewrite),
+    ``chunks_safe`` of ``n_chunks`` chunks saved in ``path``, and ``resumable``: whether ``path``
+    exists, so that ``resume=True`` (``--resume``) continues from those chunks once there is space.
+    """
+
+    def __init__(self, path, cause: OSError, stage: str, chunks_safe: int, n_chunks: int, chunk: int | None = None):
+        super().__init__(cause.errno, cause.strerror or str(cause), str(path))
+        self.path, self.cause, self.stage = Path(path), cause, stage
+        self.chunks_safe, self.n_chunks, self.chunk = chunks_safe, n_chunks, chunk
+
+    @property
+    def resumable(self) -> bool:
+        return self.stage != "create"
+
+    @property
+    def headline(self) -> str:
+        """What failed, on which file, and why."""
+        what = {
+            "create": f"cannot create {self.path}",
+            "write": f"cannot write {'' if self.chunk is None else f'chunk {self.chunk} '}to {self.path}",
+            "finalize": f"cannot write the compressed copy of {self.path}",
+        }[self.stage]
+        code = errno.errorcode.get(self.errno)
+        return f"{what}: {self.strerror}" + (f" ({code})" if code else "")
+
+    @property
+    def saved(self) -> str:
+        """What is safe on disk."""
+        if not self.resumable:
+            return "nothing was computed and no file was left behind"
+        n = "all" if self.chunks_safe == self.n_chunks else f"{self.chunks_safe} of"
+        return f"{n} {self.n_chunks} chunks are computed and saved in {self.path}"
+
+    def __str__(self):
+        then = "resume=True continues it" if self.resumable else "run it again"
+        return f"{self.headline}; {self.saved}; free space, then {then}"
+
+
+class NotEnoughSpace(OSError):
+    """The output filesystem has less free space than the survey needs (:func:`check_space`)."""
+
+    def __init__(self, folder, needed: int, free: int):
+        self.folder, self.needed, self.free = Path(folder), needed, free
+        super().__init__(errno.ENOSPC, f"the survey needs about {_mb(needed)} in {folder}, {_mb(free)} free")
+
+    def __str__(self):
+        return self.strerror
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,6 +232,167 @@ def writer_lock(path: Path):
         os.close(fd)
 
 
+#: The one call through which survey files are written: the seam where tests inject a full disk.
+_pwrite = os.pwrite
+
+
+class _GuardedFile:
+    """A file for h5py's ``fileobj`` driver whose writes never fail towards HDF5.
+
+    After a failed write HDF5's state is broken: closing the file fails as well, its ids stay
+    open and the interpreter dies at exit (a segmentation fault after screens of "Exception
+    ignored" tracebacks, seen on a full disk).  So the first OSError is kept in ``error`` and
+    later writes are dropped; the writer calls :meth:`check` after each step and closes the
+    HDF5 file normally.  Reads and writes are unbuffered ``pread``/``pwrite`` calls, as HDF5's
+    own POSIX driver makes them, so the crash-safety argument of the module docstring holds.
+    """
+
+    def __init__(self, path, mode: str):
+        self.path = Path(path)
+        self.fd = os.open(path, {"r+": os.O_RDWR, "w": os.O_RDWR | os.O_CREAT | os.O_TRUNC}[mode], 0o644)
+        self.pos = 0
+        self.error: OSError | None = None
+
+    def _keep(self, exc: OSError):
+        if self.error is None:
+            self.error = exc
+
+    def seek(self, pos, whence=os.SEEK_SET):
+        base = {os.SEEK_SET: 0, os.SEEK_CUR: self.pos, os.SEEK_END: os.fstat(self.fd).st_size}[whence]
+        self.pos = base + pos
+        return self.pos
+
+    def tell(self):
+        return self.pos
+
+    def read(self, size=-1):
+        if size is None or size < 0:
+            size = max(0, os.fstat(self.fd).st_size - self.pos)
+        b = os.pread(self.fd, size, self.pos)
+        self.pos += len(b)
+        return b
+
+    def readinto(self, buf):
+        n = os.preadv(self.fd, [buf], self.pos)
+        self.pos += n
+        return n
+
+    def write(self, buf):
+        mv = memoryview(buf).cast("B")
+        n, off = mv.nbytes, self.pos
+        self.pos += n
+        if self.error is None:
+            try:
+                while mv:  # pwrite may write less than asked (a filesystem filling up)
+                    k = _pwrite(self.fd, mv, off)
+                    if k <= 0:
+                        raise OSError(errno.EIO, "write made no progress")
+                    mv, off = mv[k:], off + k
+            except OSError as exc:
+                self._keep(exc)
+        return n
+
+    def truncate(self, size=None):
+        if self.error is None:
+            try:
+                os.ftruncate(self.fd, self.pos if size is None else size)
+            except OSError as exc:
+                self._keep(exc)
+        return size
+
+    def flush(self):
+        pass  # every write is already a system call; durability is sync()'s job
+
+    def sync(self):
+        """fsync: a filesystem that reports a full disk only then (NFS) reports it here."""
+        if self.error is None and self.fd >= 0:
+            try:
+                os.fsync(self.fd)
+            except OSError as exc:
+                if exc.errno != errno.EINVAL:  # a file that cannot be synced, not a failed write
+                    self._keep(exc)
+
+    def close(self):
+        """Close the descriptor (idempotent, never raises: a failure is kept in ``error``)."""
+        if self.fd >= 0:
+            fd, self.fd = self.fd, -1
+            try:
+                os.close(fd)
+            except OSError as exc:
+                self._keep(exc)
+
+    def check(self):
+        """Raise the kept error, if a write failed."""
+        if self.error is not None:
+            raise self.error
+
+
+def _cause(exc: BaseException, io: _GuardedFile | None) -> OSError | None:
+    """The operating system's error behind a failed write step (None: not an I/O failure)."""
+    if io is not None and io.error is not None:
+        return io.error  # whatever HDF5 raised after dropped writes is a consequence of it
+    return exc if isinstance(exc, OSError) and exc.errno is not None else None
+
+
+def _discard(path: Path):
+    with contextlib.suppress(OSError):  # best effort: the error being reported matters more
+        path.unlink()
+
+
+def _mb(n: int) -> str:
+    return f"{n / 1e6:.1f} MB" if n < 100e6 else f"{n / 1e6:,.0f} MB"
+
+
+def staged_bytes(spec, model: SurveyModel) -> int:
+    """Bytes of the staged (running) file: every dataset's raw data, all allocated at creation,
+    plus an allowance for HDF5 metadata (object headers, attributes, the survey definition)."""
+    ds = layout(spec, model)
+    data = sum(np.dtype(d.dtype).itemsize * int(np.prod(d.shape, dtype=np.int64)) for d in ds)
+    data += 8 * spec.speeds.count + 9 * spec.n_chunks  # points/speed, chunks/complete, chunks/seconds
+    return data + 64 * 1024 + 2048 * (len(ds) + 3) + 2 * len(spec.to_json())
+
+
+def space_needed(path, spec, model: SurveyModel, *, resume: bool) -> int:
+    """Bytes a run into ``path`` still needs on its filesystem.
+
+    The staged file (unless ``resume`` finds it, already allocated) plus the compressed copy
+    written by finalize next to it, bounded by the staged size plus 0.1 % (gzip's worst-case
+    growth): honest rather than tight, since eigenvalues typically compress to about half.
+    """
+    staged = staged_bytes(spec, model)
+    stage = _stage(Path(path)) if resume else None
+    if stage == "complete":
+        return 0
+    copy = staged + staged // 1000
+    return copy + (0 if stage == "running" else staged)
+
+
+def _stage(path: Path) -> str | None:
+    try:
+        with h5py.File(path, "r") as f:
+            return str(f.attrs["stage"])
+    except (OSError, KeyError):  # no file yet (or not a survey file: resume reports that)
+        return None
+
+
+def free_bytes(folder) -> int:
+    """Free bytes for this user on the filesystem of ``folder`` (or of its nearest existing parent)."""
+    folder = Path(folder).absolute()
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    st = os.statvfs(folder)
+    return st.f_bavail * st.f_frsize
+
+
+def check_space(path, spec, model: SurveyModel, *, resume: bool):
+    """Raise :class:`NotEnoughSpace` if the filesystem of ``path`` cannot hold the run."""
+    needed = space_needed(path, spec, model, resume=resume)
+    folder = Path(path).absolute().parent
+    free = free_bytes(folder)
+    if needed > free:
+        raise NotEnoughSpace(folder, needed, free)
+
+
 class SurveyWriter:
     """Creates or reopens a survey file and writes chunks into it (see the module docstring)."""
 
@@ -200,26 +428,39 @@ class SurveyWriter:
     def _create(self):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(str(self.path) + ".creating")
-        with h5py.File(tmp, "w") as f:
-            for k, v in self.attrs.items():
-                f.attrs[k] = v
-            f.attrs["created"] = _now()
-            f.attrs["stage"] = "running"
-            for d in self.datasets:
-                dcpl = h5p.create(h5p.DATASET_CREATE)
-                dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)  # no metadata changes while writing
-                ds = f.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d), dcpl=dcpl)
-                _set_meta(ds, d)
-            sp = f.create_dataset("points/speed", data=self.spec.speed_grid())
-            sp.attrs["units"], sp.attrs["meaning"] = "m/s", "forward speed of each point column"
-            for name, dtype in (("complete", "u1"), ("seconds", "f8")):
-                dcpl = h5p.create(h5p.DATASET_CREATE)
-                dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)
-                f.create_dataset(f"chunks/{name}", shape=(self.spec.n_chunks,), dtype=dtype, dcpl=dcpl,
-                                 fillvalue=0)  # fmt: skip
-            f["chunks/complete"].attrs["meaning"] = "1 once the chunk's rows are written and flushed"
-            f["chunks/seconds"].attrs["units"] = "s"
-        os.replace(tmp, self.path)  # the file appears only once its layout is complete
+        io = None
+        try:
+            io = _GuardedFile(tmp, "w")
+            with h5py.File(io, "w") as f:
+                for k, v in self.attrs.items():
+                    f.attrs[k] = v
+                f.attrs["created"] = _now()
+                f.attrs["stage"] = "running"
+                for d in self.datasets:
+                    dcpl = h5p.create(h5p.DATASET_CREATE)
+                    dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)  # no metadata changes while writing
+                    ds = f.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d), dcpl=dcpl)
+                    _set_meta(ds, d)
+                    io.check()  # the disk is full: stop allocating
+                sp = f.create_dataset("points/speed", data=self.spec.speed_grid())
+                sp.attrs["units"], sp.attrs["meaning"] = "m/s", "forward speed of each point column"
+                for name, dtype in (("complete", "u1"), ("seconds", "f8")):
+                    dcpl = h5p.create(h5p.DATASET_CREATE)
+                    dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)
+                    f.create_dataset(f"chunks/{name}", shape=(self.spec.n_chunks,), dtype=dtype, dcpl=dcpl,
+                                     fillvalue=0)  # fmt: skip
+                f["chunks/complete"].attrs["meaning"] = "1 once the chunk's rows are written and flushed"
+                f["chunks/seconds"].attrs["units"] = "s"
+            io.close()
+            io.check()
+            os.replace(tmp, self.path)  # the file appears only once its layout is complete
+        except Exception as exc:
+            if io is not None:
+                io.close()
+            _discard(tmp)
+            if (cause := _cause(exc, io)) is None:
+                raise
+            raise SurveyWriteError(self.path, cause, "create", 0, self.spec.n_chunks) from cause
         self.done = np.zeros(self.spec.n_chunks, bool)
         self._open()
 
@@ -244,7 +485,12 @@ class SurveyWriter:
         self._open()
 
     def _open(self):
-        self.f = h5py.File(self.path, "r+")
+        self.io = _GuardedFile(self.path, "r+")
+        try:
+            self.f = h5py.File(self.io, "r+")
+        except BaseException:
+            self.io.close()
+            raise
         self.h = {d.path: self.f[d.path] for d in self.datasets}
 
     # -- writing -----------------------------------------------------------------------
@@ -254,43 +500,71 @@ class SurveyWriter:
     def write_chunk(self, k: int, rows: dict[str, np.ndarray], seconds: float):
         """Write chunk ``k`` (``rows`` maps dataset paths to arrays), flush, then mark it complete."""
         lo = k * self.spec.chunk
-        for path, arr in rows.items():
-            self.h[path][lo : lo + arr.shape[0]] = arr
-        self.f.flush()  # the data is in the file before the flag says so
-        self.f["chunks/seconds"][k] = seconds
-        self.f["chunks/complete"][k] = 1
-        self.f.flush()
+        try:
+            for path, arr in rows.items():
+                self.h[path][lo : lo + arr.shape[0]] = arr
+            self.f.flush()
+            self.io.check()  # the data is in the file before the flag says so
+            self.f["chunks/seconds"][k] = seconds
+            self.f["chunks/complete"][k] = 1
+            self.f.flush()
+            self.io.check()
+        except Exception as exc:
+            if (cause := _cause(exc, self.io)) is None:
+                raise
+            self.close()  # later writes are dropped: the file stays as it was before this chunk
+            raise SurveyWriteError(self.path, cause, "write", int(self.done.sum()), self.spec.n_chunks, k) from cause
         self.done[k] = True
 
-    def close(self):
-        if self.f is not None:
-            self.f.close()
-            self.f = None
+    def close(self) -> OSError | None:
+        """Close the staged file; returns the error of a write that failed, if any.  Never
+        raises for one (see :class:`_GuardedFile`), so it is safe in ``finally`` blocks."""
+        if self.f is None:
+            return None
+        self.f.close()
+        self.f, self.h = None, {}
+        self.io.close()
+        return self.io.error
 
     def finalize(self):
         """Rewrite the completed file chunked and compressed, atomically (stage "complete")."""
-        self.close()
+        if (failed := self.close()) is not None:
+            raise SurveyWriteError(self.path, failed, "write", int(self.done.sum()), self.spec.n_chunks)
         if self.already_complete:
             return
         tmp = Path(str(self.path) + ".finalizing")
         rows_per_chunk = self.spec.chunk
-        with h5py.File(self.path, "r") as src, h5py.File(tmp, "w") as dst:
-            for k, v in src.attrs.items():
-                dst.attrs[k] = v
-            dst.attrs["stage"] = "complete"
-            dst.attrs["finished"] = _now()
-            for d in self.datasets:
-                s = src[d.path]
-                ds = dst.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d),
-                                        chunks=_chunk_shape(d.shape, s.dtype.itemsize, rows_per_chunk),
-                                        compression="gzip", compression_opts=4, shuffle=True)  # fmt: skip
-                for lo in range(0, d.shape[0], rows_per_chunk):
-                    ds[lo : lo + rows_per_chunk] = s[lo : lo + rows_per_chunk]
-                for k, v in s.attrs.items():
-                    ds.attrs[k] = v
-            for name in ("points/speed", "chunks/complete", "chunks/seconds"):
-                src.copy(src[name], dst, name=name)
-        os.replace(tmp, self.path)
+        io = None
+        try:
+            io = _GuardedFile(tmp, "w")
+            with h5py.File(self.path, "r") as src, h5py.File(io, "w") as dst:
+                for k, v in src.attrs.items():
+                    dst.attrs[k] = v
+                dst.attrs["stage"] = "complete"
+                dst.attrs["finished"] = _now()
+                for d in self.datasets:
+                    s = src[d.path]
+                    ds = dst.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d),
+                                            chunks=_chunk_shape(d.shape, s.dtype.itemsize, rows_per_chunk),
+                                            compression="gzip", compression_opts=4, shuffle=True)  # fmt: skip
+                    for lo in range(0, d.shape[0], rows_per_chunk):
+                        ds[lo : lo + rows_per_chunk] = s[lo : lo + rows_per_chunk]
+                        io.check()
+                    for k, v in s.attrs.items():
+                        ds.attrs[k] = v
+                for name in ("points/speed", "chunks/complete", "chunks/seconds"):
+                    src.copy(src[name], dst, name=name)
+            io.sync()  # the copy is on disk before it replaces the staged file
+            io.close()
+            io.check()
+            os.replace(tmp, self.path)
+        except Exception as exc:
+            if io is not None:
+                io.close()
+            _discard(tmp)  # the staged file, complete, stays for resume
+            if (cause := _cause(exc, io)) is None:
+                raise
+            raise SurveyWriteError(self.path, cause, "finalize", int(self.done.sum()), self.spec.n_chunks) from cause
 
 
 def _fill(d: DatasetSpec):
