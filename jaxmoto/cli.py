@@ -1,9 +1,14 @@
 """Command line: ``python -m jaxmoto {survey,inspect,bench} ...``.
 
 ``survey SPEC.toml [--out PATH] [--resume] [--overwrite] [--rerun save|spawn|connect [ADDR]]
-[--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]``
+[--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress] [--force]``
 runs a survey into HDF5 with a progress bar; Ctrl-C stops after the current chunk with the file
 consistent.  ``inspect FILE.h5`` summarises a result.  ``bench`` measures throughput.
+
+A full disk: ``survey`` refuses to start when the output filesystem has less free space than
+the run needs (``--force`` skips the check), and a write that fails anyway (disk full, quota,
+I/O error) ends with the error, what is saved and the command that continues it; both exit
+with status 74 (``EXIT_IO_ERROR``, sysexits' EX_IOERR).  Other errors exit with 2.
 """
 
 from __future__ import annotations
@@ -11,10 +16,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
+import shutil
 import sys
 from pathlib import Path
 
-__all__ = ["main"]
+__all__ = ["EXIT_IO_ERROR", "main"]
+
+#: Exit status when the output cannot be written: not enough free space, or a write failed.
+EXIT_IO_ERROR = 74
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -38,6 +48,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--executor", choices=("local", "dask"), default="local", help="where chunks are computed")
     s.add_argument("--scheduler", help="dask scheduler address (default: a LocalCluster of --workers processes)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--force", action="store_true",
+                   help="skip the free-space check (for filesystems whose free-space figure is wrong)")  # fmt: skip
 
     i = sub.add_parser("inspect", help="summarise a survey result file")
     i.add_argument("file", type=Path)
@@ -57,6 +69,7 @@ def main(argv=None) -> int:
     """Entry point of ``python -m jaxmoto`` (float64 and the compilation cache; the library
     itself never changes JAX's configuration)."""
     from ._checks import configure_jax
+    from .store import NotEnoughSpace, SurveyWriteError
 
     configure_jax()
     args = _parser().parse_args(argv)
@@ -70,10 +83,46 @@ def main(argv=None) -> int:
 
             return bench_main(points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers,
                               adversarial_designs=args.adversarial)  # fmt: skip
+    except NotEnoughSpace as exc:
+        print(f"error: {exc}; --force runs anyway", file=sys.stderr)
+        return EXIT_IO_ERROR
+    except SurveyWriteError as exc:
+        print(f"error: {exc.headline}", file=sys.stderr)
+        if exc.resumable:
+            print(f"{exc.saved}; free space, then continue with:\n  {_resume_command(args, exc.path)}", file=sys.stderr)
+        else:
+            print(f"{exc.saved}; free space, then run again:\n  {_python()} -m jaxmoto {shlex.join(_argv(argv))}",
+                  file=sys.stderr)  # fmt: skip
+        return EXIT_IO_ERROR
     except (ValueError, FileExistsError, RuntimeError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     return 1
+
+
+def _argv(argv) -> list[str]:
+    return list(sys.argv[1:] if argv is None else argv)
+
+
+def _python() -> str:
+    """How to call this interpreter: ``python`` if that is what the shell finds, else its path."""
+    return "python" if shutil.which("python") == sys.executable else sys.executable
+
+
+def _resume_command(args, out) -> str:
+    """The command that continues this survey (its options that matter, --resume, no --overwrite)."""
+    cmd = ["survey", str(args.spec), "--out", str(out), "--resume"]
+    if args.workers != 1:
+        cmd += ["--workers", str(args.workers)]
+    if args.executor != "local":
+        cmd += ["--executor", args.executor]
+    if args.scheduler:
+        cmd += ["--scheduler", args.scheduler]
+    if args.rerun:
+        cmd += ["--rerun", *args.rerun]
+    if args.force:
+        cmd += ["--force"]
+    return f"{_python()} -m jaxmoto {shlex.join(cmd)}"
 
 
 def _survey(args) -> int:
@@ -99,7 +148,7 @@ def _survey(args) -> int:
     )
     run_survey(spec, out, resume=args.resume, overwrite=args.overwrite, chunk=args.chunk, workers=workers,
                progress=not args.no_progress, stream=stream, executor=args.executor,
-               scheduler=args.scheduler)  # fmt: skip
+               scheduler=args.scheduler, force=args.force)  # fmt: skip
     return 0
 
 

@@ -589,6 +589,7 @@ def run_survey(
     executor: str = "local",
     scheduler: str | None = None,
     on_chunk: Callable | None = None,
+    force: bool = False,
 ) -> Path:
     """Run (or resume) a survey into an HDF5 file; returns its path.
 
@@ -619,13 +620,24 @@ def run_survey(
         Dask scheduler address (``executor="dask"``; default: a LocalCluster of ``workers``).
     on_chunk : callable, optional
         ``on_chunk(k)`` after each chunk is written (used by tests to interrupt).
+    force : bool
+        Skip the free-space check (:func:`jaxmoto.store.check_space`), for filesystems whose
+        free-space figure is not reliable (network, quota-managed or compressing filesystems).
 
     Returns
     -------
     Path of the file.  Ctrl-C (SIGINT) stops after the chunks in flight are written; the file
     stays consistent and ``resume=True`` continues it.
+
+    Raises
+    ------
+    jaxmoto.store.NotEnoughSpace
+        Before computing anything, if the output filesystem has less free space than the run needs.
+    jaxmoto.store.SurveyWriteError
+        If writing fails (disk full, quota, I/O error); it says which chunks are saved, and
+        ``resume=True`` continues once there is space.
     """
-    from .store import SurveyWriter, writer_lock
+    from .store import SurveyWriter, check_space, writer_lock
 
     require_x64()
     out = Path(out) if out is not None else default_output(spec)
@@ -639,6 +651,8 @@ def run_survey(
         signal.signal(signal.SIGINT, lambda *_: stop.set())
     try:
         with writer_lock(out):
+            if not force:
+                check_space(out, spec, spec.model_info, resume=resume)
             writer = SurveyWriter(out, spec, spec.model_info, resume=resume, overwrite=overwrite)
             try:
                 pending = writer.pending()
