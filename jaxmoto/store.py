@@ -43,9 +43,10 @@ class codes).  When the last chunk is done the file is rewritten chunked and gzi
 ``flock`` on ``<file>.lock``, released by the OS if the writer dies).
 
 A full disk.  Before computing, :func:`check_space` compares what the run needs -- the staged
-file (:func:`staged_bytes`; all its space is allocated at creation) plus the compressed copy,
-bounded by the staged size (a worst case: gzip cannot shrink random mantissas much and grows
-nothing by more than 0.1 %) -- with the free space of the output filesystem, and refuses with
+file (:func:`staged_bytes`; all its space is allocated at creation) plus the compressed copy
+(:func:`final_bytes`: a worst case, the raw data as if it did not compress -- gzip grows nothing
+by more than 0.1 % -- plus HDF5's chunk indexes) -- with the free space of the output
+filesystem, and refuses with
 :class:`NotEnoughSpace` (``force=True`` skips this).  Files are written through
 :class:`_GuardedFile`, so a write that fails anyway (ENOSPC, EDQUOT, EIO, EFBIG) never reaches
 HDF5, which does not survive one (closing fails too and the interpreter crashes at exit): the
@@ -352,19 +353,28 @@ def staged_bytes(spec, model: SurveyModel) -> int:
     return data + 64 * 1024 + 2048 * (len(ds) + 3) + 2 * len(spec.to_json())
 
 
-def space_needed(path, spec, model: SurveyModel, *, resume: bool) -> int:
-    """Bytes a run into ``path`` still needs on its filesystem.
+def final_bytes(spec, model: SurveyModel) -> int:
+    """Upper bound on the bytes of the finished (compressed) file: every dataset's raw data as if
+    it did not compress at all, plus 0.1 % (gzip's worst-case growth), plus HDF5's object header
+    and chunk index per dataset (which outweigh the data of a small survey).  Honest rather than
+    tight: stored eigenvalues typically compress to about 60 %."""
+    out = 64 * 1024 + 2 * len(spec.to_json()) + 3 * 4096 + 17 * spec.n_chunks + 8 * spec.speeds.count
+    for d in layout(spec, model):
+        raw = np.dtype(d.dtype).itemsize * int(np.prod(d.shape, dtype=np.int64))
+        rows = _chunk_shape(d.shape, np.dtype(d.dtype).itemsize, spec.chunk)[0]
+        n_chunks = -(-d.shape[0] // rows)
+        out += raw + raw // 1000 + 4096 + 4096 * -(-n_chunks // 32)
+    return out
 
-    The staged file (unless ``resume`` finds it, already allocated) plus the compressed copy
-    written by finalize next to it, bounded by the staged size plus 0.1 % (gzip's worst-case
-    growth): honest rather than tight, since eigenvalues typically compress to about half.
-    """
-    staged = staged_bytes(spec, model)
+
+def space_needed(path, spec, model: SurveyModel, *, resume: bool) -> int:
+    """Bytes a run into ``path`` still needs on its filesystem: the staged file (unless
+    ``resume`` finds it, already allocated) plus the compressed copy that finalize writes next
+    to it before replacing it (:func:`final_bytes`)."""
     stage = _stage(Path(path)) if resume else None
     if stage == "complete":
         return 0
-    copy = staged + staged // 1000
-    return copy + (0 if stage == "running" else staged)
+    return final_bytes(spec, model) + (0 if stage == "running" else staged_bytes(spec, model))
 
 
 def _stage(path: Path) -> str | None:

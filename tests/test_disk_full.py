@@ -21,7 +21,7 @@ from test_store import assert_same, read_all
 
 import jaxmoto.store as store
 from jaxmoto.cli import EXIT_IO_ERROR, main
-from jaxmoto.store import NotEnoughSpace, SurveyWriteError, space_needed, staged_bytes
+from jaxmoto.store import NotEnoughSpace, SurveyWriteError, final_bytes, space_needed, staged_bytes
 from jaxmoto.survey import SurveySpec, run_survey
 
 TOML = """
@@ -196,7 +196,10 @@ def test_the_space_estimate_bounds_the_staged_and_the_final_file(spec_file, refe
     _fail_finalize(spec, out, monkeypatch)  # leaves the staged file
     staged = staged_bytes(spec, spec.model_info)
     assert os.path.getsize(out) <= staged
-    assert os.path.getsize(reference[0]) <= space_needed(out, spec, spec.model_info, resume=True)
+    # this small survey's compressed file is larger than its staged one (chunk indexes): the
+    # bound must not assume compression helps
+    assert os.path.getsize(out) < os.path.getsize(reference[0]) <= final_bytes(spec, spec.model_info)
+    assert space_needed(out, spec, spec.model_info, resume=True) == final_bytes(spec, spec.model_info)
     # resuming a staged file needs only the compressed copy; a fresh run needs the staged file too
     assert space_needed(out, spec, spec.model_info, resume=True) + staged == space_needed(
         out, spec, spec.model_info, resume=False
