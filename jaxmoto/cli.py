@@ -1,13 +1,18 @@
 """Command line: ``python -m jaxmoto {survey,inspect,bench} ...``.
 
 ``survey SPEC.toml [--out PATH] [--resume] [--overwrite] [--rerun save|spawn [PORT]|connect [ADDR]]
-[--rerun-bind ADDR] [--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]``
-runs a survey into HDF5 with a progress bar; Ctrl-C (SIGINT) or SIGTERM stops it after the chunks
-in flight with the file consistent and resumable.  ``inspect FILE.h5`` summarises a result.
-``bench`` measures throughput.
+[--rerun-bind ADDR] [--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]
+[--force]`` runs a survey into HDF5 with a progress bar; Ctrl-C (SIGINT) or SIGTERM stops it after
+the chunks in flight with the file consistent and resumable.  ``inspect FILE.h5`` summarises a
+result.  ``bench`` measures throughput.
 
-Exit status: 0 done; 2 an error, one line on stderr; 128 + the signal's number (130 SIGINT,
-143 SIGTERM) after an interruption, with the command that continues the run on stderr.
+A full disk: ``survey`` refuses to start when the output filesystem has less free space than
+the run needs (``--force`` skips the check), and a write that fails anyway (disk full, quota,
+I/O error) ends with the error, what is saved and the command that continues it.
+
+Exit status: 0 done; 2 an error, one line on stderr; 74 (``EXIT_IO_ERROR``, sysexits' EX_IOERR)
+not enough space or a failed write; 128 + the signal's number (130 SIGINT, 143 SIGTERM) after an
+interruption, with the command that continues the run on stderr.
 """
 
 from __future__ import annotations
@@ -15,11 +20,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
+import shutil
 import signal
 import sys
 from pathlib import Path
 
-__all__ = ["main"]
+__all__ = ["EXIT_IO_ERROR", "main"]
+
+#: Exit status when the output cannot be written: not enough free space, or a write failed.
+EXIT_IO_ERROR = 74
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -52,6 +62,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="dask scheduler address to connect out to (default: a LocalCluster of --workers processes "
                    "listening on 127.0.0.1 only)")  # fmt: skip
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--force", action="store_true",
+                   help="skip the free-space check (for filesystems whose free-space figure is wrong)")  # fmt: skip
 
     i = sub.add_parser("inspect", help="summarise a survey result file")
     i.add_argument("file", type=Path)
@@ -70,13 +82,11 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Entry point of ``python -m jaxmoto`` (float64 and the compilation cache; the library
     itself never changes JAX's configuration)."""
-    from ._checks import configure_jax
-
     # Until run_survey takes over SIGTERM (stop after the chunks in flight), it ends the command
     # like Ctrl-C: with a message and status 143, not silently.
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
-        return _main(argv, configure_jax)
+        return _main(argv)
     finally:
         signal.signal(signal.SIGTERM, previous)
 
@@ -90,7 +100,10 @@ def _raise_terminated(signum, frame):
     raise _Terminated
 
 
-def _main(argv, configure_jax) -> int:
+def _main(argv) -> int:
+    from ._checks import configure_jax
+    from .store import NotEnoughSpace, SurveyWriteError
+
     configure_jax()
     args = _parser().parse_args(argv)
     try:
@@ -103,6 +116,17 @@ def _main(argv, configure_jax) -> int:
 
             return bench_main(points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers,
                               adversarial_designs=args.adversarial)  # fmt: skip
+    except NotEnoughSpace as exc:
+        print(f"error: {exc}; --force runs anyway", file=sys.stderr)
+        return EXIT_IO_ERROR
+    except SurveyWriteError as exc:
+        print(f"error: {exc.headline}", file=sys.stderr)
+        if exc.resumable:
+            print(f"{exc.saved}; free space, then continue with:\n  {_resume_command(args, exc.path)}", file=sys.stderr)
+        else:
+            print(f"{exc.saved}; free space, then run again:\n  {_python()} -m jaxmoto {shlex.join(_argv(argv))}",
+                  file=sys.stderr)  # fmt: skip
+        return EXIT_IO_ERROR
     except (ValueError, FileExistsError, RuntimeError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -111,6 +135,31 @@ def _main(argv, configure_jax) -> int:
         print(f"interrupted by {signal.Signals(signum).name} before any chunk was computed", file=sys.stderr)
         return 128 + signum
     return 1
+
+
+def _argv(argv) -> list[str]:
+    return list(sys.argv[1:] if argv is None else argv)
+
+
+def _python() -> str:
+    """How to call this interpreter: ``python`` if that is what the shell finds, else its path."""
+    return "python" if shutil.which("python") == sys.executable else sys.executable
+
+
+def _resume_command(args, out) -> str:
+    """The command that continues this survey (its options that matter, --resume, no --overwrite)."""
+    cmd = ["survey", str(args.spec), "--out", str(out), "--resume"]
+    if args.workers != 1:
+        cmd += ["--workers", str(args.workers)]
+    if args.executor != "local":
+        cmd += ["--executor", args.executor]
+    if args.scheduler:
+        cmd += ["--scheduler", args.scheduler]
+    if args.rerun:
+        cmd += ["--rerun", *args.rerun]
+    if args.force:
+        cmd += ["--force"]
+    return f"{_python()} -m jaxmoto {shlex.join(cmd)}"
 
 
 def _survey(args) -> int:
@@ -143,9 +192,9 @@ def _survey(args) -> int:
     try:
         run_survey(spec, out, resume=args.resume, overwrite=args.overwrite, chunk=args.chunk, workers=workers,
                    progress=not args.no_progress, stream=stream, executor=args.executor,
-                   scheduler=args.scheduler)  # fmt: skip
+                   scheduler=args.scheduler, force=args.force)  # fmt: skip
     except SurveyInterrupted as exc:
-        print(f"{exc}; continue with: {_resume_command(args.spec, out)}", file=sys.stderr)
+        print(f"{exc}; continue with: {_resume_command(args, out)}", file=sys.stderr)
         return exc.exit_status
     if was_complete:
         print(f"{out} is already complete ({spec.n_points:,} points: {spec.n_designs:,} designs x "
@@ -154,12 +203,6 @@ def _survey(args) -> int:
     invalid = _invalid_line(out)
     print(f"done: {out}" + (f"; {invalid}" if invalid else ""), file=sys.stderr)
     return 0
-
-
-def _resume_command(spec, out) -> str:
-    import shlex
-
-    return f"python -m jaxmoto survey {shlex.quote(str(spec))} --out {shlex.quote(str(out))} --resume"
 
 
 def _invalid_line(path) -> str:
