@@ -193,6 +193,28 @@ def speed_terms_kernel(p: Params, control: str) -> SpeedTerms:
     return SpeedTerms(t.M[:3, :3], t.Cm1[:3, :3], t.C0[:3, :3], t.C1[:3, :3], t.K[:3, :1], F)
 
 
+def descriptor_kernel(p: Params, control: str):
+    """``(M, {-1: A_m1, 0: A_0, 1: A_1})`` of ``M x' = (A_m1 / U + A_0 + A_1 U) x`` on the states
+    :data:`STATES` of ``control`` (the model protocol, :class:`jaxmoto.LinearModel`).
+
+    The velocity rows are eqs (1)-(4) (:class:`SpeedTerms`: ``M w' = -(Cm1/U + C0 + C1 U) w - K q``),
+    the angle rows ``phi' = phi_dot`` (and ``delta' = delta_dot``).
+    """
+    t = speed_terms_kernel(p, control)
+    n, nq = t.M.shape[0], t.K.shape[1]
+    wi = jnp.array([0, 1] + [3 + 2 * i for i in range(nq)])  # v, r, phi_dot[, delta_dot]
+    qi = jnp.array([2 + 2 * i for i in range(nq)])  # phi[, delta]
+    ns = n + nq
+    zero = jnp.zeros((ns, ns), dtype=t.M.dtype)
+
+    def velocity(C):
+        return zero.at[wi[:, None], wi[None, :]].set(-C)
+
+    M = zero.at[wi[:, None], wi[None, :]].set(t.M).at[qi, qi].set(1.0)
+    A0 = velocity(t.C0).at[wi[:, None], qi[None, :]].set(-t.K).at[qi, wi[2:]].set(1.0)
+    return M, {-1: velocity(t.Cm1), 0: A0, 1: velocity(t.C1)}
+
+
 def poly_matrix_kernel(p: Params, control: str):
     """``E[i][j]``: entry (i, j) of ``U P(lambda, U)`` as ``{(a, b): coefficient of lambda^a U^b}``.
 

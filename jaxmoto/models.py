@@ -1,15 +1,18 @@
 """Models the survey engine can run, and their per-design survey kernels.
 
-The engine (:mod:`jaxmoto.survey`) is generic: a :class:`SurveyModel` supplies its parameter
-pytree and metadata, named base parameter sets, its controls, state matrices, a polynomial
-matrix whose determinant is (a positive multiple of) its characteristic polynomial, validity
-check, steady state and how its named critical speeds follow from the stability boundaries.
-:func:`design_kernel` is a pure-jnp function of one design and the speed grid; the engine vmaps
-it over the designs of a chunk and jit-compiles it once.
+The engine (:mod:`jaxmoto.survey`) is generic over the model protocol,
+:class:`jaxmoto.LinearModel`: a model supplies its parameters (with units, meanings and
+domains), named parameter sets, its controls and states and its descriptor ``M x' = sum_k U^k
+A_k x``; the engine derives the state matrices, the characteristic polynomial in lambda and U,
+validity, classes, boundaries and critical speeds.  :func:`design_kernel` is a pure-jnp function
+of one design and the speed grid; the engine vmaps it over the designs of a chunk and
+jit-compiles it once.
 
-Shipped: ``"yeh_chen_1990"`` (fixed and free control, :mod:`jaxmoto.model`) and
+Built in: ``"yeh_chen_1990"`` (fixed and free control, :mod:`jaxmoto.model`; extras: the closed
+forms U_c and U_c', the strategy case, steady-state gains, consistent derived parameters) and
 ``"whipple_meijaard_2007"`` (the Whipple bicycle benchmark, :mod:`jaxmoto.whipple`, control
-``"free"``: hands-off, steer free), the engine's outside check.
+``"free"``: hands-off, steer free), the engine's outside check.  Any other model is named by
+import path, ``"package.module:MODEL"`` (:func:`get_model`).
 
 Per design and control the kernel computes, on the survey's speed grid: the class of each point
 (:class:`jaxmoto.StabilityClass`, from Routh and Sturm counts of the characteristic polynomial),
@@ -22,16 +25,14 @@ outputs are masked: class ``-1``, NaN speeds, strategy ``-1``.
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable
-
 import jax
 import jax.numpy as jnp
 
 from . import whipple
-from .hurwitz import charpoly_at_speed, poly_det, rhp_counts, routh_count
-from .model import INPUTS, STATES, poly_matrix_kernel, state_space_kernel, validity_kernel
-from .params import PARAMETERS, ParamInfo, Params, consistent, weir_125cc
+from .hurwitz import charpoly_at_speed, rhp_counts, routh_count
+from .linear import CriticalSpeed, LinearModel
+from .model import INPUTS, STATES, descriptor_kernel, validity_kernel
+from .params import PARAMETERS, WEIR_125CC, Params, consistent, weir_125cc
 from .stability import (
     BoundaryKind,
     StabilityClass,
@@ -43,7 +44,7 @@ from .stability import (
 )
 from .steady import OUTPUTS, steady_state_kernel
 
-__all__ = ["MODELS", "SurveyModel", "design_kernel", "get_model"]
+__all__ = ["MODELS", "SurveyModel", "design_kernel", "get_model", "model_path"]
 
 #: Most boundaries kept per design and control in a survey (the grid count of sign changes
 #: is stored too, so truncation is visible).  Table 1 has 2 (fixed) and 3 (free) in 0.5-60 m/s.
@@ -52,41 +53,8 @@ MAX_BOUNDARIES = 4
 MAX_INTERVALS = 4
 
 
-@dataclasses.dataclass(frozen=True)
-class SurveyModel:
-    """What the survey engine needs to know about a model."""
-
-    name: str
-    reference: str  #: citation of the model
-    params_type: type
-    parameters: tuple[ParamInfo, ...]  #: metadata, in field order
-    base_sets: dict[str, Callable]  #: name -> factory(**overrides) of a cited parameter set
-    default_base: str
-    controls: tuple[str, ...]
-    states: dict[str, tuple[str, ...]]
-    critical_speed_names: tuple[str, ...]  #: per-design speeds stored under /designs/critical_speed
-    critical_speed_docs: dict[str, str]
-    has_strategy: bool  #: whether /designs/strategy_case applies
-    gains: dict[str, dict[str, tuple[str, ...]]] | None  #: control -> input -> outputs, or None
-    consistent_fields: tuple[str, ...]  #: fields ``consistent`` may recompute
-    state_space: Callable  #: (p, U, control) -> (A, B), unchecked kernel
-    poly_matrix: Callable  #: (p, control) -> E[i, j, a, b] with det E a positive multiple of det(lambda I - A)
-    design_speeds: Callable  #: (p, boundaries per control, lo, hi) -> {"critical_speed": {...}[, "strategy_case"]}
-    validity: Callable  #: (p) -> int8 code, unchecked kernel
-    steady_state: Callable | None  #: (p, U, control) -> {input: {output: gain}}
-    make_consistent: Callable | None  #: (p, fields) -> p
-
-    def charpoly_in_speed(self, p, control: str):
-        """``Q[a, b]``: the characteristic polynomial as a polynomial in lambda and U (one design)."""
-        E = self.poly_matrix(p, control)
-        return poly_det(E, self.n_states(control), 2 * len(E))  # U-degree <= 2 per row
-
-    @property
-    def parameter_names(self) -> tuple[str, ...]:
-        return tuple(info.name for info in self.parameters)
-
-    def n_states(self, control: str) -> int:
-        return len(self.states[control])
+#: What the survey engine runs: any :class:`jaxmoto.LinearModel` (the name is kept for the engine's readers).
+SurveyModel = LinearModel
 
 
 def _control_outputs(model: SurveyModel, p, speeds, bracket, control: str, opts: dict):
@@ -156,125 +124,140 @@ def design_kernel(model: SurveyModel, p, base, speeds, bracket, opts: dict):
     return out
 
 
-def _first(ctrl, kind, direction):
-    """Lowest boundary speed of a kind (and direction, if given), NaN if none."""
-    ok = ctrl["boundary_kind"] == kind
-    if direction is not None:
-        ok = ok & (ctrl["boundary_direction"] == direction)
-    return jnp.where(jnp.any(ok), jnp.min(jnp.where(ok, ctrl["boundary_speed"], jnp.inf)), jnp.nan)
-
-
 def _yeh_chen_design_speeds(p, controls, lo, hi):
     """U_c and U_c' in closed form (eqs (10), (20)) if within [lo, hi]; U_c'' from the boundaries."""
     Uc, Ucp = closed_form_critical_speeds_kernel(p)
+    free = controls["free"]
+    osc = free["boundary_kind"] == BoundaryKind.OSCILLATORY
     crit = {
         "fixed": jnp.where((Uc >= lo) & (Uc <= hi), Uc, jnp.nan),
         "free_divergence": jnp.where((Ucp >= lo) & (Ucp <= hi), Ucp, jnp.nan),
-        "free_oscillatory": _first(controls["free"], BoundaryKind.OSCILLATORY, None),
+        "free_oscillatory": jnp.where(jnp.any(osc), jnp.min(jnp.where(osc, free["boundary_speed"], jnp.inf)), jnp.nan),
     }
     return {"critical_speed": crit, "strategy_case": strategy_kernel(Uc, Ucp)}
 
 
-def _whipple_design_speeds(p, controls, lo, hi):
-    """Weave: the lowest stabilising oscillatory boundary; capsize: the lowest destabilising divergence."""
-    del p, lo, hi
-    free = controls["free"]
-    crit = {"weave": _first(free, BoundaryKind.OSCILLATORY, -1), "capsize": _first(free, BoundaryKind.DIVERGENCE, +1)}
-    return {"critical_speed": crit}
-
-
-def _yeh_chen_validity(p):
-    return validity_kernel(p)
-
-
-def _yeh_chen_consistent(p, fields):
-    return consistent(p, fields)
-
-
-YEH_CHEN = SurveyModel(
+YEH_CHEN = LinearModel(
     name="yeh_chen_1990",
     reference=(
         "E. C. Yeh and Y.-L. Chen, Handling analysis of a motorcycle with added cambering of the "
         "front frame, Vehicle System Dynamics 19 (1990) 49-70"
     ),
-    params_type=Params,
-    parameters=PARAMETERS,
-    base_sets={"weir_125cc": weir_125cc},
-    default_base="weir_125cc",
-    controls=("fixed", "free"),
+    parameters={i.name: (WEIR_125CC[i.name], i.unit, i.meaning) for i in PARAMETERS},
     states=STATES,
-    critical_speed_names=("fixed", "free_divergence", "free_oscillatory"),
-    critical_speed_docs={
-        "fixed": "U_c, eq (10): a real eigenvalue of fixed control crosses zero",
-        "free_divergence": "U_c', eq (20): a real eigenvalue of free control crosses zero",
-        "free_oscillatory": "U_c'': lowest speed where a complex pair of free control crosses the imaginary axis",
+    descriptor=descriptor_kernel,
+    controls=("fixed", "free"),
+    domains={i.name: i.constraint for i in PARAMETERS},
+    parameter_sets={"weir_125cc": weir_125cc},
+    to_params=lambda d: Params(**d),
+    from_params=lambda p: p.to_dict(),
+    extras={
+        "parameter_info": PARAMETERS,
+        "validity": validity_kernel,  # the generic rules with the paper's reason codes
+        "design_speeds": _yeh_chen_design_speeds,
+        "has_strategy": True,
+        "critical_speed_docs": {
+            "fixed": "U_c, eq (10): a real eigenvalue of fixed control crosses zero",
+            "free_divergence": "U_c', eq (20): a real eigenvalue of free control crosses zero",
+            "free_oscillatory": "U_c'': lowest speed where a complex pair of free control crosses the imaginary axis",
+        },
+        "steady_state": steady_state_kernel,
+        "gains": {c: {i: OUTPUTS[c] for i in INPUTS[c]} for c in ("fixed", "free")},
+        "make_consistent": consistent,
+        "consistent_fields": ("H", "j", "Z1", "c1"),
     },
-    has_strategy=True,
-    gains={c: {i: OUTPUTS[c] for i in INPUTS[c]} for c in ("fixed", "free")},
-    consistent_fields=("H", "j", "Z1", "c1"),
-    state_space=state_space_kernel,
-    poly_matrix=poly_matrix_kernel,
-    design_speeds=_yeh_chen_design_speeds,
-    validity=_yeh_chen_validity,
-    steady_state=steady_state_kernel,
-    make_consistent=_yeh_chen_consistent,
 )
 
+_WEAVE_DOC = "lowest speed where the weave pair becomes stable (oscillatory boundary)"
+_CAPSIZE_DOC = "lowest speed where the capsize real eigenvalue becomes unstable"
 
-def _whipple_poly_matrix(p, control):
-    del control
-    return whipple.poly_matrix_kernel(p)
-
-
-def _whipple_state_space(p, U, control):
-    del control
-    return whipple.state_space_kernel(p, U)
-
-
-WHIPPLE = SurveyModel(
+WHIPPLE = LinearModel(
     name="whipple_meijaard_2007",
     reference=(
         "J. P. Meijaard, J. M. Papadopoulos, A. Ruina and A. L. Schwab, Linearized dynamics "
         "equations for the balance and steer of a bicycle: a benchmark and review, "
         "Proc. R. Soc. A 463 (2007) 1955-1982"
     ),
-    params_type=whipple.WhippleParams,
-    parameters=whipple.PARAMETERS,
-    base_sets={"meijaard_2007": whipple.meijaard_2007},
-    default_base="meijaard_2007",
-    controls=("free",),
+    parameters={i.name: (whipple.MEIJAARD_2007[i.name], i.unit, i.meaning) for i in whipple.PARAMETERS},
     states={"free": whipple.STATES},
-    critical_speed_names=("weave", "capsize"),
-    critical_speed_docs={
-        "weave": "lowest speed where the weave pair becomes stable (oscillatory boundary)",
-        "capsize": "lowest speed where the capsize real eigenvalue becomes unstable",
+    descriptor=whipple.descriptor_kernel,
+    controls=("free",),
+    domains={i.name: i.constraint for i in whipple.PARAMETERS},
+    parameter_sets={"meijaard_2007": whipple.meijaard_2007},
+    critical_speeds={
+        "weave": CriticalSpeed("free", "oscillatory", -1, _WEAVE_DOC),
+        "capsize": CriticalSpeed("free", "divergence", +1, _CAPSIZE_DOC),
     },
-    has_strategy=False,
-    gains=None,
-    consistent_fields=(),
-    state_space=_whipple_state_space,
-    poly_matrix=_whipple_poly_matrix,
-    design_speeds=_whipple_design_speeds,
-    validity=whipple.validity_kernel,
-    steady_state=None,
-    make_consistent=None,
+    min_speed="nonnegative",
+    to_params=lambda d: whipple.WhippleParams(**d),
+    from_params=lambda p: p.to_dict(),
+    extras={"parameter_info": whipple.PARAMETERS, "validity": whipple.validity_kernel},
 )
 
 MODELS: dict[str, SurveyModel] = {m.name: m for m in (YEH_CHEN, WHIPPLE)}
 
 
-def get_model(name: str) -> SurveyModel:
-    """The :class:`SurveyModel` called ``name``; a clear error listing the known ones otherwise."""
-    try:
+def get_model(name) -> SurveyModel:
+    """The model called ``name``: a built-in name (:data:`MODELS`), an import path
+    ``"package.module:OBJECT"`` resolved on ``sys.path`` (as entry points are), or a
+    :class:`jaxmoto.LinearModel` itself.  A clear error otherwise."""
+    if isinstance(name, LinearModel):
+        return name
+    if not isinstance(name, str):
+        raise ValueError(f"a model is a name or a jaxmoto.LinearModel, got {type(name).__name__}")
+    if name in MODELS:
         return MODELS[name]
-    except KeyError:
-        raise ValueError(f"unknown model {name!r}; known models: {', '.join(MODELS)}") from None
+    if ":" not in name:
+        raise ValueError(f"unknown model {name!r}; built-in models: {', '.join(MODELS)}, or give an import path "
+                         "'package.module:MODEL' of a jaxmoto.LinearModel")  # fmt: skip
+    return _import_model(name)
 
 
-def _state_matrix_sweep(p, speeds, model: str, control: str):
-    return jax.vmap(lambda U: get_model(model).state_space(p, U, control)[0])(speeds)
+def model_path(model) -> str:
+    """How a survey file names ``model``: its built-in name, or ``"module:ATTRIBUTE"`` where the
+    module that defines its descriptor holds it (what :func:`get_model` resolves again, in
+    worker processes and on ``--resume``)."""
+    if isinstance(model, str):
+        return model
+    if MODELS.get(model.name) is model:
+        return model.name
+    import sys
+
+    module = getattr(model.descriptor, "__module__", None)
+    for attr, value in vars(sys.modules.get(module, object)).items():
+        if value is model:
+            return f"{module}:{attr}"
+    raise ValueError(f"model {model.name!r}: cannot find it as a module attribute next to its descriptor "
+                     f"(module {module!r}); define the LinearModel at module level")  # fmt: skip
 
 
-#: State matrices of one design over a 1-D array of speeds, ``(len(speeds), n, n)``, for any
-#: model (``model`` and ``control`` static); jitted once here, not per call.
-state_matrix_sweep = jax.jit(_state_matrix_sweep, static_argnames=("model", "control"))
+def _import_model(path: str) -> LinearModel:
+    import importlib
+
+    module, _, attr = path.partition(":")
+    try:
+        obj = importlib.import_module(module)
+    except ImportError as exc:
+        raise ValueError(f"model {path!r}: cannot import {module!r} ({exc}); is it on sys.path?") from None
+    for part in attr.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise ValueError(f"model {path!r}: {module!r} has no attribute {attr!r}") from None
+    if not isinstance(obj, LinearModel):
+        raise ValueError(f"model {path!r} is a {type(obj).__name__}, not a jaxmoto.LinearModel")
+    return obj
+
+
+def _state_matrix_sweep(p, speeds, model: LinearModel, control: str):
+    return jax.vmap(lambda U: model.state_space(p, U, control)[0])(speeds)
+
+
+_state_matrix_sweep_jit = jax.jit(_state_matrix_sweep, static_argnames=("model", "control"))
+
+
+def state_matrix_sweep(p, speeds, model, control: str):
+    """State matrices of one design over a 1-D array of speeds, ``(len(speeds), n, n)``, for any
+    model (a name, an import path or the :class:`jaxmoto.LinearModel`); jitted once per model
+    and control at module level, not per call."""
+    return _state_matrix_sweep_jit(p, speeds, model=get_model(model), control=control)

@@ -69,6 +69,7 @@ class Validity(enum.IntEnum):
     NEGATIVE_DAMPING = 9  #: steering damper B < 0
     NONPOSITIVE_GRAVITY = 10  #: g <= 0
     NONPOSITIVE_SPEED = 11  #: forward speed U <= 0
+    OUTSIDE_DOMAIN = 12  #: a parameter outside the domain its model declares (models of the protocol)
 
 
 _C = Validity

@@ -201,6 +201,15 @@ def mode_names(p, speeds, control):
         a complex pair is the *roll-yaw oscillation*; a real eigenvalue is *roll* if
         |phi| > 3 |v|/U, else *yaw/sideslip*.
 
+    Parameters
+    ----------
+    p : jaxmoto.Params
+        One design.
+    speeds : array of float
+        Forward speeds, m/s.
+    control : {"fixed", "free"}
+        Steering control.
+
     Returns
     -------
     (lam, names) : ``(len(speeds), n)`` complex array and object array of str.
@@ -379,7 +388,13 @@ def paper_figures(p, outdir, *, dpi: int = 120) -> dict[str, Path]:
 
 
 def paper_figure_objects(p) -> dict[str, Figure]:
-    """Figs 3-15 of Yeh & Chen (1990) for design ``p``: figure name -> :class:`Figure`."""
+    """Figs 3-15 of Yeh & Chen (1990) for design ``p``: figure name -> :class:`Figure`.
+
+    Parameters
+    ----------
+    p : jaxmoto.Params
+        The design (Table 1: :func:`jaxmoto.weir_125cc`).
+    """
     import jaxmoto
 
     crit = jaxmoto.critical_speeds(p)
@@ -683,4 +698,4 @@ def _label(result, name):
 def _parameters(result):
     from .models import get_model
 
-    return get_model(result.attrs["model"]).parameters
+    return get_model(result.survey["model"]).parameter_info  # the survey names it resolvably

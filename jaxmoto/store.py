@@ -177,7 +177,7 @@ class DatasetSpec:
 def layout(spec, model: SurveyModel) -> list[DatasetSpec]:
     """Every dataset of a survey file, in creation order."""
     D, S = spec.n_designs, spec.speeds.count
-    out = [DatasetSpec(f"designs/{i.name}", (D,), "f8", np.nan, i.unit, i.meaning) for i in model.parameters]
+    out = [DatasetSpec(f"designs/{i.name}", (D,), "f8", np.nan, i.unit, i.meaning) for i in model.parameter_info]
     out.append(DatasetSpec("designs/valid", (D,), "i1", -1, "1", "validity code, 0 = valid", VALIDITY_CODES))
     for name in model.critical_speed_names:
         out.append(DatasetSpec(f"designs/critical_speed/{name}", (D,), "f8", np.nan, "m/s",

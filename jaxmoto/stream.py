@@ -639,8 +639,8 @@ def design_eigenvalues(model: str, values: dict, speeds, control: str, *, base: 
 
     Parameters
     ----------
-    model : str
-        Survey model name: ``"yeh_chen_1990"`` or ``"whipple_meijaard_2007"``.
+    model : str or jaxmoto.LinearModel
+        The survey's model: a built-in name, an import path or the model (:func:`jaxmoto.models.get_model`).
     values : dict of str to float
         Parameter values of the design (every parameter, or overrides of the base set).
     speeds : array of float
@@ -664,4 +664,4 @@ def design_eigenvalues(model: str, values: dict, speeds, control: str, *, base: 
     p = info.base_sets[base or info.default_base](**values)
     speeds = jnp.asarray(np.asarray(speeds, dtype=np.float64))
     # The survey's own route for any model: its state matrices, then NumPy's eigvals on the host.
-    return host_eigenvalues(np.asarray(state_matrix_sweep(p, speeds, model=info.name, control=control)))
+    return host_eigenvalues(np.asarray(state_matrix_sweep(p, speeds, model=info, control=control)))

@@ -59,7 +59,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import configure_jax, require_x64
-from .models import SurveyModel, design_kernel, get_model
+from .linear import LinearModel
+from .models import SurveyModel, design_kernel, get_model, model_path
 
 __all__ = [
     "SpecError",
@@ -162,7 +163,7 @@ class SurveySpec:
     """A whole survey definition (see the module docstring for the TOML form)."""
 
     name: str
-    model: str
+    model: str | LinearModel  #: a built-in name, an import path "package.module:MODEL", or the model
     speeds: Speeds
     parameters: tuple[Axis, ...] = ()
     sampling: Sampling = Sampling()
@@ -251,7 +252,7 @@ class SurveySpec:
         """The TOML structure (round-trips through :meth:`from_dict`)."""
         d = {
             "name": self.name,
-            "model": self.model,
+            "model": model_path(self.model),
             "base": self.base_name,
             "consistent": list(self.consistent),
             "chunk": self.chunk,
@@ -335,7 +336,7 @@ class SurveySpec:
         except ValueError as exc:
             raise SpecError(f"model: {exc}") from None
         names = set(model.parameter_names)
-        infos = {i.name: i for i in model.parameters}
+        infos = {i.name: i for i in model.parameter_info}
         if self.base is not None and self.base not in model.base_sets:
             raise SpecError(f"base: unknown parameter set {self.base!r} for {model.name}; "
                             f"known: {', '.join(model.base_sets)}")  # fmt: skip
@@ -536,12 +537,11 @@ def design_values(spec: SurveySpec, lo: int, hi: int) -> dict[str, np.ndarray]:
 # The chunk kernel: defined once, jit-compiled once per (model, options, chunk shape).
 
 
-def _chunk_kernel(varied, base, speeds, bracket, *, model_name, consistent_fields, opts):
-    model = get_model(model_name)
+def _chunk_kernel(varied, base, speeds, bracket, *, model, consistent_fields, opts):
     opts = dict(opts)
 
     def one(values):
-        p = dataclasses.replace(base, **values)
+        p = model.replace(base, values)
         if consistent_fields:
             p = model.make_consistent(p, consistent_fields)
         return p, design_kernel(model, p, base, speeds, bracket, opts)
@@ -549,7 +549,7 @@ def _chunk_kernel(varied, base, speeds, bracket, *, model_name, consistent_field
     return jax.vmap(one)(varied)
 
 
-_chunk_jit = jax.jit(_chunk_kernel, static_argnames=("model_name", "consistent_fields", "opts"))
+_chunk_jit = jax.jit(_chunk_kernel, static_argnames=("model", "consistent_fields", "opts"))
 
 
 def _opts(spec: SurveySpec):
@@ -588,7 +588,8 @@ def base_design_results(spec: SurveySpec) -> dict:
 
     require_x64()
     base = spec.base_params()
-    rows = _rows(spec, {n: np.array([float(getattr(base, n))]) for n in spec.varied}, 1, eigenvalues=False)
+    values = spec.model_info.as_dict(base)
+    rows = _rows(spec, {n: np.array([float(values[n])]) for n in spec.varied}, 1, eigenvalues=False)
 
     def num(x):
         return None if not np.isfinite(x) else float(x)
@@ -617,13 +618,15 @@ def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalue
     base = jax.tree_util.tree_map(jnp.float64, spec.base_params())
     speeds = jnp.asarray(spec.speed_grid())
     if not varied:  # a survey of the base design alone: vmap needs one mapped leaf
-        varied = {model.parameter_names[0]: jnp.full(spec.chunk, getattr(base, model.parameter_names[0]))}
+        first = model.parameter_names[0]
+        varied = {first: jnp.full(spec.chunk, model.as_dict(base)[first])}
     bracket = spec.bracket_grid()
     bracket = None if bracket is None else jnp.asarray(bracket)
-    p, out = _chunk_jit(varied, base, speeds, bracket, model_name=model.name,
+    p, out = _chunk_jit(varied, base, speeds, bracket, model=model,
                         consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
     valid = np.asarray(out["valid"])[:n]
-    rows = {f"designs/{name}": np.asarray(getattr(p, name))[:n] for name in model.parameter_names}
+    p = model.as_dict(p)
+    rows = {f"designs/{name}": np.asarray(p[name])[:n] for name in model.parameter_names}
     rows["designs/valid"] = valid
     for name, v in out["design"]["critical_speed"].items():
         rows[f"designs/critical_speed/{name}"] = np.asarray(v)[:n]

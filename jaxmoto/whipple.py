@@ -325,6 +325,18 @@ def state_space_kernel(p: WhippleParams, v):
     return A, B
 
 
+def descriptor_kernel(p: WhippleParams, control: str = "free"):
+    """``(M, {0: A_0, 1: A_1, 2: A_2})`` of ``M x' = (A_0 + v A_1 + v^2 A_2) x`` on :data:`STATES`
+    (the model protocol, :class:`jaxmoto.LinearModel`): ``blockdiag(I, M) x' =
+    [[0, I], [-g K0, 0]] x + v [[0, 0], [0, -C1]] x + v^2 [[0, 0], [-K2, 0]] x``."""
+    del control
+    m = canonical_matrices_kernel(p)
+    z, eye = jnp.zeros((2, 2), dtype=m.M.dtype), jnp.eye(2, dtype=m.M.dtype)
+    M = jnp.block([[eye, z], [z, m.M]])
+    return M, {0: jnp.block([[z, eye], [-p.g * m.K0, z]]), 1: jnp.block([[z, z], [z, -m.C1]]),
+               2: jnp.block([[z, z], [-m.K2, z]])}  # fmt: skip
+
+
 def poly_matrix_kernel(p: WhippleParams):
     """``E[i][j]``: entry (i, j) of ``M s^2 + v C1 s + g K0 + v^2 K2`` as ``{(a, b): coefficient of s^a v^b}``.
 

@@ -1,0 +1,407 @@
+r"""The model protocol: any linear vehicle model ``M x' = sum_k U^k A_k x`` the engine can survey.
+
+A researcher writes one function and one object::
+
+    def descriptor(p, control):          # p: mapping name -> scalar (traced under jit/vmap)
+        ...
+        return M, {-1: A_m1, 0: A_0, 1: A_1}   # any integer powers of the forward speed U
+
+    MY_MODEL = jaxmoto.LinearModel(
+        name="my_model",
+        parameters={"m": (1500.0, "kg", "vehicle mass"), ...},   # name -> (reference, units, meaning)
+        states=("v", "r"),
+        descriptor=descriptor,
+    )
+
+and the engine does the rest (cf. jax-md's ``smap.pair``: the model supplies a small function,
+generic machinery lifts it): the state matrix ``A(U) = M^-1 sum_k U^k A_k``; the characteristic
+polynomial as an exact polynomial in lambda and U,
+
+.. math::  \det E(\lambda, U) = U^{s} \det(\lambda M - \textstyle\sum_k U^k A_k)
+           = U^{s} \det M \, \det(\lambda I - A(U)),
+
+each row of ``lambda M - sum_k U^k A_k`` multiplied by the power of U (``s`` in all) that clears
+its negative powers, so that for U > 0 and ``det M > 0`` it is a positive multiple of
+``det(lambda I - A)`` (:func:`poly_matrix`); its Routh and Sturm counts, classes, stability
+boundaries and stable intervals (:mod:`jaxmoto.stability`, :mod:`jaxmoto.linear_api`); the
+survey kernel, HDF5 file, rerun stream and executors (:mod:`jaxmoto.survey`).
+
+Validity follows the physics: every value finite, each parameter inside its declared domain,
+and the mass matrix M positive definite (its symmetric part, by the pivots of an unrolled
+LDL^T factorisation).  A parameter that may physically be zero (a massless wheel, a point
+mass without inertia) is declared ``"nonnegative"``, not ``"positive"``.
+
+Structural zeros.  The descriptor returns dense arrays, but the determinant's Laplace expansion
+is cheap only where it knows which entries vanish.  The pattern is found once per (model,
+control) by evaluating the descriptor at two random designs around the reference values: an
+entry that is exactly 0.0 at both is structurally zero.  (An entry that vanishes at two random
+designs but not everywhere, say a ``where`` on a parameter, would be dropped: write such
+models with smooth expressions.)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Callable, Mapping
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .hurwitz import poly_det
+from .params import ParamInfo, Validity, violates
+
+__all__ = ["DOMAINS", "CriticalSpeed", "LinearModel"]
+
+#: Parameter domains a model may declare (the rule a value must satisfy; :mod:`jaxmoto.params`).
+DOMAINS = ("positive", "nonnegative", "negative", "rake", "any")
+#: Validity code of each domain when it is broken (the generic rule for models without their own codes).
+_DOMAIN_CODE = {"positive": Validity.OUTSIDE_DOMAIN, "nonnegative": Validity.OUTSIDE_DOMAIN,
+                "negative": Validity.OUTSIDE_DOMAIN, "rake": Validity.RAKE_OUT_OF_RANGE,
+                "any": Validity.VALID}  # fmt: skip
+
+
+class CriticalSpeed(NamedTuple):
+    """A named per-design speed: the lowest stability boundary of ``control`` of ``kind``
+    (``"divergence"`` or ``"oscillatory"``) and, if given, ``direction`` (+1 destabilising with
+    increasing speed, -1 stabilising).  Stored under ``/designs/critical_speed/<name>``."""
+
+    control: str
+    kind: str
+    direction: int | None = None
+    doc: str = ""
+
+
+def _identity(p):
+    return p
+
+
+@dataclasses.dataclass(frozen=True, eq=False)  # hashed by identity: a static argument of jit
+class LinearModel:
+    """A linear vehicle model for the survey engine (see the module docstring).
+
+    Parameters
+    ----------
+    name : str
+        Identifier stored in survey files (letters, digits, ``_``).
+    parameters : mapping
+        ``name -> (reference value, units, meaning)``, SI units; the names are the model's symbols.
+    states : tuple of str, or mapping control -> tuple of str
+        State names in the order of ``x``.
+    descriptor : callable
+        ``descriptor(p, control) -> (M, {k: A_k})``: ``M x' = sum_k U^k A_k x`` (U in m/s, any
+        integer k), pure ``jax.numpy`` of ``p`` (a mapping ``name -> scalar``, or the model's own
+        pytree, see ``to_params``); M must not depend on U.
+    controls : tuple of str
+        Names passed to ``descriptor`` as ``control`` (default one control, ``"default"``).
+    domains : mapping, optional
+        ``name -> rule`` from :data:`DOMAINS` (default ``"any"``).
+    parameter_sets : mapping, optional
+        Named, cited parameter sets: ``name -> {parameter: value}`` (partial sets complete
+        themselves from the reference values) or a factory ``(**overrides) -> p``.  The first
+        is the default base of a survey; ``"reference"`` (the reference values) is always there.
+    critical_speeds : mapping, optional
+        ``name -> CriticalSpeed`` (lowest boundary of a kind), stored per design by surveys.
+    reference : str
+        Citation of the model.
+    min_speed : {"positive", "nonnegative"}
+        Whether U = 0 is a valid speed (a model with 1/U tyre terms needs U > 0).
+    to_params, from_params : callable, optional
+        Convert a ``{name: value}`` dict to the model's parameter pytree and back (default: the
+        dict itself).
+    extras : mapping, optional
+        Model-specific machinery the engine uses where present (built-in models):
+        ``validity`` ``(p) -> int8 code`` (richer reason codes; must include the generic rules),
+        ``state_space`` ``(p, U, control) -> (A, B)``, ``design_speeds``
+        ``(p, controls, lo, hi) -> {"critical_speed": {...}[, "strategy_case"]}`` with
+        ``critical_speed_docs`` and ``has_strategy``, ``steady_state`` ``(p, U, control) -> {input: {output: gain}}``
+        with ``gains`` ``{control: {input: outputs}}``, ``make_consistent`` ``(p, fields) -> p``
+        with ``consistent_fields``, ``parameter_info`` (a tuple of :class:`ParamInfo`).
+    """
+
+    name: str
+    parameters: Mapping[str, tuple[float, str, str]]
+    states: tuple[str, ...] | Mapping[str, tuple[str, ...]]
+    descriptor: Callable
+    controls: tuple[str, ...] = ("default",)
+    domains: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    parameter_sets: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    critical_speeds: Mapping[str, CriticalSpeed] = dataclasses.field(default_factory=dict)
+    reference: str = ""
+    min_speed: str = "positive"
+    to_params: Callable = _identity
+    from_params: Callable = dict
+    extras: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name.replace("_", "").isalnum():
+            raise ValueError(f"LinearModel name must be letters, digits and _, got {self.name!r}")
+        params = {}
+        for k, v in dict(self.parameters).items():
+            try:
+                value, units, meaning = v
+                params[k] = (float(value), str(units), str(meaning))
+            except (TypeError, ValueError):
+                raise ValueError(f"{self.name}: parameters[{k!r}] must be (reference value, units, meaning), "
+                                 f"got {v!r}") from None  # fmt: skip
+        object.__setattr__(self, "parameters", params)
+        controls = tuple(self.controls)
+        if not controls or not all(isinstance(c, str) for c in controls):
+            raise ValueError(f"{self.name}: controls must be a non-empty tuple of names, got {self.controls!r}")
+        object.__setattr__(self, "controls", controls)
+        states = self.states
+        states = {c: tuple(states[c]) for c in controls} if isinstance(states, Mapping) else dict.fromkeys(
+            controls, tuple(states))  # fmt: skip
+        object.__setattr__(self, "states", states)
+        for k, rule in self.domains.items():
+            if k not in params:
+                raise ValueError(f"{self.name}: domains names unknown parameter {k!r}")
+            if rule not in DOMAINS:
+                raise ValueError(f"{self.name}: domains[{k!r}] = {rule!r}; expected one of {', '.join(DOMAINS)}")
+        for k, cs in self.critical_speeds.items():
+            if cs.control not in controls or cs.kind not in ("divergence", "oscillatory"):
+                raise ValueError(f"{self.name}: critical_speeds[{k!r}] = {cs!r} needs a control of {controls} "
+                                 "and kind 'divergence' or 'oscillatory'")  # fmt: skip
+        if self.min_speed not in ("positive", "nonnegative"):
+            raise ValueError(f"{self.name}: min_speed must be 'positive' or 'nonnegative', got {self.min_speed!r}")
+        for rule in self.extras:
+            if rule not in _EXTRAS:
+                raise ValueError(f"{self.name}: unknown extra {rule!r}; known: {', '.join(sorted(_EXTRAS))}")
+
+    # -- metadata ------------------------------------------------------------------------
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return tuple(self.parameters)
+
+    @functools.cached_property
+    def parameter_info(self) -> tuple[ParamInfo, ...]:
+        """:class:`ParamInfo` rows (units, meaning, domain, code) in parameter order."""
+        if "parameter_info" in self.extras:
+            return tuple(self.extras["parameter_info"])
+        rows = []
+        for k, (_, units, meaning) in self.parameters.items():
+            rule = self.domains.get(k, "any")
+            rows.append(ParamInfo(k, units, meaning, rule, _DOMAIN_CODE[rule], k))
+        return tuple(rows)
+
+    @property
+    def reference_values(self) -> dict[str, float]:
+        return {k: v[0] for k, v in self.parameters.items()}
+
+    @functools.cached_property
+    def base_sets(self) -> dict[str, Callable]:
+        """Named parameter-set factories ``(**overrides) -> p`` (the first is the default base)."""
+        out = {}
+        for k, s in {**self.parameter_sets, "reference": self.reference_values}.items():
+            out.setdefault(k, s if callable(s) else functools.partial(self._make, dict(s)))
+        return out
+
+    def _make(self, values: dict, **overrides):
+        unknown = [k for k in overrides if k not in self.parameters]
+        if unknown:
+            raise TypeError(f"unknown parameter name(s) {', '.join(map(repr, unknown))} of {self.name}; "
+                            f"its parameters are {' '.join(self.parameters)}")  # fmt: skip
+        return self.to_params({**self.reference_values, **values, **overrides})
+
+    @property
+    def default_base(self) -> str:
+        return next(iter(self.base_sets))
+
+    def n_states(self, control: str) -> int:
+        return len(self.states[control])
+
+    @property
+    def critical_speed_names(self) -> tuple[str, ...]:
+        if "design_speeds" in self.extras:
+            return tuple(self.extras["critical_speed_docs"])
+        return tuple(self.critical_speeds)
+
+    @property
+    def critical_speed_docs(self) -> dict[str, str]:
+        if "design_speeds" in self.extras:
+            return dict(self.extras["critical_speed_docs"])
+        return {k: cs.doc or f"lowest {cs.kind} boundary of {cs.control} control"
+                for k, cs in self.critical_speeds.items()}  # fmt: skip
+
+    has_strategy = property(lambda self: bool(self.extras.get("has_strategy")))
+    gains = property(lambda self: self.extras.get("gains"))
+    steady_state = property(lambda self: self.extras.get("steady_state"))
+    consistent_fields = property(lambda self: tuple(self.extras.get("consistent_fields", ())))
+    make_consistent = property(lambda self: self.extras.get("make_consistent"))
+
+    def as_dict(self, p) -> dict:
+        """The parameter pytree ``p`` as ``{name: value}``."""
+        return dict(self.from_params(p))
+
+    def replace(self, p, values: Mapping):
+        """``p`` with some parameters changed (works on traced values)."""
+        return self.to_params({**self.as_dict(p), **values})
+
+    # -- kernels (pure jnp, one design; the engine vmaps them) --------------------------------
+    def terms(self, p, control: str):
+        """``(M, {k: A_k})`` as float arrays of shape (n, n)."""
+        M, A = self.descriptor(p, control)
+        n = self.n_states(control)
+        M = jnp.asarray(M)
+        A = {int(k): jnp.asarray(v) for k, v in A.items()}
+        if M.shape != (n, n) or any(v.shape != (n, n) for v in A.values()):
+            raise ValueError(f"{self.name}: descriptor(p, {control!r}) must return ({n}, {n}) matrices for the "
+                             f"{n} states {self.states[control]}; got M {M.shape}, "
+                             + ", ".join(f"A[{k}] {v.shape}" for k, v in A.items()))  # fmt: skip
+        return M, A
+
+    def state_space(self, p, U, control: str):
+        """``(A, B)``: the state matrix ``M^-1 sum_k U^k A_k`` (B is ``None`` unless the model supplies one)."""
+        if "state_space" in self.extras:
+            return self.extras["state_space"](p, U, control)
+        M, A = self.terms(p, control)
+        total = sum(U**k * a for k, a in A.items())
+        return solve_no_pivot(M, total), None
+
+    def poly_matrix(self, p, control: str):
+        """``E[i][j] = {(a, b): coefficient of lambda^a U^b}`` of ``U^s (lambda M - sum_k U^k A_k)`` (rows scaled)."""
+        pattern, shift = _structure(self, control)
+        M, A = self.terms(p, control)
+        n = self.n_states(control)
+        E = []
+        for i in range(n):
+            row = []
+            for j in range(n):
+                entry = {}
+                if pattern[("M", i, j)]:
+                    entry[(1, shift[i])] = M[i, j]
+                for k, a in A.items():
+                    if pattern[(k, i, j)]:
+                        entry[(0, k + shift[i])] = -a[i, j]
+                row.append(entry)
+            E.append(row)
+        return E
+
+    def charpoly_in_speed(self, p, control: str):
+        """``Q[a, b]``: the characteristic polynomial as a polynomial in lambda and U (one design)."""
+        E = self.poly_matrix(p, control)
+        u_degree = sum(max((b for e in row for (_, b) in e), default=0) for row in E)
+        return poly_det(E, self.n_states(control), u_degree)
+
+    def design_speeds(self, p, controls: dict, lo, hi) -> dict:
+        """Per-design outputs from the boundaries of each control (``controls[c]["boundary_*"]``):
+        ``{"critical_speed": {name: m/s or NaN}}`` (plus the model's extras, e.g. a strategy case)."""
+        if "design_speeds" in self.extras:
+            return self.extras["design_speeds"](p, controls, lo, hi)
+        from .stability import BoundaryKind
+
+        crit = {}
+        for k, cs in self.critical_speeds.items():
+            ctrl = controls[cs.control]
+            ok = ctrl["boundary_kind"] == BoundaryKind[cs.kind.upper()]
+            if cs.direction is not None:
+                ok = ok & (ctrl["boundary_direction"] == cs.direction)
+            crit[k] = jnp.where(jnp.any(ok), jnp.min(jnp.where(ok, ctrl["boundary_speed"], jnp.inf)), jnp.nan)
+        return {"critical_speed": crit}
+
+    def validity(self, p):
+        """:class:`Validity` code (int8) of a design: the model's own rules, else the generic ones."""
+        if "validity" in self.extras:
+            return self.extras["validity"](p)
+        return generic_validity(self, p)
+
+
+_EXTRAS = {"validity", "state_space", "design_speeds", "has_strategy", "critical_speed_docs", "steady_state",
+           "gains", "make_consistent", "consistent_fields", "parameter_info"}  # fmt: skip
+
+
+def generic_validity(model: LinearModel, p):
+    """Finite values, each parameter in its domain, and M positive definite for every control."""
+    from .params import table_validity
+
+    values = model.as_dict(p)
+    checks = []
+    for c in model.controls:
+        M, _ = model.terms(p, c)
+        checks.append((Validity.INERTIA_NOT_POSITIVE_DEFINITE, ~positive_definite(M)))
+    return table_validity(values, model.parameter_info, checks)
+
+
+def positive_definite(M):
+    """Whether the symmetric part of M is positive definite: every pivot of an unrolled LDL^T > 0."""
+    S = 0.5 * (M + M.T)
+    n = S.shape[0]
+    rows = [[S[i, j] for j in range(n)] for i in range(n)]
+    ok = jnp.asarray(True)
+    for k in range(n):
+        piv = rows[k][k]
+        ok = ok & (piv > 0)
+        safe = jnp.where(piv > 0, piv, 1.0)
+        for i in range(k + 1, n):
+            f = rows[i][k] / safe
+            rows[i] = [rows[i][j] - f * rows[k][j] for j in range(n)]
+    return ok
+
+
+def solve_no_pivot(M, B):
+    """``M^-1 B`` by Gaussian elimination without pivoting, unrolled in jnp (no LAPACK call: it has
+    hung XLA's CPU runtime inside larger programs, and this runs on any backend).  Stable for the
+    matrices it is used on, whose symmetric part is positive definite (the validity rule)."""
+    n = M.shape[0]
+    a = [[M[i, j] for j in range(n)] for i in range(n)]
+    b = [B[i] for i in range(n)]
+    for k in range(n):
+        for i in range(k + 1, n):
+            f = a[i][k] / a[k][k]
+            a[i] = [a[i][j] - f * a[k][j] for j in range(n)]
+            b[i] = b[i] - f * b[k]
+    x = [None] * n
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc = acc - a[i][j] * x[j]
+        x[i] = acc / a[i][i]
+    return jnp.stack(x)
+
+
+@functools.lru_cache(maxsize=64)
+def _structure(model: LinearModel, control: str):
+    """Structural nonzeros of ``(M, A_k)`` and the U power that clears each row's negative powers."""
+    rng = np.random.default_rng(20261215)
+    seen = None
+    with jax.ensure_compile_time_eval():  # concrete values even when first called inside a trace
+        for _ in range(2):
+            values = {}
+            for k, v in model.reference_values.items():
+                u, w = rng.uniform(-1.0, 1.0, 2)
+                values[k] = jnp.float64(v * (1.0 + 0.3 * u) + (0.1 * w if v == 0.0 else 0.0))
+            M, A = model.terms(model.to_params(values), control)
+            now = {("M", i, j): bool(M[i, j] != 0) for i in range(M.shape[0]) for j in range(M.shape[1])}
+            for k, a in A.items():
+                now |= {(k, i, j): bool(a[i, j] != 0) for i in range(a.shape[0]) for j in range(a.shape[1])}
+            seen = now if seen is None else {key: seen[key] or now[key] for key in seen}
+    n = model.n_states(control)
+    powers = sorted(k for k in {key[0] for key in seen} if k != "M")
+    shift = []
+    for i in range(n):
+        low = min((k for k in powers if any(seen[(k, i, j)] for j in range(n))), default=0)
+        shift.append(max(0, -low))
+    return seen, tuple(shift)
+
+
+def speed_ok(model: LinearModel, U):
+    """Whether ``U`` is a valid forward speed of the model (finite; > 0, or >= 0 if it allows 0)."""
+    U = jnp.asarray(U)
+    return jnp.isfinite(U) & ((U >= 0) if model.min_speed == "nonnegative" else (U > 0))
+
+
+def check_values(model: LinearModel, values: Mapping[str, float]) -> None:
+    """Raise ``ValueError`` naming each value outside its parameter's domain (host-side, NumPy)."""
+    from .params import RULES
+
+    bad = []
+    for info in model.parameter_info:
+        if info.name in values:
+            v = values[info.name]
+            if not math.isfinite(float(v)) or bool(violates(info.constraint, v, xp=np)):
+                bad.append(f"{info.name} = {v} {info.unit} ({info.meaning}) {RULES.get(info.constraint, 'finite')}")
+    if bad:
+        raise ValueError(f"non-physical {model.name} parameters: " + "; ".join(bad))
