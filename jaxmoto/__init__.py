@@ -7,59 +7,74 @@ Enable float64 first: ``jax.config.update("jax_enable_x64", True)``.
 """
 
 from ._checks import configure_jax
-from .model import (
+from .core import Boundary, CriticalSpeed, LinearModel, ParamInfo, StabilityClass, Validity
+from .yeh_chen import (
     CONTROLS,
     INPUTS,
+    PARAMETERS,
     STATES,
+    CurvatureCoefficients,
     EquationsOfMotion,
-    check_valid,
-    equations_of_motion,
-    input_matrix,
-    state_matrix,
-    state_space,
-    validity,
-)
-from .params import PARAMETERS, ParamInfo, Params, Validity, consistent, weir_125cc
-from .stability import (
-    Boundary,
-    StabilityClass,
+    HandlingDiagram,
+    Params,
     StrategyCase,
+    check_valid,
     classify,
+    consistent,
     critical_speeds,
+    curvature_coefficients,
     eigenvalue_sweep,
     eigenvalues,
-    stability_boundaries,
-    stable_intervals,
-    strategy_case,
-)
-from .steady import (
-    CurvatureCoefficients,
-    HandlingDiagram,
-    curvature_coefficients,
+    equations_of_motion,
     fixed_control_terms,
     free_control_terms,
     handling_diagram,
+    input_matrix,
     response_sweep,
     roll_ratio_zero_speed,
     semi_direct_steering,
     sideslip_zero_speed,
+    stability_boundaries,
+    stable_intervals,
+    state_matrix,
+    state_space,
     steady_state,
+    strategy_case,
+    validity,
+    weir_125cc,
 )
 
 __version__ = "0.1.0"
 
-# Survey and storage are loaded on first use, so that ``import jaxmoto`` stays light (no h5py,
-# scipy or tqdm until needed; matplotlib and rerun are only ever imported by plots and stream).
-_LAZY = {"open_survey": "store", "SurveyResult": "store", "SurveySpec": "survey", "SpecError": "survey",
-         "run_survey": "survey"}  # fmt: skip
+# Survey, storage and the Whipple model are loaded on first use (as scipy loads its
+# submodules), so that ``import jaxmoto`` stays light: no h5py, scipy or tqdm until needed;
+# matplotlib and rerun are only ever imported by jaxmoto.outputs.plots and .rerun.
+_LAZY = {
+    "open_survey": ("outputs.reader", "open_survey"),
+    "SurveyResult": ("outputs.reader", "SurveyResult"),
+    "SurveySpec": ("survey.spec", "SurveySpec"),
+    "SpecError": ("survey.spec", "SpecError"),
+    "run_survey": ("survey.run", "run_survey"),
+    "SurveyInterrupted": ("survey.run", "SurveyInterrupted"),
+    "LocalExecutor": ("executors", "LocalExecutor"),
+    "DaskExecutor": ("executors", "DaskExecutor"),
+}
+_SUBMODULES = ("analysis", "core", "executors", "outputs", "survey", "whipple", "yeh_chen")
 
 
 def __getattr__(name):
-    if name in _LAZY:
-        import importlib
+    import importlib
 
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    if name in _LAZY:
+        module, attr = _LAZY[name]
+        return getattr(importlib.import_module(f".{module}", __name__), attr)
+    if name in _SUBMODULES:
+        return importlib.import_module(".core.analysis" if name == "analysis" else f".{name}", __name__)
     raise AttributeError(f"module 'jaxmoto' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY) | set(_SUBMODULES))
 
 
 __all__ = [
@@ -68,14 +83,19 @@ __all__ = [
     "PARAMETERS",
     "STATES",
     "Boundary",
+    "CriticalSpeed",
     "CurvatureCoefficients",
+    "DaskExecutor",
     "EquationsOfMotion",
     "HandlingDiagram",
+    "LinearModel",
+    "LocalExecutor",
     "ParamInfo",
     "Params",
     "SpecError",
     "StabilityClass",
     "StrategyCase",
+    "SurveyInterrupted",
     "SurveyResult",
     "SurveySpec",
     "Validity",

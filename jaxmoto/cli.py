@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import shutil
 import signal
@@ -74,8 +73,6 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="also print the results as one JSON line")
     b.add_argument("--scaling", action="store_true", help="also run N = 1e5, 1e6, 1e7 for jaxmoto alone")
     b.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
-    b.add_argument("--adversarial", type=int, default=100, metavar="N",
-                   help="designs for the adversarial agreement check (0: skip)")  # fmt: skip
     return ap
 
 
@@ -102,7 +99,7 @@ def _raise_terminated(signum, frame):
 
 def _main(argv) -> int:
     from ._checks import configure_jax
-    from .store import NotEnoughSpace, SurveyWriteError
+    from .outputs.space import NotEnoughSpace, SurveyWriteError
 
     configure_jax()
     args = _parser().parse_args(argv)
@@ -112,10 +109,7 @@ def _main(argv) -> int:
         if args.command == "inspect":
             return _inspect(args)
         if args.command == "bench":
-            from .bench import main as bench_main
-
-            return bench_main(points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers,
-                              adversarial_designs=args.adversarial)  # fmt: skip
+            return _bench(args)
     except NotEnoughSpace as exc:
         print(f"error: {exc}; --force runs anyway", file=sys.stderr)
         return EXIT_IO_ERROR
@@ -146,6 +140,18 @@ def _python() -> str:
     return "python" if shutil.which("python") == sys.executable else sys.executable
 
 
+def _bench(args) -> int:
+    """Run ``benchmarks/bench.py`` of the source tree (the benchmark is not part of the package)."""
+    import runpy
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "bench.py"
+    if not script.is_file():
+        raise RuntimeError("the benchmark lives in the source tree, benchmarks/bench.py: run it from a clone of "
+                           "the repository (python benchmarks/bench.py)")  # fmt: skip
+    bench = runpy.run_path(str(script), run_name="jaxmoto_bench")
+    return bench["main"](points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers)
+
+
 def _resume_command(args, out) -> str:
     """The command that continues this survey (its options that matter, --resume, no --overwrite)."""
     cmd = ["survey", str(args.spec), "--out", str(out), "--resume"]
@@ -163,14 +169,15 @@ def _resume_command(args, out) -> str:
 
 
 def _survey(args) -> int:
-    from .store import file_stage
-    from .survey import SurveyInterrupted, SurveySpec, default_output, run_survey
+    from .outputs.reader import file_stage
+    from .survey.run import SurveyInterrupted, default_output, run_survey
+    from .survey.spec import SurveySpec
 
     spec = SurveySpec.from_toml(args.spec)
     out = args.out or default_output(spec)
     stream = None
     if args.rerun:
-        from .stream import SurveyStream
+        from .outputs.rerun import SurveyStream
 
         mode, *rest = args.rerun
         if mode not in ("save", "spawn", "connect") or len(rest) > 1 or (mode == "save" and rest):
@@ -180,7 +187,16 @@ def _survey(args) -> int:
         stream = SurveyStream(mode, rest[0] if rest else None, bind=args.rerun_bind)
     elif args.rerun_bind is not None:
         raise ValueError("--rerun-bind needs --rerun spawn (only a spawned viewer listens)")
-    workers = max(1, args.workers)
+    if args.executor == "dask":
+        from .executors.dask import DaskExecutor
+
+        executor = DaskExecutor(max(1, args.workers), args.scheduler)
+    else:
+        from .executors import LocalExecutor
+
+        if args.scheduler:
+            raise ValueError("--scheduler needs --executor dask")
+        executor = LocalExecutor(max(1, args.workers))
     if args.chunk:
         spec = spec.replace(chunk=int(args.chunk))  # so the chunk count printed below is right
     print(
@@ -190,9 +206,8 @@ def _survey(args) -> int:
     )
     was_complete = args.resume and file_stage(out) == "complete"
     try:
-        run_survey(spec, out, resume=args.resume, overwrite=args.overwrite, chunk=args.chunk, workers=workers,
-                   progress=not args.no_progress, stream=stream, executor=args.executor,
-                   scheduler=args.scheduler, force=args.force)  # fmt: skip
+        run_survey(spec, out, resume=args.resume, overwrite=args.overwrite, chunk=args.chunk, executor=executor,
+                   progress=not args.no_progress, stream=stream, force=args.force)  # fmt: skip
     except SurveyInterrupted as exc:
         print(f"{exc}; continue with: {_resume_command(args, out)}", file=sys.stderr)
         return exc.exit_status
@@ -218,59 +233,9 @@ def _invalid_line(path) -> str:
     return f"invalid designs: {sum(counts.values()):,} of {total:,} ({reasons})"
 
 
-def summarise(path, result=None) -> dict:
-    """Sizes, class fractions and critical-speed ranges of a survey file (``inspect``).
-
-    Designs of chunks not yet computed (an interrupted run) count as "not computed" everywhere:
-    validity, strategy cases and critical speeds are over computed designs only.
-    ``result``: the file's :class:`jaxmoto.store.SurveyResult` if the caller has read it already.
-    """
-    import numpy as np
-
-    from .store import CLASS_CODES, STRATEGY_CODES, invalid_counts, open_survey
-
-    r = open_survey(path) if result is None else result
-    a = r.attrs
-    D = int(a["n_designs"])
-    computed = np.repeat(r.complete, int(a["chunk_size"]))[:D]
-    valid = r.designs["valid"][computed]
-    out = {
-        "file": str(path),
-        "bytes": os.path.getsize(path),
-        "stage": a["stage"],
-        "model": a["model"],
-        "survey": json.loads(a["survey"])["name"],
-        "designs": D,
-        "speeds": int(a["n_speeds"]),
-        "points": D * int(a["n_speeds"]),
-        "chunks_complete": f"{int(r.complete.sum())}/{r.complete.size}",
-        "computed_designs": int(computed.sum()),
-        "valid_designs": int(np.sum(valid == 0)),
-        "invalid_designs": invalid_counts(valid),
-        "speed_range": [float(r.points["speed"][0]), float(r.points["speed"][-1])],
-        "class_fractions": {},
-        "critical_speeds": {},
-    }
-    if "base_design" in a:  # schema 2: the baseline that per-design results compare against
-        out["base"] = {"set": json.loads(a["survey"]).get("base"), **json.loads(a["base_results"])}
-    for c, cls in r.points["class"].items():
-        counts = {CLASS_CODES[int(k)]: int(n) for k, n in zip(*np.unique(cls, return_counts=True), strict=True)}
-        out["class_fractions"][c] = {k: round(n / cls.size, 6) for k, n in counts.items()}
-    for name, v in r.designs.get("critical_speed", {}).items():
-        fin = v[computed][np.isfinite(v[computed])]
-        out["critical_speeds"][name] = {
-            "exists": f"{fin.size}/{out['computed_designs']}",
-            **({"min": float(fin.min()), "median": float(np.median(fin)), "max": float(fin.max())} if fin.size else {}),
-        }
-    if "strategy_case" in r.designs:
-        u, n = np.unique(r.designs["strategy_case"][computed], return_counts=True)
-        out["strategy_cases"] = {STRATEGY_CODES[int(k)]: int(c) for k, c in zip(u, n, strict=True)}
-        if D > out["computed_designs"]:
-            out["strategy_cases"]["not computed"] = D - out["computed_designs"]
-    return out
-
-
 def _inspect(args) -> int:
+    from .outputs.summary import summarise
+
     s = summarise(args.file)
     if args.json:
         print(json.dumps(s))

@@ -20,9 +20,10 @@ import jaxmoto
 
 jaxmoto.configure_jax()  # an entry point: float64 and the compilation cache
 
-from jaxmoto.cli import summarise  # noqa: E402
-from jaxmoto.store import open_survey  # noqa: E402
-from jaxmoto.survey import SurveyInterrupted, run_survey  # noqa: E402
+from jaxmoto.executors import LocalExecutor  # noqa: E402
+from jaxmoto.outputs.reader import open_survey  # noqa: E402
+from jaxmoto.outputs.summary import summarise  # noqa: E402
+from jaxmoto.survey.run import SurveyInterrupted, run_survey  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,12 +56,14 @@ def run_script(make_spec, figures, argv=None, description=""):
     h5 = out_dir / f"{spec.name}.h5"
     stream = None
     if not args.no_rerun:
-        from jaxmoto.stream import SurveyStream
+        from jaxmoto.outputs.rerun import SurveyStream
 
         stream = SurveyStream("save")
     t0 = time.perf_counter()
     try:
-        run_survey(spec, h5, resume=args.resume, overwrite=not args.resume, workers=args.workers, stream=stream)
+        run_survey(
+            spec, h5, resume=args.resume, overwrite=not args.resume, executor=LocalExecutor(args.workers), stream=stream
+        )
     except SurveyInterrupted as exc:  # the file is consistent: say how to continue, exit as the signal would
         words = ["python", sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
         words += [] if "--resume" in words else ["--resume"]

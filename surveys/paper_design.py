@@ -6,8 +6,8 @@ the survey-engine version of Figs 8 and 10, checked against the single-point API
 
 from common import run_script
 
-from jaxmoto.plots import plot_survey_real_parts
-from jaxmoto.survey import SurveySpec
+from jaxmoto.outputs.plots import plot_survey_real_parts
+from jaxmoto.survey.spec import SurveySpec
 
 
 def make_spec(quick: bool) -> SurveySpec:

@@ -9,8 +9,8 @@ from pathlib import Path
 
 from common import run_script
 
-from jaxmoto.plots import plot_critical_speed_maps, plot_stability_maps, plot_strategy_map
-from jaxmoto.survey import SurveySpec
+from jaxmoto.outputs.plots import plot_critical_speed_maps, plot_stability_maps, plot_strategy_map
+from jaxmoto.survey.spec import SurveySpec
 
 SPEC = Path(__file__).with_suffix(".toml")
 

@@ -7,8 +7,8 @@ capsize (6.02426201538837 m/s) speeds found by the survey engine.
 
 from common import run_script
 
-from jaxmoto.plots import plot_survey_real_parts
-from jaxmoto.survey import SurveySpec
+from jaxmoto.outputs.plots import plot_survey_real_parts
+from jaxmoto.survey.spec import SurveySpec
 
 
 def make_spec(quick: bool) -> SurveySpec:

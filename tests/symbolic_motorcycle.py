@@ -4,7 +4,7 @@ This module builds the model from its *geometric* description only -- frames, po
 bodies, applied forces -- with :mod:`sympy.physics.mechanics`, keeps the full nonlinear
 three-dimensional kinematics, forms Kane's equations ``Fr + Fr* = 0`` for the generalised
 speeds ``(v, r, phi', delta')`` and linearises them about straight running.  It shares no
-code and no hand-derived coefficient with :mod:`jaxmoto.model`; it is used by
+code and no hand-derived coefficient with :mod:`jaxmoto.yeh_chen.equations`; it is used by
 ``tests/test_symbolic_derivation.py``.
 
 Geometry (the paper's axes: x forward, y to the right, z down)

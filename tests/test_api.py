@@ -6,10 +6,10 @@ import re
 import pytest
 
 import jaxmoto
-import jaxmoto.plots
+import jaxmoto.outputs.plots
 import jaxmoto.whipple
 
-MODULES = [jaxmoto, jaxmoto.whipple, jaxmoto.plots]
+MODULES = [jaxmoto, jaxmoto.whipple, jaxmoto.outputs.plots]
 
 
 def public_functions():

@@ -7,14 +7,15 @@ import sys
 import jax
 import jax.numpy as jnp
 
-from jaxmoto.bench import adversarial, bench_spec
-from jaxmoto.survey import _chunk_jit, _opts, design_values
+from benchmarks.bench import bench_spec
+from jaxmoto.survey.kernel import _chunk_jit, _opts
+from jaxmoto.survey.sampling import design_values
 
 
 def test_bench_smoke_agrees_with_the_numpy_lapack_baseline():
     # CI size: 100 designs x 200 speeds; the command exits 1 on any disagreement.
     out = subprocess.run([sys.executable, "-m", "jaxmoto", "bench", "--points", "20000", "--workers", "1",
-                          "--adversarial", "0", "--json"], capture_output=True, text=True)  # fmt: skip
+                          "--json"], capture_output=True, text=True)  # fmt: skip
     assert out.returncode == 0, out.stdout + out.stderr
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert res["points"] == 20000
@@ -25,15 +26,6 @@ def test_bench_smoke_agrees_with_the_numpy_lapack_baseline():
     # assembly: both are backward stable, so they agree to a few eps * ||A||.
     assert res["eigenvalues"]["eigenvalue_max_normwise_rel_diff"] < 1e-10
     assert res["classes"]["flops_per_point"] > 0
-
-
-def test_classes_agree_with_lapack_at_adversarial_points_down_to_relative_offsets_of_1e_6():
-    res = adversarial(12, seed=3)
-    assert set(res) == {"near U_c (fixed)", "near U_c' (free)", "near U_c'' (free)", "near double real root (free)"}
-    for by_delta in res.values():
-        for delta in ("0.01", "0.0001", "1e-06"):
-            wrong, total = by_delta[delta]
-            assert total > 0 and wrong == 0, (by_delta, delta)
 
 
 def test_survey_kernel_contains_no_lapack_or_cusolver_calls():

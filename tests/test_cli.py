@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 
 import jaxmoto
-from jaxmoto.cli import main, summarise
-from jaxmoto.store import open_survey
-from jaxmoto.survey import SurveyInterrupted, SurveySpec, run_survey
+from jaxmoto.cli import main
+from jaxmoto.outputs.reader import open_survey
+from jaxmoto.outputs.summary import summarise
+from jaxmoto.survey.run import SurveyInterrupted, run_survey
+from jaxmoto.survey.spec import SurveySpec
 
 SPEC_TOML = """
 name = "cli"
@@ -39,7 +41,7 @@ max_real = true
 # Wraps compute_chunk so that the test knows when chunk k is written; then runs the real CLI.
 DRIVER = """
 import sys
-import jaxmoto.survey as s
+import jaxmoto.survey.kernel as s
 real = s.compute_chunk
 def announced(spec, k):
     out = real(spec, k)

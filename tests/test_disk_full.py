@@ -1,7 +1,7 @@
 """A full disk (issue #14): refused before computing, or a clear error, no crash, no side files,
 nothing lost -- resume afterwards gives the uninterrupted result.
 
-Faults are injected two ways: in-process at ``jaxmoto.store._pwrite``, the one call that writes
+Faults are injected two ways: in-process at ``jaxmoto.outputs.hdf5._pwrite``, the one call that writes
 survey files, and for real in a fresh ``python -m jaxmoto`` whose RLIMIT_FSIZE makes the kernel
 refuse writes past a size (EFBIG once SIGXFSZ is ignored), which checks that the process neither
 crashes nor prints a traceback.
@@ -19,10 +19,12 @@ import numpy as np
 import pytest
 from test_store import assert_same, read_all
 
-import jaxmoto.store as store
+import jaxmoto.outputs.hdf5 as store
+import jaxmoto.outputs.space as space
 from jaxmoto.cli import EXIT_IO_ERROR, main
-from jaxmoto.store import NotEnoughSpace, SurveyWriteError, final_bytes, space_needed, staged_bytes
-from jaxmoto.survey import SurveySpec, run_survey
+from jaxmoto.outputs.space import NotEnoughSpace, SurveyWriteError, final_bytes, space_needed, staged_bytes
+from jaxmoto.survey.run import run_survey
+from jaxmoto.survey.spec import SurveySpec
 
 TOML = """
 name = "full"
@@ -211,9 +213,9 @@ def test_a_run_that_does_not_fit_is_refused_before_computing_and_force_runs_it(
 ):
     spec = SurveySpec.from_toml(spec_file)
     out = tmp_path / "new" / "s.h5"  # its folder does not exist yet: the parent's filesystem counts
-    assert store.free_bytes(out.parent) > 0
+    assert space.free_bytes(out.parent) > 0
     seen = []
-    monkeypatch.setattr(store, "free_bytes", lambda folder: seen.append(folder) or 1000)
+    monkeypatch.setattr(space, "free_bytes", lambda folder: seen.append(folder) or 1000)
     computed = []
     with pytest.raises(NotEnoughSpace, match=r"needs about .* MB in .*new, 0\.0 MB free") as info:
         run_survey(spec, out, progress=False, on_chunk=computed.append)
@@ -228,7 +230,7 @@ def test_resume_needs_only_the_space_of_the_compressed_copy(spec_file, reference
     out = tmp_path / "s.h5"
     _fail_finalize(spec, out, monkeypatch)
     just_enough = space_needed(out, spec, spec.model_info, resume=True)
-    monkeypatch.setattr(store, "free_bytes", lambda folder: just_enough)
+    monkeypatch.setattr(space, "free_bytes", lambda folder: just_enough)
     with pytest.raises(NotEnoughSpace):  # a fresh run into the same place would not fit
         run_survey(spec, tmp_path / "other.h5", progress=False)
     run_survey(spec, out, resume=True, progress=False)
@@ -236,7 +238,7 @@ def test_resume_needs_only_the_space_of_the_compressed_copy(spec_file, reference
 
 
 def test_the_cli_refuses_with_one_line_and_the_io_exit_status(spec_file, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(store, "free_bytes", lambda folder: 60_000)
+    monkeypatch.setattr(space, "free_bytes", lambda folder: 60_000)
     out = tmp_path / "s.h5"
     assert main(["survey", str(spec_file), "--out", str(out), "--no-progress"]) == EXIT_IO_ERROR
     err = capsys.readouterr().err.splitlines()

@@ -7,7 +7,9 @@ import h5py
 import numpy as np
 import pytest
 
-from jaxmoto.survey import SurveySpec, run_survey
+from jaxmoto.executors.dask import DaskExecutor
+from jaxmoto.survey.run import run_survey
+from jaxmoto.survey.spec import SurveySpec
 
 distributed = pytest.importorskip("distributed")
 
@@ -45,7 +47,9 @@ def local_result(tmp_path_factory):
 
 
 def test_dask_local_cluster_gives_byte_identical_datasets(local_result, tmp_path):
-    path = run_survey(SurveySpec.from_dict(SPEC), tmp_path / "dask.h5", executor="dask", workers=2, progress=False)
+    path = run_survey(
+        SurveySpec.from_dict(SPEC), tmp_path / "dask.h5", executor=DaskExecutor(workers=2), progress=False
+    )
     assert_identical(datasets(path), local_result)
 
 
@@ -62,8 +66,9 @@ def test_a_worker_killed_mid_run_is_recomputed_and_nothing_is_lost(local_result,
                 os.kill(pid, signal.SIGKILL)
                 killed.append(pid)
 
-        path = run_survey(SurveySpec.from_dict(SPEC), tmp_path / "killed.h5", executor="dask",
-                          scheduler=cluster.scheduler_address, progress=False, on_chunk=kill_one_worker)  # fmt: skip
+        path = run_survey(SurveySpec.from_dict(SPEC), tmp_path / "killed.h5",
+                          executor=DaskExecutor(scheduler=cluster.scheduler_address), progress=False,
+                          on_chunk=kill_one_worker)  # fmt: skip
     assert killed
     got = datasets(path)
     assert np.all(got["chunks/complete"] == 1)
@@ -74,11 +79,13 @@ DRIVER = """
 import json, sys
 import jaxmoto
 jaxmoto.configure_jax()
-from jaxmoto.survey import SurveySpec, run_survey
+from jaxmoto.survey.run import run_survey
+from jaxmoto.survey.spec import SurveySpec
 spec = SurveySpec.from_dict(json.loads(sys.argv[1]))
 def tick(k):
     print("chunk", k, flush=True)
-run_survey(spec, sys.argv[2], executor="dask", workers=2, progress=False, on_chunk=tick)
+from jaxmoto.executors import DaskExecutor
+run_survey(spec, sys.argv[2], executor=DaskExecutor(workers=2), progress=False, on_chunk=tick)
 """
 
 
@@ -97,7 +104,7 @@ def test_killing_the_dask_client_leaves_a_file_that_resume_completes(local_resul
     proc.wait()
     with h5py.File(path, "r") as f:
         assert 1 <= f["chunks/complete"][()].sum() < f["chunks/complete"].size
-    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, executor="dask", workers=2, progress=False)
+    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, executor=DaskExecutor(workers=2), progress=False)
     assert_identical(datasets(path), local_result)
 
 
@@ -110,7 +117,7 @@ def _listeners(procs) -> set[tuple[str, int]]:
 
 def test_the_local_cluster_listens_on_loopback_only():
     psutil = pytest.importorskip("psutil")
-    from jaxmoto.distributed import _client
+    from jaxmoto.executors.dask import _client
 
     me = psutil.Process()
     before = _listeners([me])

@@ -113,7 +113,7 @@ def test_survey_script_writes_hdf5_rrd_and_figures(name, tmp_path):
         assert abs(speeds["capsize"]["min"] - 6.02426201538837) < 1e-8
     else:
         # First design of the file against the single-point API (root finder tolerance 1e-6 m/s).
-        p = jaxmoto.weir_125cc(**{n: float(result.designs[n][0]) for n in jaxmoto.params.PARAMETER_NAMES})
+        p = jaxmoto.weir_125cc(**{n: float(result.designs[n][0]) for n in jaxmoto.yeh_chen.params.PARAMETER_NAMES})
         want = jaxmoto.critical_speeds(p, speed_range=tuple(summary["speed_range"]))
         for key, value in want.items():
             got = float(result.designs["critical_speed"][key][0])

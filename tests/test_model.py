@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import jaxmoto
-from jaxmoto.params import PARAMETER_NAMES
+from jaxmoto.yeh_chen.params import PARAMETER_NAMES
 
 P = jaxmoto.weir_125cc()
 SPEEDS = [0.7, 3.0, 7.0, 15.0, 26.0, 45.0]

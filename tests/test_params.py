@@ -10,7 +10,7 @@ import pytest
 
 import jaxmoto
 from jaxmoto import Params, Validity
-from jaxmoto.params import PARAMETER_NAMES, WEIR_125CC
+from jaxmoto.yeh_chen.params import PARAMETER_NAMES, WEIR_125CC
 
 ISSUE_FIELDS = "a b B Ca1 Ca2 Cg1 Cg2 c1 H hb h1 h2 Ix Ixz Iz Ixx1 Izz1 iyy1 iyy2 iyy3 j k m1 m2 Rf Rr t Z1 xi eps g"
 
@@ -27,7 +27,7 @@ def test_weir_125cc_reproduces_table_1_as_printed():
     assert (p.m1, p.m2, p.Z1, p.eps, p.Ixz, p.c1, p.H) == (21.9, 160.5, -582.7, 0.4745, -6.92, 0.0213, 0.68)
     assert p.to_dict() == WEIR_125CC
     # Every value, typed in again from MODEL.md's Table 1 (not read from the library), so a
-    # mistyped entry in jaxmoto.params fails here; no other test would notice it, since the
+    # mistyped entry in jaxmoto.yeh_chen.params fails here; no other test would notice it, since the
     # symbolic derivation and the paper checks start from the library's own values.
     table_1 = {
         "a": 0.908, "b": 0.311, "B": 0.0, "Ca1": 11031, "Ca2": 12410, "Cg1": 636, "Cg2": 1036,

@@ -10,7 +10,7 @@ from scipy.optimize import brentq
 
 import jaxmoto
 from jaxmoto import StabilityClass as S
-from jaxmoto.model import state_space_kernel
+from jaxmoto.yeh_chen.equations import state_space_kernel
 
 P = jaxmoto.weir_125cc()
 # A design found by random search whose free-control critical speed lies just above the

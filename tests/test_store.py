@@ -12,8 +12,12 @@ import h5py
 import numpy as np
 import pytest
 
-from jaxmoto.store import SurveyFileLocked, layout, open_survey, writer_lock
-from jaxmoto.survey import SurveyInterrupted, SurveySpec, run_survey
+from jaxmoto.executors import LocalExecutor
+from jaxmoto.outputs.hdf5 import SurveyFileLocked, writer_lock
+from jaxmoto.outputs.reader import open_survey
+from jaxmoto.outputs.schema import layout
+from jaxmoto.survey.run import SurveyInterrupted, run_survey
+from jaxmoto.survey.spec import SurveySpec
 
 SPEC = {
     "name": "crash",
@@ -30,7 +34,8 @@ DRIVER = """
 import json, sys
 import jaxmoto
 jaxmoto.configure_jax()
-from jaxmoto.survey import SurveyInterrupted, SurveySpec, run_survey
+from jaxmoto.survey.run import SurveyInterrupted, run_survey
+from jaxmoto.survey.spec import SurveySpec
 spec = SurveySpec.from_dict(json.loads(sys.argv[1]))
 def tick(k):
     print("chunk", k, flush=True)
@@ -69,7 +74,7 @@ def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
     path, _ = reference
     spec = SurveySpec.from_dict(SPEC)
     with h5py.File(path, "r") as f:
-        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 2
+        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 3
         assert json.loads(f.attrs["survey"]) == spec.to_dict()
         for key in ("jaxmoto_version", "created", "finished", "model", "parameter_names", "n_chunks"):
             assert key in f.attrs
@@ -108,10 +113,10 @@ def test_per_design_shapes_in_the_store_docstring_match_the_file(reference):
     # The documented layout is what other people's code is written against; keep it true.
     import re
 
-    import jaxmoto.store
+    import jaxmoto.outputs.schema
 
     path, _ = reference
-    rows = re.findall(r"^\s+(/designs/\S+)\s+\(D,([ \d,]*)\)", jaxmoto.store.__doc__, flags=re.M)
+    rows = re.findall(r"^\s+(/designs/\S+)\s+\(D,([ \d,]*)\)", jaxmoto.outputs.schema.__doc__, flags=re.M)
     assert len(rows) >= 8
     with h5py.File(path, "r") as f:
         for name, dims in rows:
@@ -249,7 +254,9 @@ def test_ctrl_c_in_a_pool_run_writes_every_chunk_already_in_flight(reference, tm
 
     # 2 workers keep 2 x 2 chunks in flight; after the interrupt none is submitted, all 4 are written.
     with pytest.raises(SurveyInterrupted, match="6 of 10 chunks left"):
-        run_survey(SurveySpec.from_dict(SPEC), path, workers=2, progress=False, on_chunk=interrupt)
+        run_survey(
+            SurveySpec.from_dict(SPEC), path, executor=LocalExecutor(workers=2), progress=False, on_chunk=interrupt
+        )
     with h5py.File(path, "r") as f:
         assert f["chunks/complete"][()].sum() == 4
     run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)

@@ -1,4 +1,4 @@
-"""rerun streaming of surveys (jaxmoto.stream): what a run logs, read back with rerun's own reader.
+"""rerun streaming of surveys (jaxmoto.outputs.rerun): what a run logs, read back with rerun's own reader.
 
 rerun-sdk 0.41 has no ``rerun.dataframe`` any more; a ``.rrd`` file is read with
 ``rerun.chunk.RrdReader`` (chunks -> Arrow record batches), which needs nothing beyond pyarrow.
@@ -16,9 +16,11 @@ rr = pytest.importorskip("rerun")
 pytest.importorskip("rerun.chunk")
 
 from jaxmoto import whipple  # noqa: E402
-from jaxmoto.store import open_survey  # noqa: E402
-from jaxmoto.stream import CLASS_COLORS, HISTOGRAM_BINS, SurveyStream, class_colors, design_eigenvalues  # noqa: E402
-from jaxmoto.survey import SurveySpec, compute_chunk, run_survey  # noqa: E402
+from jaxmoto.outputs.reader import open_survey  # noqa: E402
+from jaxmoto.outputs.rerun import CLASS_COLORS, HISTOGRAM_BINS, SurveyStream, class_colors, design_eigenvalues  # noqa: E402
+from jaxmoto.survey.kernel import compute_chunk  # noqa: E402
+from jaxmoto.survey.run import run_survey  # noqa: E402
+from jaxmoto.survey.spec import SurveySpec  # noqa: E402
 
 ROOT_LOCI = [0, 5]
 

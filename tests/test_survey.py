@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 
 import jaxmoto
-from jaxmoto.store import open_survey
-from jaxmoto.survey import SpecError, SurveySpec, design_values, run_survey
+from jaxmoto.executors import LocalExecutor
+from jaxmoto.outputs.reader import open_survey
+from jaxmoto.survey.run import run_survey
+from jaxmoto.survey.sampling import design_values
+from jaxmoto.survey.spec import SpecError, SurveySpec
 
 GRID = {
     "name": "small_grid",
@@ -176,7 +179,7 @@ def test_whipple_survey_reproduces_the_benchmark_speeds(tmp_path):
 
 def test_two_worker_processes_give_identical_results(tmp_path, grid_result):
     spec, ref = grid_result
-    r = open_survey(run_survey(spec, tmp_path / "w2.h5", workers=2, progress=False))
+    r = open_survey(run_survey(spec, tmp_path / "w2.h5", executor=LocalExecutor(workers=2), progress=False))
     for c in ("fixed", "free"):
         np.testing.assert_array_equal(r.points["class"][c], ref.points["class"][c])
         np.testing.assert_array_equal(r.points["eigenvalues"][c], ref.points["eigenvalues"][c])

@@ -3,7 +3,7 @@
 What is derived
 ---------------
 ``tests/symbolic_motorcycle.py`` rebuilds the Yeh & Chen (1990) motorcycle from its
-geometric description alone -- it never reads :mod:`jaxmoto.model` -- with
+geometric description alone -- it never reads :mod:`jaxmoto.yeh_chen.equations` -- with
 :mod:`sympy.physics.mechanics`:
 
 * frames N (inertial, z down) -> E (yaw psi, ``w_E = r N.z``) -> R (roll phi about the ground
@@ -56,7 +56,7 @@ import symbolic_motorcycle as sym
 import sympy as sm
 
 import jaxmoto
-from jaxmoto.params import WEIR_125CC
+from jaxmoto.yeh_chen.params import WEIR_125CC
 
 RTOL = 1e-10
 DERIVED = ("H", "j", "c1")

@@ -1,4 +1,4 @@
-"""Where a spawned rerun viewer listens (jaxmoto.viewer, SurveyStream mode "spawn", --rerun-bind).
+"""Where a spawned rerun viewer listens (jaxmoto.outputs.viewer, SurveyStream mode "spawn", --rerun-bind).
 
 Every connection these tests open goes to one of this machine's own addresses, with a timeout.
 """
@@ -16,7 +16,7 @@ import pytest
 pytest.importorskip("rerun")
 psutil = pytest.importorskip("psutil")
 
-from jaxmoto import viewer  # noqa: E402
+from jaxmoto.outputs import viewer  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -73,8 +73,8 @@ def started():
 def test_spawned_survey_viewer_is_reachable_on_loopback_only(started):
     from test_stream import _spec  # the small grid survey of the stream tests
 
-    from jaxmoto.stream import SurveyStream
-    from jaxmoto.survey import compute_chunk
+    from jaxmoto.outputs.rerun import SurveyStream
+    from jaxmoto.survey.kernel import compute_chunk
 
     spec, port = _spec(), _free_port()
     stream = SurveyStream("spawn", str(port))
@@ -123,7 +123,7 @@ def test_a_missing_executable_is_a_runtime_error_naming_it(monkeypatch, tmp_path
 
 
 def test_bad_bind_or_port_is_a_value_error_naming_it():
-    from jaxmoto.stream import SurveyStream
+    from jaxmoto.outputs.rerun import SurveyStream
 
     with pytest.raises(ValueError, match="'localhost-ish'"):
         SurveyStream("spawn", bind="localhost-ish")

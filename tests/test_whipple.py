@@ -199,7 +199,7 @@ def test_negative_mass_is_value_error_naming_it(bench):
         W.eigenvalues(bench.replace(mB=-85.0), 5.0)
     assert "mR" not in str(err.value)  # only the offending mass is named
     with pytest.raises(ValueError, match="mF"):
-        W.canonical_matrices(bench.replace(mF=0.0))
+        W.canonical_matrices(bench.replace(mF=-3.0))
 
 
 def test_negative_speed_and_bad_inertia_tensor_are_value_errors_naming_them(bench):
@@ -217,7 +217,10 @@ def test_negative_speed_and_bad_inertia_tensor_are_value_errors_naming_them(benc
         ({"zB": math.nan}, 5.0, Validity.NONFINITE),
         ({}, math.inf, Validity.NONFINITE),
         ({"mH": -4.0}, 5.0, Validity.NONPOSITIVE_MASS),
-        ({"IFyy": 0.0}, 5.0, Validity.NONPOSITIVE_INERTIA),
+        ({"IFyy": -0.1}, 5.0, Validity.NONPOSITIVE_INERTIA),
+        ({"mR": 0.0, "IRxx": 0.0, "IRyy": 0.0}, 5.0, Validity.VALID),  # a massless rear wheel
+        ({"rR": 0.0, "IRyy": 0.0}, 5.0, Validity.VALID),  # a skate: no radius, no spin
+        ({"rR": 0.0}, 5.0, Validity.NONPOSITIVE_LENGTH),  # ... but a spinning one is not physical
         ({"rR": -0.3}, 5.0, Validity.NONPOSITIVE_LENGTH),
         ({"w": 0.0}, 5.0, Validity.NONPOSITIVE_LENGTH),
         ({"lam": 1.6}, 5.0, Validity.RAKE_OUT_OF_RANGE),
@@ -246,3 +249,40 @@ def test_importing_whipple_changes_no_global_jax_setting():
         "assert jax.config.jax_numpy_dtype_promotion == 'standard'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+ZERO_CASES = {
+    "massless rear wheel": {"mR": 0.0, "IRxx": 0.0, "IRyy": 0.0},
+    "massless wheels": {"mR": 0.0, "IRxx": 0.0, "IRyy": 0.0, "mF": 0.0, "IFxx": 0.0, "IFyy": 0.0},
+    "rear body a point mass": {"IBxx": 0.0, "IByy": 0.0, "IBzz": 0.0, "IBxz": 0.0},
+    "skate rear wheel": {"rR": 0.0, "IRyy": 0.0},
+}
+
+
+@pytest.mark.parametrize("case", sorted(ZERO_CASES))
+def test_zero_masses_inertias_and_radii_are_physical_and_the_limit_of_small_ones(case):
+    zero = ZERO_CASES[case]
+    p = W.meijaard_2007(**zero)
+    crit = W.critical_speeds(p)
+    # The matrices are polynomial (rational in the radii) in these parameters, so the zero case
+    # is the limit of tiny positive ones: 1e-9 of a parameter moves a speed by ~1e-9 m/s.
+    # (A skate's limit is a small radius with no spin inertia, which stays zero.)
+    tiny = W.meijaard_2007(
+        **{k: 0.0 if v == 0.0 and k in ("IRyy", "IFyy") and "rR" in zero else 1e-9 for k, v in zero.items()}
+    )
+    assert any(math.isfinite(v) for v in crit.values()) or case == "massless wheels", crit
+    for k, v in W.critical_speeds(tiny).items():
+        assert (math.isnan(v) and math.isnan(crit[k])) or crit[k] == pytest.approx(v, abs=1e-6), k
+    # Eigenvalues two independent ways: LAPACK on the state matrix, roots of the polynomial.
+    for v in (1.0, 5.0, 9.0):
+        lam = np.sort_complex(np.linalg.eigvals(np.asarray(W.state_matrix(p, v))))
+        Q = np.asarray(W.WHIPPLE.charpoly_in_speed(p, "free"))
+        c = np.polyval(Q[:, ::-1].T, v)[::-1]  # coefficients at speed v, highest power first
+        np.testing.assert_allclose(np.sort_complex(np.roots(c)), lam, rtol=1e-7, atol=1e-9)
+
+
+def test_bicycleparameters_massless_wheel_set_is_now_accepted():
+    # BicycleParameters' Tms bicycle has mR = mF = 0 (read by jaxmoto.whipple.read_bicycleparameters).
+    p = W.meijaard_2007(mR=0.0, mF=0.0, IRxx=0.0, IRyy=0.0, IFxx=0.0, IFyy=0.0)
+    assert int(W.validity_kernel(p, 5.0)) == Validity.VALID
+    assert W.classify(p, 5.0) in tuple(StabilityClass)

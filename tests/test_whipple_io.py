@@ -1,4 +1,4 @@
-"""Reading BicycleParameters parameter files (jaxmoto.whipple_io).
+"""Reading BicycleParameters parameter files (jaxmoto.whipple.bicycleparameters).
 
 The files are written here, in the formats BicycleParameters uses (``name = value+/-unc``
 benchmark text files and YAML parameter sets, flat or in the ``ParameterSet.to_yaml``
@@ -13,7 +13,7 @@ import math
 import pytest
 
 from jaxmoto import whipple as W
-from jaxmoto import whipple_io as wio
+from jaxmoto.whipple import bicycleparameters as wio
 
 WEAVE_SPEED = 4.29238253634111  # m/s, Meijaard et al. (2007)
 CAPSIZE_SPEED = 6.02426201538837  # m/s
@@ -244,8 +244,8 @@ def test_nonexistent_file_is_an_error_naming_it(tmp_path, name):
 
 
 def test_read_values_are_python_floats_so_whipple_validation_reports_them(write):
-    path = write("b.txt", benchmark_text({**W.MEIJAARD_2007, "mR": 0.0}))
+    path = write("b.txt", benchmark_text({**W.MEIJAARD_2007, "mR": -1.0}))
     p = wio.read_bicycleparameters(path)
     assert isinstance(p.mR, float) and all(math.isfinite(v) for v in p.to_dict().values())
-    with pytest.raises(ValueError, match=r"mR = 0\.0 kg"):
+    with pytest.raises(ValueError, match=r"mR = -1\.0 kg"):
         W.critical_speeds(p)

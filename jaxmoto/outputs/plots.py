@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .steady import INPUT_UNITS
-from .store import CLASS_CODES, STRATEGY_CODES
+from ..yeh_chen.steady import INPUT_UNITS
+from .schema import CLASS_CODES, STRATEGY_CODES
 
 __all__ = [
     "MODE_COLOURS",
@@ -214,7 +214,7 @@ def mode_names(p, speeds, control):
     -------
     (lam, names) : ``(len(speeds), n)`` complex array and object array of str.
     """
-    from .models import state_matrix_sweep
+    from ..survey.kernel import state_matrix_sweep
 
     speeds = np.asarray(speeds, dtype=float)
     A = np.asarray(state_matrix_sweep(p, speeds, model="yeh_chen_1990", control=control))
@@ -696,6 +696,6 @@ def _label(result, name):
 
 
 def _parameters(result):
-    from .models import get_model
+    from ..survey.registry import get_model
 
     return get_model(result.survey["model"]).parameter_info  # the survey names it resolvably

@@ -3,7 +3,7 @@
 ``rerun.spawn`` starts the viewer with rerun's default bind address, 0.0.0.0 (every network
 interface), and has no bind parameter (rerun-io/rerun#5882): on a shared machine anyone on the
 network could then read a survey's stream and push data into the viewer.  So
-:class:`jaxmoto.stream.SurveyStream` (mode ``"spawn"``) starts the ``rerun`` executable itself,
+:class:`jaxmoto.outputs.rerun.SurveyStream` (mode ``"spawn"``) starts the ``rerun`` executable itself,
 with ``--bind 127.0.0.1`` by default, and connects to it over gRPC.
 
 Without a display (Linux with neither ``DISPLAY`` nor ``WAYLAND_DISPLAY`` set) a viewer window

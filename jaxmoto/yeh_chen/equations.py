@@ -49,8 +49,10 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._checks import as_float64, check_choice, is_traced, require_one_design
-from .params import Params, Validity, as_float64_params, describe_invalid, parameter_validity
+from .._checks import as_float64, check_choice, is_traced, require_one_design
+from ..core.linalg import det_small, solve_small
+from ..core.validity import Validity
+from .params import Params, as_float64_params, describe_invalid, parameter_validity
 
 __all__ = [
     "CONTROLS",
@@ -59,6 +61,7 @@ __all__ = [
     "EquationsOfMotion",
     "SpeedTerms",
     "check_valid",
+    "descriptor_kernel",
     "equations_of_motion",
     "input_matrix",
     "state_matrix",
@@ -66,13 +69,17 @@ __all__ = [
     "validity",
 ]
 
+
 CONTROLS = ("fixed", "free")
+
 
 #: State vector ordering of :func:`state_matrix` per control (fixed is a prefix of free).
 STATES = {
     "fixed": ("v", "r", "phi", "phi_dot"),
     "free": ("v", "r", "phi", "phi_dot", "delta", "delta_dot"),
 }
+
+
 #: Input vector ordering of :func:`input_matrix` per control.
 INPUTS = {"fixed": ("delta", "theta"), "free": ("tau", "theta")}
 
@@ -215,63 +222,6 @@ def descriptor_kernel(p: Params, control: str):
     return M, {-1: velocity(t.Cm1), 0: A0, 1: velocity(t.C1)}
 
 
-def poly_matrix_kernel(p: Params, control: str):
-    """``E[i][j]``: entry (i, j) of ``U P(lambda, U)`` as ``{(a, b): coefficient of lambda^a U^b}``.
-
-    ``P(lambda)`` is eqs (1)-(4) in the Laplace variable on (v, r, phi[, delta]):
-    ``M_j lambda + C_j`` in the velocity columns, ``(M_j lambda + C_j) lambda + K_j`` in the
-    angle columns, so ``det P = det(M) det(lambda I - A)``.  Multiplying by U clears the 1/U tyre
-    terms: ``det E = U^n det(M) det(lambda I - A)``, a polynomial in lambda and U whose
-    coefficients are positive multiples of the characteristic polynomial's
-    (:func:`jaxmoto.hurwitz.poly_det`; lambda-degree = number of states, U-degree <= 2n).
-    No matrix inverse: usable on any backend.
-    """
-    t = speed_terms_kernel(p, control)
-    n = t.M.shape[0]
-    nq = t.K.shape[1]
-    E = []
-    for i in range(n):
-        row = []
-        for j in range(n):
-            if j < n - nq:  # velocity column (v, r): U (M lambda + C)
-                row.append({(1, 1): t.M[i, j], (0, 0): t.Cm1[i, j], (0, 1): t.C0[i, j], (0, 2): t.C1[i, j]})
-            else:  # angle column: U ((M lambda + C) lambda + K)
-                q = j - (n - nq)
-                row.append({(2, 1): t.M[i, j], (1, 0): t.Cm1[i, j], (1, 1): t.C0[i, j], (1, 2): t.C1[i, j],
-                            (0, 1): t.K[i, q]})  # fmt: skip
-        E.append(row)
-    return E
-
-
-def det_small(A):
-    """Determinant of a small (n <= 4) matrix by cofactor expansion: pure arithmetic, no LAPACK."""
-    n = A.shape[-1]
-    if n == 1:
-        return A[..., 0, 0]
-    total = 0.0
-    for j in range(n):
-        minor = jnp.delete(jnp.delete(A, 0, axis=-2), j, axis=-1)
-        total = total + (-1) ** j * A[..., 0, j] * det_small(minor)
-    return total
-
-
-def solve_small(A, B):
-    """``A^-1 B`` for a small matrix via the adjugate.
-
-    LAPACK-free on purpose: the ``getrf``/``geev`` custom calls have hung XLA's CPU runtime inside
-    larger programs, and this keeps the kernels portable to GPUs.  For the positive-definite
-    mass matrices here (condition number ~1e3) the adjugate loses only ~cond * eps.
-    """
-    n = A.shape[-1]
-    cof = jnp.stack(
-        [
-            jnp.stack([(-1) ** (i + j) * det_small(jnp.delete(jnp.delete(A, i, 0), j, 1)) for j in range(n)])
-            for i in range(n)
-        ]
-    )
-    return (cof.T @ B) / det_small(A)
-
-
 def _first_order(e: EquationsOfMotion):
     """State-space (A, B) from the second-order form.
 
@@ -402,6 +352,8 @@ def _checked_speeds(p, speeds, control):
 
 
 _eom_jit = jax.jit(eom_kernel, static_argnames="control")
+
+
 _state_space_jit = jax.jit(state_space_kernel, static_argnames="control")
 
 

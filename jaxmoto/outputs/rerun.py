@@ -8,7 +8,7 @@ always through its own :class:`rerun.RecordingStream`, never the global one.  Th
 the only one that imports rerun; ``import jaxmoto`` does not import it.
 
 Only ``"spawn"`` opens a listening socket: the viewer's gRPC server, bound to 127.0.0.1 unless
-``bind`` says otherwise (:mod:`jaxmoto.viewer`; ``rerun.spawn`` would bind it to 0.0.0.0).
+``bind`` says otherwise (:mod:`jaxmoto.outputs.viewer`; ``rerun.spawn`` would bind it to 0.0.0.0).
 ``"connect"`` only connects out, to the URL given; ``"save"`` writes a file.
 
 Timelines
@@ -102,7 +102,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from . import viewer as _viewer
-from .store import CLASS_UNSET
+from .schema import CLASS_UNSET
 
 __all__ = [
     "CLASS_COLORS",
@@ -119,7 +119,7 @@ MODES = ("save", "spawn", "connect")
 HISTOGRAM_BINS = 40
 #: Most designs drawn in the map of a sampled (non-grid) survey: those with index below it.
 MAX_SCATTER = 20_000
-#: Class code -> RGB (uint8) of the map pixels; -2 is "not computed yet" (jaxmoto.store.CLASS_UNSET).
+#: Class code -> RGB (uint8) of the map pixels; -2 is "not computed yet" (jaxmoto.outputs.schema.CLASS_UNSET).
 CLASS_COLORS = {
     -2: (0, 0, 0),  # not computed: black
     -1: (128, 128, 128),  # invalid: grey
@@ -163,7 +163,7 @@ class SurveyStream:
     mode : {"save", "spawn", "connect"}
         ``"save"``: write a ``.rrd`` file; ``"spawn"``: start a rerun viewer listening on
         ``bind`` and stream to it over gRPC (without a display: a window-less gRPC server, see
-        :mod:`jaxmoto.viewer`; it outlives the run, see :attr:`viewer`); ``"connect"``: stream
+        :mod:`jaxmoto.outputs.viewer`; it outlives the run, see :attr:`viewer`); ``"connect"``: stream
         to a running viewer over gRPC (connects out; listens on nothing).
     target : str, optional
         ``"save"``: the ``.rrd`` path (default: the HDF5 file's path with suffix ``.rrd``, set in
@@ -202,7 +202,7 @@ class SurveyStream:
             raise ValueError(f"bind is the address a spawned viewer listens on: it needs mode 'spawn', not {mode!r}")
         #: Address the spawned viewer listens on (mode "spawn").
         self.bind = _viewer.check_bind(bind) if bind is not None else _viewer.LOOPBACK
-        #: The started viewer (:class:`jaxmoto.viewer.Viewer`, mode "spawn", once :meth:`start`
+        #: The started viewer (:class:`jaxmoto.outputs.viewer.Viewer`, mode "spawn", once :meth:`start`
         #: ran).  It keeps running after the survey; ``stream.viewer.stop()`` ends it.
         self.viewer = None
         self.mode = mode
@@ -324,7 +324,7 @@ class SurveyStream:
         k : int
             Chunk index: the rows are designs ``k * spec.chunk ...``.
         rows : dict of str to numpy.ndarray
-            Dataset path (as in :mod:`jaxmoto.store`) -> the chunk's rows, e.g.
+            Dataset path (as in :mod:`jaxmoto.outputs.hdf5`) -> the chunk's rows, e.g.
             ``rows["points/class/free"]`` (n, S) int8, ``rows["designs/eps"]`` (n,),
             ``rows["designs/critical_speed/fixed"]`` (n,), and, if stored,
             ``rows["points/eigenvalues/free"]`` (n, S, n_states) complex.
@@ -640,7 +640,7 @@ def design_eigenvalues(model: str, values: dict, speeds, control: str, *, base: 
     Parameters
     ----------
     model : str or jaxmoto.LinearModel
-        The survey's model: a built-in name, an import path or the model (:func:`jaxmoto.models.get_model`).
+        The survey's model: a built-in name, an import path or the model (:func:`jaxmoto.survey.registry.get_model`).
     values : dict of str to float
         Parameter values of the design (every parameter, or overrides of the base set).
     speeds : array of float
@@ -657,8 +657,8 @@ def design_eigenvalues(model: str, values: dict, speeds, control: str, *, base: 
     """
     import jax.numpy as jnp
 
-    from .models import get_model, state_matrix_sweep
-    from .survey import host_eigenvalues
+    from ..survey.kernel import host_eigenvalues, state_matrix_sweep
+    from ..survey.registry import get_model
 
     info = get_model(model)
     p = info.base_sets[base or info.default_base](**values)

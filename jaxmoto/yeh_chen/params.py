@@ -17,62 +17,20 @@ upwards from the ground.
 from __future__ import annotations
 
 import dataclasses
-import enum
-import math
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float64, check_names
-
-__all__ = [
-    "PARAMETERS",
-    "PARAMETER_NAMES",
-    "ParamInfo",
-    "Params",
-    "Validity",
-    "consistent",
-    "parameter_validity",
-    "weir_125cc",
-]
-
-
-class ParamInfo(NamedTuple):
-    """Static description of one parameter."""
-
-    name: str  #: field name in :class:`Params` (the paper's symbol, ASCII)
-    unit: str  #: SI unit
-    meaning: str  #: what it is, in the paper's terms
-    constraint: str  #: "positive", "nonnegative", "negative", "rake" or "any"
-    code: int  #: :class:`Validity` code raised when the constraint fails
-    latex: str  #: symbol for plot labels
-
-
-class Validity(enum.IntEnum):
-    """Why a parameter set or a (design, speed) point is not physical.
-
-    0 is valid; otherwise the lowest failing code is reported.  Under vmap these are
-    returned as ``int8`` arrays instead of raising (cf. diffrax's ``RESULTS``).
-    """
-
-    VALID = 0
-    NONFINITE = 1  #: a parameter or the speed is NaN or infinite
-    NONPOSITIVE_MASS = 2  #: m1 or m2 <= 0
-    NONPOSITIVE_INERTIA = 3  #: Ix, Iz, Ixx1, Izz1 <= 0 or a spin inertia iyy* < 0
-    NONPOSITIVE_STIFFNESS = 4  #: cornering stiffness <= 0 or camber stiffness < 0
-    NONPOSITIVE_LENGTH = 5  #: a, b, H, hb, h1, h2, Rf or Rr <= 0
-    RAKE_OUT_OF_RANGE = 6  #: eps outside (-pi/2, pi/2)
-    FRONT_LOAD_NOT_NEGATIVE = 7  #: Z1 >= 0: the front tyre is not pressed onto the road
-    INERTIA_NOT_POSITIVE_DEFINITE = 8  #: Ix*Iz <= Ixz**2, or the system mass matrix is not PD
-    NEGATIVE_DAMPING = 9  #: steering damper B < 0
-    NONPOSITIVE_GRAVITY = 10  #: g <= 0
-    NONPOSITIVE_SPEED = 11  #: forward speed U <= 0
-    OUTSIDE_DOMAIN = 12  #: a parameter outside the domain its model declares (models of the protocol)
-
+from .._checks import as_float64, check_names
+from ..core.validity import RULES, ParamInfo, Validity, table_validity, violates
 
 _C = Validity
+
+__all__ = ["PARAMETERS", "PARAMETER_NAMES", "WEIR_125CC", "Params", "consistent", "parameter_validity", "weir_125cc"]
+
+
 # fmt: off
 PARAMETERS: tuple[ParamInfo, ...] = (
     ParamInfo("a",    "m",        "distance from O forward to the front tyre contact",             "positive",    _C.NONPOSITIVE_LENGTH, r"a"),
@@ -107,9 +65,10 @@ PARAMETERS: tuple[ParamInfo, ...] = (
     ParamInfo("eps",  "rad",      "rake angle of the steering head (steering axis behind the vertical)", "rake", _C.RAKE_OUT_OF_RANGE, r"\epsilon"),
     ParamInfo("g",    "m/s^2",    "gravitational acceleration (not in Table 1)",                   "positive",    _C.NONPOSITIVE_GRAVITY, r"g"),
 )
-# fmt: on
+
 
 PARAMETER_NAMES: tuple[str, ...] = tuple(info.name for info in PARAMETERS)
+
 
 #: Weir & Zellner's 125 cc street motorcycle as printed in Yeh & Chen (1990), Table 1,
 #: with g = 9.81 m/s^2.  The table is rounded (H, Z1 and c1 are not exactly consistent with
@@ -194,8 +153,8 @@ class Params:
         return self.a + self.b
 
 
-jax.tree_util.register_dataclass(Params, data_fields=list(PARAMETER_NAMES), meta_fields=[])
 
+jax.tree_util.register_dataclass(Params, data_fields=list(PARAMETER_NAMES), meta_fields=[])
 
 def _check_names(names, where: str) -> None:
     check_names(names, PARAMETER_NAMES, where, "Yeh & Chen")
@@ -280,54 +239,6 @@ def parameter_validity(p: Params):
     :func:`jaxmoto.validity`, which builds on this.
     """
     return table_validity(p.to_dict(), PARAMETERS, [(_C.INERTIA_NOT_POSITIVE_DEFINITE, ~(p.Ix * p.Iz - p.Ixz**2 > 0))])
-
-
-#: Constraint of a :class:`ParamInfo` -> predicate "the value breaks it", and its wording.
-#: Written with operators only, so that the same rule checks traced arrays and, without JAX
-#: dispatch, NumPy values (survey definitions are checked on the host).
-_BREAKS = {
-    "positive": lambda v: ~(v > 0),
-    "nonnegative": lambda v: ~(v >= 0),
-    "negative": lambda v: ~(v < 0),
-    "rake": lambda v: ~(abs(v) < math.pi / 2),
-    "any": lambda v: (v > 0) & (v <= 0),  # never (NaN included: finiteness is its own check)
-}
-RULES = {"positive": "must be > 0", "nonnegative": "must be >= 0", "negative": "must be < 0",
-         "rake": "must lie in (-pi/2, pi/2)"}  # fmt: skip
-
-
-def violates(constraint: str, v, xp=jnp):
-    """Boolean array: ``v`` breaks ``constraint`` (``xp.asarray`` first: ``~`` of a Python bool is an int).
-
-    ``xp=numpy`` checks host values without JAX dispatch (survey definitions).
-    """
-    return _BREAKS[constraint](xp.asarray(v))
-
-
-def table_validity(values: dict, table, extra_checks=()):
-    """Lowest failing :class:`Validity` code (int8, vmap-able) of a model's parameters.
-
-    ``values``: field -> value; ``table``: the model's :class:`ParamInfo` rows, each checked
-    against its constraint; ``extra_checks``: ``(code, bad)`` pairs (e.g. inertia tensors);
-    finiteness of every value is checked too.  Shared by every model's parameter set.
-    """
-    values = {k: jnp.asarray(v) for k, v in values.items()}
-    shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in values.values()))
-    checks = list(extra_checks)
-    checks += [(info.code, violates(info.constraint, values[info.name])) for info in table]
-    checks.append((_C.NONFINITE, ~_all_finite(values.values())))
-    code = jnp.zeros(shape, dtype=jnp.int8)
-    # Walk from the highest code down so the lowest failing code wins.
-    for c, bad in sorted(checks, key=lambda cb: -int(cb[0])):
-        code = jnp.where(bad, jnp.int8(c), code)
-    return code
-
-
-def _all_finite(values):
-    ok = True
-    for v in values:
-        ok = ok & jnp.isfinite(v)
-    return jnp.asarray(ok)
 
 
 def describe_invalid(p: Params, code: int, U=None) -> str:

@@ -1,7 +1,7 @@
 """Run survey chunks on a Dask cluster (``pip install jaxmoto[dask]``).
 
 ``python -m jaxmoto survey SPEC.toml --executor dask [--scheduler ADDRESS | --workers N]``: each
-chunk is a Dask task (:func:`jaxmoto.survey.worker_compute`, a pure function of the survey
+chunk is a Dask task (:func:`jaxmoto.executors.local.worker_compute`, a pure function of the survey
 definition and the chunk index), computed in Dask worker processes; the results come back to
 the one writer -- the process that runs the command -- which writes them into the same HDF5
 layout as a local run (byte-for-byte identical datasets: the same kernel on the same designs).
@@ -11,7 +11,7 @@ else on the network can submit tasks to it or read its data.  ``--scheduler ADDR
 out to a scheduler the user runs; what that one listens on is the user's choice.
 
 Workers are configured by :class:`JaxWorker` (a Dask worker plugin; ``dask worker ...
---preload jaxmoto.distributed`` does the same): float64, and on a LocalCluster each worker
+--preload jaxmoto.executors.dask`` does the same): float64, and on a LocalCluster each worker
 process pinned to its own core, since XLA's CPU runtime otherwise spreads every worker's kernel
 over all cores.
 
@@ -26,20 +26,20 @@ from __future__ import annotations
 
 import hashlib
 
-__all__ = ["LOOPBACK", "JaxWorker", "dask_chunks", "dask_setup"]
+__all__ = ["LOOPBACK", "DaskExecutor", "JaxWorker", "dask_chunks", "dask_setup"]
 
 #: The address the LocalCluster of ``--workers N`` listens on.
 LOOPBACK = "127.0.0.1"
 
 
 def _configure_process(worker=None) -> None:
-    from ._checks import configure_jax
+    from .._checks import configure_jax
 
     configure_jax()
     # LocalCluster names its workers 0, 1, ...: give each its own core (see pin_to_core).
     name = getattr(worker, "name", None)
     if isinstance(name, int) or (isinstance(name, str) and name.isdigit()):
-        from .survey import pin_to_core
+        from .local import pin_to_core
 
         pin_to_core(int(name))
 
@@ -67,7 +67,7 @@ class JaxWorker(_WorkerPlugin):
 
 
 def dask_setup(worker=None):
-    """Entry point for ``dask worker ... --preload jaxmoto.distributed``.
+    """Entry point for ``dask worker ... --preload jaxmoto.executors.dask``.
 
     Parameters
     ----------
@@ -110,7 +110,7 @@ def dask_chunks(spec, pending, *, workers: int = 1, scheduler: str | None = None
     """
     from dask.distributed import as_completed
 
-    from .survey import worker_compute
+    from .local import worker_compute
 
     client, cluster = _client(workers, scheduler)
     try:
@@ -144,3 +144,38 @@ def dask_chunks(spec, pending, *, workers: int = 1, scheduler: str | None = None
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+class DaskExecutor:
+    """Chunks computed as Dask tasks (``pip install 'jaxmoto[dask]'``; see the module docstring).
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes of the LocalCluster started when no ``scheduler`` is given (listening
+        on 127.0.0.1 only); with a scheduler the in-flight limit follows the cluster's size.
+    scheduler : str, optional
+        Address of a running scheduler to connect out to (``tcp://host:8786``).
+    """
+
+    def __init__(self, workers: int = 1, scheduler: str | None = None):
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        self.workers, self.scheduler = workers, scheduler
+
+    def __repr__(self):
+        return f"DaskExecutor(workers={self.workers}, scheduler={self.scheduler!r})"
+
+    def chunks(self, spec, pending, stop):
+        """Yield ``(k, rows, seconds)`` for each pending chunk (:func:`dask_chunks`).
+
+        Parameters
+        ----------
+        spec : jaxmoto.SurveySpec
+            The survey.
+        pending : list of int
+            Chunk indices still to compute.
+        stop : threading.Event
+            When set, no further chunks are submitted; those in flight are handed over.
+        """
+        yield from dask_chunks(spec, pending, workers=self.workers, scheduler=self.scheduler, stop=stop)

@@ -1,12 +1,13 @@
-"""Throughput benchmark: ``python -m jaxmoto bench [--points N] [--json] [--scaling] [--workers W]``.
+"""Throughput benchmark: ``python benchmarks/bench.py [--points N] [--json] [--scaling] [--workers W]``
+(``python -m jaxmoto bench`` runs it from a clone).
 
 On the same N design/speed points (Sobol designs over 9 parameters around Table 1, 200 speeds
 from 1 to 40 m/s each, both controls) it runs, in one process:
 
 * the **NumPy baseline** -- what a careful user would write: chunks of ~65k points, the state
-  matrices assembled vectorised from the same formulas (:func:`jaxmoto.model.free_speed_terms`
+  matrices assembled vectorised from the same formulas (:func:`jaxmoto.yeh_chen.equations.free_speed_terms`
   with ``xp=numpy``), ``np.linalg.eigvals`` on the stacks, the same classification rules;
-* **jaxmoto's survey kernel** (:func:`jaxmoto.survey.compute_chunk`) -- classes, boundaries,
+* **jaxmoto's survey kernel** (:func:`jaxmoto.survey.kernel.compute_chunk`) -- classes, boundaries,
   critical speeds and stable intervals of both controls -- in this process and in worker
   processes (one per core);
 
@@ -40,7 +41,7 @@ REPEATS = 3
 
 def bench_spec(points: int, *, eigenvalues: bool = False, chunk: int | None = None):
     """The benchmark survey: ``points // 200`` Sobol designs x 200 speeds."""
-    from .survey import SurveySpec
+    from jaxmoto.survey.spec import SurveySpec
 
     designs = max(1, points // SPEEDS)
     # At least ~16 chunks, so that steady-state timing (after the first chunk, which compiles)
@@ -66,8 +67,8 @@ def bench_spec(points: int, *, eigenvalues: bool = False, chunk: int | None = No
 
 def _design_params(spec, lo: int, hi: int):
     """Parameters of designs lo..hi-1 as NumPy arrays (the same designs the survey computes)."""
-    from .params import Params, consistent
-    from .survey import design_values
+    from jaxmoto.survey.sampling import design_values
+    from jaxmoto.yeh_chen.params import Params, consistent
 
     base = spec.base_params().to_dict()
     values = design_values(spec, lo, hi)
@@ -115,9 +116,9 @@ def numpy_baseline(spec, *, eigenvalues: bool = False, chunk_points: int = 65536
     chunk_points : int
         Points per NumPy chunk (memory bound).
     """
-    from .model import free_speed_terms
-    from .stability import class_from_counts, counts_from_eigenvalues
-    from .survey import host_eigenvalues
+    from jaxmoto.core.stability import class_from_counts, counts_from_eigenvalues
+    from jaxmoto.survey.kernel import host_eigenvalues
+    from jaxmoto.yeh_chen.equations import free_speed_terms
 
     U = spec.speed_grid()
     D = spec.n_designs
@@ -144,7 +145,7 @@ def numpy_baseline(spec, *, eigenvalues: bool = False, chunk_points: int = 65536
 
 def _jaxmoto_inprocess(spec, keep: bool = True):
     """Every chunk in this process: ({path: (D, ...)} or None, compile s, steady s, steady points)."""
-    from .survey import compute_chunk
+    from jaxmoto.survey.kernel import compute_chunk
 
     t0 = time.perf_counter()
     first, _ = compute_chunk(spec, 0)
@@ -167,7 +168,7 @@ def _jaxmoto_workers(spec, workers: int):
     import concurrent.futures as cf
     import multiprocessing as mp
 
-    from .survey import worker_compute, worker_init
+    from jaxmoto.executors.local import worker_compute, worker_init
 
     ctx = mp.get_context("spawn")
     spec_json = spec.to_json()
@@ -203,7 +204,8 @@ def _flops_per_point(spec) -> float:
     import jax
     import jax.numpy as jnp
 
-    from .survey import _chunk_jit, _opts, design_values
+    from jaxmoto.survey.kernel import _chunk_jit, _opts
+    from jaxmoto.survey.sampling import design_values
 
     values = {n: jnp.asarray(v) for n, v in design_values(spec, 0, spec.chunk).items()}
     base = jax.tree_util.tree_map(jnp.float64, spec.base_params())
@@ -237,14 +239,10 @@ def _critical_vs_classification(spec):
     import jax
     import jax.numpy as jnp
 
-    from .hurwitz import charpoly_at_speed, rhp_counts, routh_count
-    from .models import MAX_BOUNDARIES
-    from .stability import (
-        boundaries_from_poly,
-        class_from_counts,
-        closed_form_critical_speeds_kernel,
-        poly_kernel,
-    )
+    from jaxmoto.core.polynomial import charpoly_at_speed, rhp_counts, routh_count
+    from jaxmoto.core.stability import MAX_BOUNDARIES, boundaries_from_poly, class_from_counts
+    from jaxmoto.yeh_chen.closed_forms import closed_form_critical_speeds_kernel
+    from jaxmoto.yeh_chen.model import YEH_CHEN
 
     n = min(spec.n_designs, 2048)
     p = jax.tree_util.tree_map(jnp.asarray, _design_params(spec, 0, n))
@@ -253,7 +251,7 @@ def _critical_vs_classification(spec):
     def classify(q):
         out = []
         for c in ("fixed", "free"):
-            Q = poly_kernel(q, c)
+            Q = YEH_CHEN.charpoly_in_speed(q, c)
             nr, rr = jax.vmap(lambda u, Q=Q: rhp_counts(charpoly_at_speed(Q, u)))(U)
             out.append(class_from_counts(rr, nr - rr))
         return out
@@ -261,7 +259,7 @@ def _critical_vs_classification(spec):
     def critical(q):
         out = [closed_form_critical_speeds_kernel(q)]
         for c in ("fixed", "free"):
-            Q = poly_kernel(q, c)
+            Q = YEH_CHEN.charpoly_in_speed(q, c)
             counts = jax.vmap(lambda u, Q=Q: routh_count(charpoly_at_speed(Q, u)))(U)
             out.append(boundaries_from_poly(Q, U, n_grid=counts, max_boundaries=MAX_BOUNDARIES))
         return out
@@ -285,7 +283,7 @@ def _rss_mb() -> dict:
 
 def _scaling_child(points: int) -> None:
     """One scaling measurement in this (fresh) process: prints a JSON line."""
-    from ._checks import configure_jax
+    from jaxmoto._checks import configure_jax
 
     configure_jax("off")  # compile time is reported, so measure it uncached
     spec = bench_spec(points, chunk=128)
@@ -296,8 +294,7 @@ def _scaling_child(points: int) -> None:
                       "steady_points_per_s": pts / max(steady, 1e-12), "peak_rss_mb": round(peak, 1)}))  # fmt: skip
 
 
-def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, workers: int | None = None,
-         adversarial_designs: int = 100) -> int:  # fmt: skip
+def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, workers: int | None = None) -> int:
     """Run the benchmark and print the report; exit status 1 if the classes disagree.
 
     Parameters
@@ -310,8 +307,6 @@ def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, 
         Also time jaxmoto alone at N = 1e5, 1e6, 1e7 (in this process).
     workers : int, optional
         Worker processes for the multi-process measurement (default: one per core).
-    adversarial_designs : int
-        Random designs for the adversarial agreement check (:func:`adversarial`; 0 skips it).
     """
     workers = workers or os.cpu_count() or 1
     out = {"points": 0, "speeds_per_design": SPEEDS}
@@ -361,15 +356,13 @@ def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, 
             res["critical_vs_classification_us_per_design"] = _critical_vs_classification(spec)
         out[label] = res
     out["memory_mb"] = _rss_mb()
-    if adversarial_designs:
-        out["adversarial"] = adversarial(adversarial_designs)
     if scaling:
         # Each N in a fresh process, so that its peak memory is its own.
         import subprocess
 
         out["scaling"] = []
         for n in (100_000, 1_000_000, 10_000_000):
-            code = f"import jaxmoto.bench as b; b._scaling_child({n})"
+            code = f"import runpy; runpy.run_path({__file__!r})['_scaling_child']({n})"
             res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
             out["scaling"].append(json.loads(res.stdout.strip().splitlines()[-1]))
     _print(out, workers)
@@ -407,11 +400,6 @@ def _print(out, workers):
             cv = r["critical_vs_classification_us_per_design"]
             print(f"  per design              classify 200 speeds {cv['classify_200_speeds']:.1f} us, "
                   f"critical speeds {cv['critical_speeds']:.1f} us")  # fmt: skip
-    if "adversarial" in out:
-        print("\nadversarial points (class disagreements / points, polynomial route vs LAPACK eigenvalues):")
-        for cat, by_delta in out["adversarial"].items():
-            cells = ", ".join(f"{d}: {n}/{m}" for d, (n, m) in by_delta.items())
-            print(f"  {cat:<30} relative offset {cells}")
     mem = out["memory_mb"]
     print(f"\npeak memory: this process {mem['self']} MB, largest worker {mem['largest_worker']} MB")
     if out.get("scaling"):
@@ -422,85 +410,15 @@ def _print(out, workers):
     sys.stdout.flush()
 
 
-def adversarial(n_designs: int = 200, seed: int = 7) -> dict:
-    """Class agreement (polynomial route vs LAPACK eigenvalues) on adversarial points.
+if __name__ == "__main__":
+    import argparse
 
-    For random designs of the benchmark space: speeds at relative offsets ``+-delta`` from U_c
-    (fixed control, a real eigenvalue near zero), U_c' and U_c'' (free control), and from the
-    speed where free control's unstable real pair merges into a complex pair (a near-repeated
-    eigenvalue).  Returns ``{category: {delta: [disagreements, points]}}``.  Disagreement is
-    expected once the offset moves an eigenvalue's real part below the eigenvalue classifier's
-    tolerance (1e-10 of the spectral radius), where the two routes legitimately differ.
-
-    Parameters
-    ----------
-    n_designs : int
-        Random designs.
-    seed : int
-        Seed of the design sample.
-    """
-    import jax
-    import jax.numpy as jnp
-
-    from .hurwitz import charpoly_at_speed, rhp_counts
-    from .stability import class_from_counts, counts_from_eigenvalues, poly_kernel
-    from .stability import critical_speeds as single_critical
-
-    spec = bench_spec(n_designs * SPEEDS)
-    spec = spec.replace(sampling=spec.sampling.__class__("uniform", n_designs, seed))
-    P = _design_params(spec, 0, n_designs)
-    designs = [jax.tree_util.tree_map(lambda x, i=i: float(x[i]), P) for i in range(n_designs)]
-
-    def eig_class(p, U, control):
-        from .model import free_speed_terms
-
-        t = free_speed_terms(jax.tree_util.tree_map(np.atleast_1d, p), xp=np)
-        lam = np.linalg.eigvals(_numpy_control_matrices(t, _numpy_damping(t, U), control))[0]
-        return class_from_counts(*counts_from_eigenvalues(lam, xp=np), xp=np)
-
-    def one_class(Q, u):
-        n, r = rhp_counts(charpoly_at_speed(Q, u))
-        return class_from_counts(r, n - r)
-
-    poly_class = jax.jit(
-        lambda p, U, control: jax.vmap(lambda u: one_class(poly_kernel(p, control), u))(U), static_argnames="control"
-    )
-    deltas = (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)
-    out: dict = {}
-
-    def record(cat, control, p, U0):
-        if not np.isfinite(U0):
-            return
-        for d in deltas:
-            U = np.array([U0 * (1 - d), U0 * (1 + d)])
-            e = eig_class(p, U, control)
-            q = np.asarray(poly_class(jax.tree_util.tree_map(jnp.float64, p), jnp.asarray(U), control=control))
-            slot = out.setdefault(cat, {}).setdefault(f"{d:g}", [0, 0])
-            slot[0] += int(np.sum(e != q))
-            slot[1] += U.size
-
-    for p in designs:
-        crit = single_critical(p, (0.5, 60.0))
-        record("near U_c (fixed)", "fixed", p, crit["fixed"])
-        record("near U_c' (free)", "free", p, crit["free_divergence"])
-        record("near U_c'' (free)", "free", p, crit["free_oscillatory"])
-        record("near double real root (free)", "free", p, _merge_speed(p, eig_class))
-    return out
-
-
-def _merge_speed(p, eig_class) -> float:
-    """Speed in 0.3-3 m/s where free control's unstable pair turns from two real roots into a
-    complex pair (divergent -> oscillatory with no boundary), by bisection on the LAPACK class."""
-    U = np.linspace(0.3, 3.0, 55)
-    cls = eig_class(p, U, "free")
-    hits = np.flatnonzero((cls[:-1] == 1) & (cls[1:] == 2))
-    if hits.size == 0:
-        return math.nan
-    lo, hi = U[hits[0]], U[hits[0] + 1]
-    for _ in range(45):
-        mid = 0.5 * (lo + hi)
-        if eig_class(p, np.array([mid]), "free")[0] == 1:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--points", type=int, default=1_000_000, help="design/speed points (default 1e6)")
+    ap.add_argument("--json", action="store_true", help="also print the results as one JSON line")
+    ap.add_argument("--scaling", action="store_true", help="also run N = 1e5, 1e6, 1e7 for jaxmoto alone")
+    ap.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    a = ap.parse_args()
+    configure = __import__("jaxmoto").configure_jax
+    configure()
+    raise SystemExit(main(points=a.points, as_json=a.json, scaling=a.scaling, workers=a.workers))

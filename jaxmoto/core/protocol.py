@@ -23,7 +23,7 @@ polynomial as an exact polynomial in lambda and U,
 each row of ``lambda M - sum_k U^k A_k`` multiplied by the power of U (``s`` in all) that clears
 its negative powers, so that for U > 0 and ``det M > 0`` it is a positive multiple of
 ``det(lambda I - A)`` (:func:`poly_matrix`); its Routh and Sturm counts, classes, stability
-boundaries and stable intervals (:mod:`jaxmoto.stability`, :mod:`jaxmoto.linear_api`); the
+boundaries and stable intervals (:mod:`jaxmoto.core.stability`, :mod:`jaxmoto.core.analysis`); the
 survey kernel, HDF5 file, rerun stream and executors (:mod:`jaxmoto.survey`).
 
 Validity follows the physics: every value finite, each parameter inside its declared domain,
@@ -51,13 +51,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .hurwitz import poly_det
-from .params import ParamInfo, Validity, violates
+from .linalg import positive_definite, solve_no_pivot
+from .polynomial import poly_det
+from .stability import BoundaryKind
+from .validity import RULES, ParamInfo, Validity, table_validity, violates
 
-__all__ = ["DOMAINS", "CriticalSpeed", "LinearModel"]
+__all__ = ["DOMAINS", "CriticalSpeed", "LinearModel", "check_values", "generic_validity", "speed_ok"]
 
-#: Parameter domains a model may declare (the rule a value must satisfy; :mod:`jaxmoto.params`).
+
+#: Parameter domains a model may declare (the rule a value must satisfy; :mod:`jaxmoto.yeh_chen.params`).
 DOMAINS = ("positive", "nonnegative", "negative", "rake", "any")
+
+
 #: Validity code of each domain when it is broken (the generic rule for models without their own codes).
 _DOMAIN_CODE = {"positive": Validity.OUTSIDE_DOMAIN, "nonnegative": Validity.OUTSIDE_DOMAIN,
                 "negative": Validity.OUTSIDE_DOMAIN, "rake": Validity.RAKE_OUT_OF_RANGE,
@@ -291,8 +296,6 @@ class LinearModel:
         ``{"critical_speed": {name: m/s or NaN}}`` (plus the model's extras, e.g. a strategy case)."""
         if "design_speeds" in self.extras:
             return self.extras["design_speeds"](p, controls, lo, hi)
-        from .stability import BoundaryKind
-
         crit = {}
         for k, cs in self.critical_speeds.items():
             ctrl = controls[cs.control]
@@ -309,57 +312,19 @@ class LinearModel:
         return generic_validity(self, p)
 
 
-_EXTRAS = {"validity", "state_space", "design_speeds", "has_strategy", "critical_speed_docs", "steady_state",
-           "gains", "make_consistent", "consistent_fields", "parameter_info"}  # fmt: skip
+_EXTRAS = {"validity", "describe_invalid", "state_space", "design_speeds", "has_strategy", "critical_speed_docs",
+           "steady_state", "gains", "gain_units", "make_consistent", "consistent_fields", "parameter_info"}  # fmt: skip
 
 
 def generic_validity(model: LinearModel, p):
-    """Finite values, each parameter in its domain, and M positive definite for every control."""
-    from .params import table_validity
-
+    """Finite values and each parameter in its domain (the lowest failing code), then, for a
+    design that passes those, M positive definite for every control."""
     values = model.as_dict(p)
-    checks = []
+    code = table_validity(values, model.parameter_info)
+    pd = True
     for c in model.controls:
-        M, _ = model.terms(p, c)
-        checks.append((Validity.INERTIA_NOT_POSITIVE_DEFINITE, ~positive_definite(M)))
-    return table_validity(values, model.parameter_info, checks)
-
-
-def positive_definite(M):
-    """Whether the symmetric part of M is positive definite: every pivot of an unrolled LDL^T > 0."""
-    S = 0.5 * (M + M.T)
-    n = S.shape[0]
-    rows = [[S[i, j] for j in range(n)] for i in range(n)]
-    ok = jnp.asarray(True)
-    for k in range(n):
-        piv = rows[k][k]
-        ok = ok & (piv > 0)
-        safe = jnp.where(piv > 0, piv, 1.0)
-        for i in range(k + 1, n):
-            f = rows[i][k] / safe
-            rows[i] = [rows[i][j] - f * rows[k][j] for j in range(n)]
-    return ok
-
-
-def solve_no_pivot(M, B):
-    """``M^-1 B`` by Gaussian elimination without pivoting, unrolled in jnp (no LAPACK call: it has
-    hung XLA's CPU runtime inside larger programs, and this runs on any backend).  Stable for the
-    matrices it is used on, whose symmetric part is positive definite (the validity rule)."""
-    n = M.shape[0]
-    a = [[M[i, j] for j in range(n)] for i in range(n)]
-    b = [B[i] for i in range(n)]
-    for k in range(n):
-        for i in range(k + 1, n):
-            f = a[i][k] / a[k][k]
-            a[i] = [a[i][j] - f * a[k][j] for j in range(n)]
-            b[i] = b[i] - f * b[k]
-    x = [None] * n
-    for i in range(n - 1, -1, -1):
-        acc = b[i]
-        for j in range(i + 1, n):
-            acc = acc - a[i][j] * x[j]
-        x[i] = acc / a[i][i]
-    return jnp.stack(x)
+        pd = pd & positive_definite(model.terms(p, c)[0])
+    return jnp.where((code == 0) & ~pd, jnp.int8(Validity.INERTIA_NOT_POSITIVE_DEFINITE), code)
 
 
 @functools.lru_cache(maxsize=64)
@@ -395,8 +360,6 @@ def speed_ok(model: LinearModel, U):
 
 def check_values(model: LinearModel, values: Mapping[str, float]) -> None:
     """Raise ``ValueError`` naming each value outside its parameter's domain (host-side, NumPy)."""
-    from .params import RULES
-
     bad = []
     for info in model.parameter_info:
         if info.name in values:

@@ -62,7 +62,7 @@ from typing import Any, NamedTuple
 
 import yaml
 
-from .whipple import PARAMETER_NAMES, WhippleParams
+from .params import PARAMETER_NAMES, WhippleParams
 
 __all__ = [
     "EXTRA_NAMES",
@@ -317,7 +317,7 @@ def _unknown_message(unknown: list[str]) -> str:
         hints.append(f"{name!r} (did you mean {close!r}?)" if close else repr(name))
     return (
         f"unknown parameter name(s) {', '.join(hints)}; the benchmark parameters are "
-        f"{' '.join(PARAMETER_NAMES)} (extras understood: see jaxmoto.whipple_io.EXTRA_NAMES)"
+        f"{' '.join(PARAMETER_NAMES)} (extras understood: see jaxmoto.whipple.bicycleparameters.EXTRA_NAMES)"
     )
 
 
@@ -446,8 +446,8 @@ def read_bicycleparameters(
 
     Examples
     --------
-    >>> from jaxmoto import whipple, whipple_io
-    >>> p = whipple_io.read_bicycleparameters("BrowserBenchmark.txt")  # doctest: +SKIP
+    >>> from jaxmoto import whipple
+    >>> p = whipple.read_bicycleparameters("BrowserBenchmark.txt")  # doctest: +SKIP
     >>> whipple.critical_speeds(p)  # doctest: +SKIP
     """
     path = Path(path)

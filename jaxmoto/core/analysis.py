@@ -1,0 +1,277 @@
+"""Single-point API for any model of the protocol: state matrix, eigenvalues, class, stability
+boundaries, stable intervals and named critical speeds of one design.
+
+Every function takes the :class:`jaxmoto.LinearModel` first, then one design ``p`` (the model's
+parameter pytree, or a mapping ``name -> value``), checks it (float64, one design, physical:
+a ``ValueError`` naming what is wrong) and calls a kernel jitted once here, at module level,
+per model and control.  The model-specific APIs (:mod:`jaxmoto.yeh_chen`, :mod:`jaxmoto.whipple`)
+are thin wrappers over these, so boundaries and critical speeds have one route for every model:
+the characteristic polynomial in lambda and U (:meth:`LinearModel.charpoly_in_speed`), bracketed
+on a grid of ``step`` m/s and refined by regula falsi (:func:`jaxmoto.core.stability.boundaries_from_poly`).
+
+Eigenvalues come from LAPACK (``jnp.linalg.eigvals``) in their own small jitted programs, never
+inside a loop (see :mod:`jaxmoto.core.linalg`); classes follow the tolerances of
+:mod:`jaxmoto.core.stability`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+
+from .._checks import as_float64, is_traced, require_one_design
+from .protocol import LinearModel, speed_ok
+from .stability import (
+    GRID_STEP,
+    SPEED_RANGE,
+    Boundary,
+    StabilityClass,
+    boundaries_from_poly,
+    boundaries_to_list,
+    class_from_counts,
+    counts_from_eigenvalues,
+    intervals_between,
+    sorted_eigenvalues,
+    speed_grid,
+)
+from .validity import Validity
+
+__all__ = ["checked", "classify", "critical_speeds", "eigenvalues", "stability_boundaries", "stable_intervals",
+           "state_matrix"]  # fmt: skip
+
+
+def _validity(p, model):
+    return model.validity(p)
+
+
+def _state(p, U, model, control):
+    return model.state_space(p, U, control)[0]
+
+
+def _eig(p, U, model, control):
+    return sorted_eigenvalues(_state(p, U, model, control))
+
+
+def _classify(p, U, model, control):
+    return class_from_counts(*counts_from_eigenvalues(_eig(p, U, model, control)))
+
+
+def _boundaries(p, grid, model, control):
+    return boundaries_from_poly(model.charpoly_in_speed(p, control), grid)
+
+
+def _design_speeds(p, grid, model):
+    controls = {}
+    for c in model.controls:
+        speed, kind, direction = _boundaries(p, grid, model, c)
+        controls[c] = {"boundary_speed": speed, "boundary_kind": kind, "boundary_direction": direction}
+    return model.design_speeds(p, controls, grid[0], grid[-1])["critical_speed"]
+
+
+_validity_jit = jax.jit(_validity, static_argnames="model")
+_state_jit = jax.jit(_state, static_argnames=("model", "control"))
+_eig_jit = jax.jit(_eig, static_argnames=("model", "control"))
+_classify_jit = jax.jit(_classify, static_argnames=("model", "control"))
+_boundaries_jit = jax.jit(_boundaries, static_argnames=("model", "control"))
+_design_speeds_jit = jax.jit(_design_speeds, static_argnames="model")
+
+
+def _control(model: LinearModel, control):
+    if control is None:
+        if len(model.controls) == 1:
+            return model.controls[0]
+        raise ValueError(f"{model.name} has the controls {', '.join(map(repr, model.controls))}: give one")
+    if control not in model.controls:
+        raise ValueError(f"unknown control {control!r} of {model.name}; expected one of "
+                         f"{', '.join(map(repr, model.controls))}")  # fmt: skip
+    return control
+
+
+def checked(model: LinearModel, p, U=None, control=None, *, need_control: bool = True):
+    """``(p, U, control)`` after the checks of the single-point API (see the module docstring).
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model.
+    p : pytree or mapping
+        One design: the model's parameter pytree or ``{name: value}`` (SI units).
+    U : float, optional
+        Forward speed, m/s.
+    control : str, optional
+        A control of the model (may be left out if it has only one).
+    need_control : bool
+        Whether to resolve ``control`` (False for per-design functions).
+    """
+    if not isinstance(model, LinearModel):
+        raise TypeError(f"model must be a jaxmoto.LinearModel, got {type(model).__name__}")
+    try:
+        values = model.as_dict(p)
+    except (TypeError, AttributeError, ValueError):
+        raise TypeError(f"p must be a {model.name} design (its parameter pytree or a mapping name -> value), "
+                        f"got {type(p).__name__}") from None  # fmt: skip
+    unknown = [k for k in values if k not in model.parameters]
+    missing = [k for k in model.parameters if k not in values]
+    if unknown or missing:
+        raise TypeError(f"{model.name}: " + "; ".join(
+            ([f"unknown parameter name(s) {', '.join(map(repr, unknown))}"] if unknown else [])
+            + ([f"missing {', '.join(map(repr, missing))}"] if missing else [])))  # fmt: skip
+    values = {k: as_float64(v, f"p.{k}") for k, v in values.items()}
+    p = model.to_params(values)
+    if not any(is_traced(x) for x in values.values()):
+        require_one_design(values)
+        code = int(_validity_jit(p, model=model))
+        if code != 0:
+            raise ValueError(f"non-physical input: {_describe(model, p, code)}")
+    if U is not None:
+        U = as_float64(U, "U")
+        if not is_traced(U):
+            if jnp.ndim(U) != 0:
+                raise ValueError(f"one speed expected (a scalar; use jax.vmap for batches), got shape {U.shape}")
+            if not bool(speed_ok(model, U)):
+                rule = ">= 0" if model.min_speed == "nonnegative" else "> 0"
+                raise ValueError(f"non-physical input: forward speed U = {float(U)} m/s must be finite and {rule}")
+    return p, U, (_control(model, control) if need_control else None)
+
+
+def _describe(model, p, code) -> str:
+    if "describe_invalid" in model.extras:
+        return model.extras["describe_invalid"](p, code)
+    from .protocol import check_values
+
+    try:
+        check_values(model, model.as_dict(p))
+    except ValueError as exc:
+        return str(exc)
+    return f"{Validity(code).name.lower().replace('_', ' ')} (the mass matrix M is not positive definite)"
+
+
+def state_matrix(model: LinearModel, p, U, control=None):
+    """State matrix ``A = M^-1 sum_k U^k A_k`` of one design at speed ``U`` (m/s), (n, n) float64.
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model.
+    p : pytree or mapping
+        One design.
+    U : float
+        Forward speed, m/s.
+    control : str, optional
+        A control of the model (may be left out if it has only one).
+    """
+    p, U, control = checked(model, p, U, control)
+    return _state_jit(p, U, model=model, control=control)
+
+
+def eigenvalues(model: LinearModel, p, U, control=None):
+    """Eigenvalues (1/s, complex128) of :func:`state_matrix`, sorted by decreasing real part.
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model.
+    p : pytree or mapping
+        One design.
+    U : float
+        Forward speed, m/s.
+    control : str, optional
+        A control of the model.
+    """
+    p, U, control = checked(model, p, U, control)
+    return _eig_jit(p, U, model=model, control=control)
+
+
+def classify(model: LinearModel, p, U, control=None) -> StabilityClass:
+    """:class:`jaxmoto.StabilityClass` of one (design, speed, control) point.
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model.
+    p : pytree or mapping
+        One design.
+    U : float
+        Forward speed, m/s.
+    control : str, optional
+        A control of the model.
+    """
+    p, U, control = checked(model, p, U, control)
+    return StabilityClass(int(_classify_jit(p, U, model=model, control=control)))
+
+
+def stability_boundaries(model: LinearModel, p, control=None, speed_range=SPEED_RANGE, *,
+                         step: float = GRID_STEP) -> list[Boundary]:  # fmt: skip
+    """Every stability boundary of one design and control within ``speed_range``.
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model.
+    p : pytree or mapping
+        One design.
+    control : str, optional
+        A control of the model.
+    speed_range : (float, float)
+        Speeds searched, m/s (default 0.5-60).
+    step : float
+        Bracketing grid spacing, m/s; crossings closer than this are not separated.
+
+    Returns
+    -------
+    list of :class:`jaxmoto.Boundary`, in increasing speed.
+    """
+    p, _, control = checked(model, p, None, control)
+    grid = jnp.asarray(speed_grid(speed_range, step))
+    return boundaries_to_list(*_boundaries_jit(p, grid, model=model, control=control))
+
+
+def stable_intervals(model: LinearModel, p, control=None, speed_range=SPEED_RANGE, *, step: float = GRID_STEP):
+    """Speed intervals ``[(low, high), ...]`` (m/s) within ``speed_range`` where ``control`` is stable.
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model.
+    p : pytree or mapping
+        One design.
+    control : str, optional
+        A control of the model.
+    speed_range : (float, float)
+        Speeds searched, m/s; an interval touching an end of the range is cut there.
+    step : float
+        Bracketing grid spacing, m/s.
+    """
+    p, _, control = checked(model, p, None, control)
+    grid = speed_grid(speed_range, step)
+    bounds = boundaries_to_list(*_boundaries_jit(p, jnp.asarray(grid), model=model, control=control))
+
+    def stable(U):
+        return int(_classify_jit(p, jnp.float64(U), model=model, control=control)) == StabilityClass.STABLE
+
+    return intervals_between(bounds, grid[0], grid[-1], stable)
+
+
+def critical_speeds(model: LinearModel, p, speed_range=SPEED_RANGE, *, step: float = GRID_STEP) -> dict[str, float]:
+    """The model's named critical speeds (m/s) of one design; NaN where none lies in ``speed_range``.
+
+    What each name means is the model's (:attr:`LinearModel.critical_speed_docs`): the lowest
+    boundary of a kind for a model of the protocol, or its own extras (Yeh & Chen's closed forms).
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model.
+    p : pytree or mapping
+        One design.
+    speed_range : (float, float)
+        Speeds searched, m/s.
+    step : float
+        Bracketing grid spacing, m/s.
+    """
+    p, _, _ = checked(model, p, need_control=False)
+    grid = jnp.asarray(speed_grid(speed_range, step))
+    out = _design_speeds_jit(p, grid, model=model)
+    return {k: (float(out[k]) if math.isfinite(float(out[k])) else math.nan) for k in model.critical_speed_names}

@@ -1,0 +1,253 @@
+"""The survey kernel: per-design outputs of any model of the protocol, vmapped over a chunk.
+
+The engine (:mod:`jaxmoto.survey`) is generic over the model protocol,
+:class:`jaxmoto.LinearModel`: a model supplies its parameters (with units, meanings and
+domains), named parameter sets, its controls and states and its descriptor ``M x' = sum_k U^k
+A_k x``; the engine derives the state matrices, the characteristic polynomial in lambda and U,
+validity, classes, boundaries and critical speeds.  :func:`design_kernel` is a pure-jnp function
+of one design and the speed grid; the engine vmaps it over the designs of a chunk and
+jit-compiles it once.
+
+Built in: ``"yeh_chen_1990"`` (fixed and free control, :mod:`jaxmoto.yeh_chen.equations`; extras: the closed
+forms U_c and U_c', the strategy case, steady-state gains, consistent derived parameters) and
+``"whipple_meijaard_2007"`` (the Whipple bicycle benchmark, :mod:`jaxmoto.whipple`, control
+``"free"``: hands-off, steer free), the engine's outside check.  Any other model is named by
+import path, ``"package.module:MODEL"`` (:func:`get_model`).
+
+Per design and control the kernel computes, on the survey's speed grid: the class of each point
+(:class:`jaxmoto.StabilityClass`, from Routh and Sturm counts of the characteristic polynomial),
+optionally the state matrices (whose eigenvalues the engine computes on the host with NumPy) and
+the steady-state gains; the stability boundaries (bracketed on a fine grid, refined by regula
+falsi to far below 1e-6 m/s), the stable speed intervals, and the model's named critical speeds.  An invalid
+design is replaced by the base design inside the kernel (so LAPACK never sees NaN) and its
+outputs are masked: class ``-1``, NaN speeds, strategy ``-1``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .spec import SurveySpec
+
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._checks import require_x64
+from ..core.polynomial import charpoly_at_speed, rhp_counts, routh_count
+from ..core.protocol import LinearModel
+from ..core.stability import (
+    MAX_BOUNDARIES,
+    MAX_INTERVALS,
+    StabilityClass,
+    boundaries_from_poly,
+    class_from_counts,
+    intervals_from_grid,
+)
+from .registry import get_model
+from .sampling import design_values
+
+__all__ = ["base_design_results", "compute_chunk", "design_kernel", "host_eigenvalues", "state_matrix_sweep"]
+
+
+def _control_outputs(model: LinearModel, p, speeds, bracket, control: str, opts: dict):
+    """Every output of one (valid or substituted) design and control -- LAPACK-free.
+
+    The characteristic polynomial is built once as a polynomial in lambda and U
+    (:meth:`LinearModel.charpoly_in_speed`); at each speed its coefficients are a Horner
+    evaluation, classified by a Routh count (right-half-plane roots) and a Sturm count
+    (positive real roots).  Boundaries are bracketed where the Routh count changes between
+    neighbouring speeds of ``bracket`` (``None``: the stored grid itself, reusing its counts)
+    and refined by :func:`jaxmoto.core.stability.boundaries_from_poly`.
+    """
+    Q = model.charpoly_in_speed(p, control)
+    n_rhp, n_real = jax.vmap(lambda U: rhp_counts(charpoly_at_speed(Q, U)))(speeds)
+    out = {"class": class_from_counts(n_real, n_rhp - n_real)}
+    if bracket is None:
+        bracket, strict = speeds, n_rhp
+    else:
+        strict = jax.vmap(lambda U: routh_count(charpoly_at_speed(Q, U)))(bracket)
+    speed, kind, direction = boundaries_from_poly(Q, bracket, n_grid=strict, max_boundaries=MAX_BOUNDARIES)
+    out.update(
+        boundary_speed=speed,
+        boundary_kind=kind,
+        boundary_direction=direction,
+        boundary_count=jnp.sum(strict[1:] != strict[:-1]).astype(jnp.int16),
+        stable_intervals=intervals_from_grid(bracket, strict, speed, MAX_INTERVALS),
+    )
+    if opts.get("matrices"):  # for eigenvalues computed on the host (NumPy/LAPACK)
+        out["state_matrix"] = jax.vmap(lambda U: model.state_space(p, U, control)[0])(speeds)
+    if opts.get("gains") and model.steady_state is not None:
+        out["gains"] = jax.vmap(lambda U: model.steady_state(p, U, control))(speeds)
+    return out
+
+
+def _mask_invalid(tree, valid):
+    """Outputs of an invalid design: class -1, NaN floating values, zero integer codes."""
+
+    def one(path, x):
+        key = getattr(path[-1], "key", None)
+        if key == "state_matrix":  # of the substituted design: the host masks its eigenvalues
+            return x
+        if key in ("class", "strategy_case"):
+            return jnp.where(valid, x, jnp.int8(StabilityClass.INVALID))
+        if jnp.issubdtype(x.dtype, jnp.inexact):
+            return jnp.where(valid, x, jnp.nan)
+        return jnp.where(valid, x, jnp.zeros((), x.dtype))
+
+    return jax.tree_util.tree_map_with_path(one, tree)
+
+
+def design_kernel(model: LinearModel, p, base, speeds, bracket, opts: dict):
+    """All survey outputs of one design on the speed grid (pure jnp, no LAPACK; vmapped by the engine).
+
+    ``speeds``: the stored grid; ``bracket``: the grid boundaries are bracketed on; ``opts`` is
+    static: ``{"matrices": bool, "gains": bool}`` (state matrices for host-side eigenvalues,
+    steady-state gains).  No LAPACK custom call: XLA's CPU runtime has hung when ``geev`` shared
+    a program with a ``while_loop``, and the same program runs on a GPU.
+    """
+    code = model.validity(p)
+    valid = code == 0
+    # Never hand the solvers a non-physical design: substitute the (valid) base design.
+    safe = jax.tree_util.tree_map(lambda x, b: jnp.where(valid, x, b), p, base)
+    controls = {c: _control_outputs(model, safe, speeds, bracket, c, opts) for c in model.controls}
+    design = model.design_speeds(safe, controls, speeds[0], speeds[-1])
+    out = _mask_invalid({"design": design, "controls": controls}, valid)
+    out["valid"] = code
+    return out
+
+
+def _chunk_kernel(varied, base, speeds, bracket, *, model, consistent_fields, opts):
+    opts = dict(opts)
+
+    def one(values):
+        p = model.replace(base, values)
+        if consistent_fields:
+            p = model.make_consistent(p, consistent_fields)
+        return p, design_kernel(model, p, base, speeds, bracket, opts)
+
+    return jax.vmap(one)(varied)
+
+
+_chunk_jit = jax.jit(_chunk_kernel, static_argnames=("model", "consistent_fields", "opts"))
+
+
+def _opts(spec: SurveySpec):
+    matrices = spec.store.eigenvalues or spec.store.max_real
+    return (("gains", spec.store.gains), ("matrices", matrices))
+
+
+def host_eigenvalues(A: np.ndarray) -> np.ndarray:
+    """Eigenvalues of stacked state matrices with NumPy (LAPACK ``geev``, outside XLA), each row
+    sorted by decreasing real part, then decreasing imaginary part (as :func:`jaxmoto.eigenvalues`)."""
+    lam = np.linalg.eigvals(A)
+    order = np.lexsort((-lam.imag, -lam.real), axis=-1)
+    return np.take_along_axis(lam, order, axis=-1)
+
+
+def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], float]:
+    """Compute chunk ``k``: ``({dataset path: rows}, seconds)``, rows trimmed to the real designs."""
+    require_x64()
+    t0 = time.perf_counter()
+    lo = k * spec.chunk
+    hi = min(spec.n_designs, lo + spec.chunk)
+    rows = _rows(spec, design_values(spec, lo, hi), hi - lo, eigenvalues=True)
+    return rows, time.perf_counter() - t0
+
+
+def base_design_results(spec: SurveySpec) -> dict:
+    """The base design (overrides and ``consistent`` applied) and its outputs on the survey's own
+    speed grid: what a design of the survey equal to it gets, the baseline to compare against.
+
+    Computed by the survey's own kernel (a chunk of copies of the base design: same shapes, so no
+    second compilation).  Returns ``{"design": {parameter: value}, "valid": code,
+    "critical_speed": {name: m/s or None}, "stable_intervals": {control: [[low, high], ...]}}``
+    plus ``"strategy_case"`` where the model has one.
+    """
+    from ..outputs.schema import STRATEGY_CODES
+
+    require_x64()
+    base = spec.base_params()
+    values = spec.model_info.as_dict(base)
+    rows = _rows(spec, {n: np.array([float(values[n])]) for n in spec.varied}, 1, eigenvalues=False)
+
+    def num(x):
+        return None if not np.isfinite(x) else float(x)
+
+    model = spec.model_info
+    out = {
+        "design": {n: float(rows[f"designs/{n}"][0]) for n in model.parameter_names},
+        "valid": int(rows["designs/valid"][0]),
+        "critical_speed": {n: num(rows[f"designs/critical_speed/{n}"][0]) for n in model.critical_speed_names},
+        "stable_intervals": {
+            c: [[float(a), float(b)] for a, b in rows[f"designs/stable_intervals/{c}"][0] if np.isfinite(a)]
+            for c in model.controls
+        },
+    }
+    if model.has_strategy:
+        out["strategy_case"] = STRATEGY_CODES[int(rows["designs/strategy_case"][0])]
+    return out
+
+
+def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalues: bool) -> dict[str, np.ndarray]:
+    """``{dataset path: rows}`` of ``n`` designs (``values``: the varied parameters), computed as
+    one padded chunk; ``eigenvalues=False`` skips the host eigenvalues even if the spec stores them."""
+    model = spec.model_info
+    pad = spec.chunk - n
+    varied = {name: jnp.asarray(np.pad(v, (0, pad), mode="edge")) for name, v in values.items()}
+    base = jax.tree_util.tree_map(jnp.float64, spec.base_params())
+    speeds = jnp.asarray(spec.speed_grid())
+    if not varied:  # a survey of the base design alone: vmap needs one mapped leaf
+        first = model.parameter_names[0]
+        varied = {first: jnp.full(spec.chunk, model.as_dict(base)[first])}
+    bracket = spec.bracket_grid()
+    bracket = None if bracket is None else jnp.asarray(bracket)
+    p, out = _chunk_jit(varied, base, speeds, bracket, model=model,
+                        consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
+    valid = np.asarray(out["valid"])[:n]
+    p = model.as_dict(p)
+    rows = {f"designs/{name}": np.asarray(p[name])[:n] for name in model.parameter_names}
+    rows["designs/valid"] = valid
+    for name, v in out["design"]["critical_speed"].items():
+        rows[f"designs/critical_speed/{name}"] = np.asarray(v)[:n]
+    if model.has_strategy:
+        rows["designs/strategy_case"] = np.asarray(out["design"]["strategy_case"])[:n]
+    for o in out["controls"].values():
+        if "state_matrix" in o and not eigenvalues:
+            del o["state_matrix"]
+        if "state_matrix" in o:
+            lam = host_eigenvalues(np.asarray(o.pop("state_matrix"))[:n])
+            lam[valid != 0] = complex(np.nan, np.nan)
+            o["max_real"] = lam[..., 0].real
+            if spec.store.eigenvalues:
+                o["eigenvalues"] = lam
+    for c, o in out["controls"].items():
+        rows[f"designs/stable_intervals/{c}"] = np.asarray(o["stable_intervals"])[:n]
+        for key in ("speed", "kind", "direction", "count"):
+            rows[f"designs/boundaries/{c}/{key}"] = np.asarray(o[f"boundary_{key}"])[:n]
+        rows[f"points/class/{c}"] = np.asarray(o["class"])[:n]
+        if "max_real" in o:
+            rows[f"points/max_real/{c}"] = np.asarray(o["max_real"])[:n]
+        if "eigenvalues" in o:
+            rows[f"points/eigenvalues/{c}"] = np.asarray(o["eigenvalues"])[:n]
+        for inp, outs in o.get("gains", {}).items():
+            for name, v in outs.items():
+                rows[f"points/gains/{c}/{inp}/{name}"] = np.asarray(v)[:n]
+    return rows
+
+
+def _state_matrix_sweep(p, speeds, model: LinearModel, control: str):
+    return jax.vmap(lambda U: model.state_space(p, U, control)[0])(speeds)
+
+
+_state_matrix_sweep_jit = jax.jit(_state_matrix_sweep, static_argnames=("model", "control"))
+
+
+def state_matrix_sweep(p, speeds, model, control: str):
+    """State matrices of one design over a 1-D array of speeds, ``(len(speeds), n, n)``, for any
+    model (a name, an import path or the :class:`jaxmoto.LinearModel`); jitted once per model
+    and control at module level, not per call."""
+    return _state_matrix_sweep_jit(p, speeds, model=get_model(model), control=control)

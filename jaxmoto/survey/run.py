@@ -1,0 +1,196 @@
+"""Running a survey: chunks from an executor, written to HDF5 as they arrive, streamed to rerun.
+
+:func:`run_survey` is the one entry point; behaviour comes in as objects (cf. diffrax): an
+executor (:mod:`jaxmoto.executors`: this process, a pool of spawned processes, or Dask) and a
+stream (:class:`jaxmoto.outputs.rerun.SurveyStream`).
+"""
+
+from __future__ import annotations
+
+import functools
+import signal
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from .._checks import require_x64
+from .kernel import base_design_results
+from .spec import SurveySpec
+
+__all__ = ["STOP_SIGNALS", "SurveyInterrupted", "default_output", "run_survey"]
+
+
+#: Signals after which a survey stops once the chunks in flight are written (SIGTERM is what a
+#: cluster scheduler sends before it kills a job).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class SurveyInterrupted(KeyboardInterrupt):
+    """A survey stopped by a signal (:data:`STOP_SIGNALS`) with every chunk it computed written.
+
+    Attributes: ``path`` (the resumable file), ``chunks_left`` and ``n_chunks``, ``signum``;
+    :attr:`exit_status` is the shell's convention for death by that signal (130 after SIGINT,
+    143 after SIGTERM), which the CLI returns so that scripts and schedulers see the stop.
+    """
+
+    def __init__(self, path, chunks_left: int, n_chunks: int, signum: int):
+        self.path, self.chunks_left, self.n_chunks, self.signum = Path(path), chunks_left, n_chunks, int(signum)
+        super().__init__(f"interrupted by {signal.Signals(self.signum).name}: {chunks_left} of {n_chunks} chunks "
+                         f"left in {self.path}, which is consistent and resumable")  # fmt: skip
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + self.signum
+
+
+def default_output(spec: SurveySpec) -> Path:
+    return Path("results") / spec.name / f"{spec.name}.h5"
+
+
+def run_survey(
+    spec: SurveySpec,
+    out=None,
+    *,
+    resume: bool = False,
+    overwrite: bool = False,
+    chunk: int | None = None,
+    executor=None,
+    progress: bool = True,
+    stream=None,
+    on_chunk: Callable | None = None,
+    force: bool = False,
+) -> Path:
+    """Run (or resume) a survey into an HDF5 file; returns its path.
+
+    Parameters
+    ----------
+    spec : SurveySpec
+        The survey definition.
+    out : str or Path, optional
+        Output file (default ``results/<name>/<name>.h5``).
+    resume : bool
+        Continue an interrupted run from its incomplete chunks (the definition must match the
+        one stored in the file; the chunk size is taken from the file unless ``chunk`` is given).
+    overwrite : bool
+        Replace an existing file instead of refusing.
+    chunk : int, optional
+        Designs per chunk (overrides the spec).
+    executor : executor object, optional
+        Where chunks are computed: :class:`jaxmoto.executors.LocalExecutor` (default, this
+        process; ``LocalExecutor(workers=N)`` for N spawned processes, each pinned to its own
+        core) or :class:`jaxmoto.executors.DaskExecutor`.  Anything with a method
+        ``chunks(spec, pending, stop)`` yielding ``(k, rows, seconds)`` will do.
+    progress : bool
+        Show a progress bar (points/s, ETA) on stderr.
+    stream : jaxmoto.outputs.rerun.SurveyStream, optional
+        A rerun stream that receives every chunk.
+    on_chunk : callable, optional
+        ``on_chunk(k)`` after each chunk is written (used by tests to interrupt).
+    force : bool
+        Skip the free-space check (:func:`jaxmoto.outputs.space.check_space`), for filesystems whose
+        free-space figure is not reliable (network, quota-managed or compressing filesystems).
+
+    Returns
+    -------
+    Path of the file.
+
+    Raises
+    ------
+    SurveyInterrupted
+        After SIGINT (Ctrl-C) or SIGTERM (what a batch scheduler sends before it kills a job),
+        once the chunks in flight are written: the file stays consistent and ``resume=True``
+        continues it.  A subclass of :class:`KeyboardInterrupt`, so ``except Exception`` does
+        not swallow it.
+    jaxmoto.outputs.space.NotEnoughSpace
+        Before computing anything, if the output filesystem has less free space than the run needs.
+    jaxmoto.outputs.space.SurveyWriteError
+        If writing fails (disk full, quota, I/O error); it says which chunks are saved, and
+        ``resume=True`` continues once there is space.
+    """
+    from ..executors import LocalExecutor
+    from ..outputs.hdf5 import SurveyWriter, writer_lock
+    from ..outputs.space import check_space
+
+    require_x64()
+    executor = LocalExecutor() if executor is None else executor
+    if not callable(getattr(executor, "chunks", None)):
+        raise TypeError(f"executor must be an executor object (jaxmoto.executors.LocalExecutor or DaskExecutor), "
+                        f"got {executor!r}")  # fmt: skip
+    out = Path(out) if out is not None else default_output(spec)
+    if chunk is not None:
+        spec = spec.replace(chunk=int(chunk))
+    elif resume and out.exists():
+        spec = spec.replace(chunk=_stored_chunk(out, spec))
+    stop = threading.Event()
+    received: list[int] = []
+
+    def on_signal(signum, frame):
+        del frame
+        received.append(signum)
+        stop.set()
+
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS} if in_main else {}
+    for sig in previous:
+        signal.signal(sig, on_signal)
+    try:
+        with writer_lock(out):
+            if not force:
+                check_space(out, spec, spec.model_info, resume=resume)
+            writer = SurveyWriter(out, spec, spec.model_info, resume=resume, overwrite=overwrite,
+                                  base_results=functools.partial(base_design_results, spec))  # fmt: skip
+            try:
+                pending = writer.pending()
+                if stream is not None:
+                    stream.start(spec, out)
+                bar = _progress(spec, len(pending), progress)
+                t0 = time.perf_counter()
+                for k, rows, seconds in executor.chunks(spec, pending, stop):
+                    writer.write_chunk(k, rows, seconds)
+                    if stream is not None:
+                        stream.log_chunk(k, rows, done=int(writer.done.sum()), elapsed=time.perf_counter() - t0)
+                    if bar is not None:
+                        bar.update(spec.chunk * spec.speeds.count if k < spec.n_chunks - 1
+                                   else (spec.n_designs - k * spec.chunk) * spec.speeds.count)  # fmt: skip
+                    if on_chunk is not None:
+                        on_chunk(k)
+                    # No break on Ctrl-C: the executors stop submitting and hand over the chunks
+                    # already in flight, which are written rather than thrown away.
+                if bar is not None:
+                    bar.close()
+                if writer.done.all():
+                    writer.finalize()
+                    if stream is not None:
+                        stream.finish(out)
+                else:
+                    raise SurveyInterrupted(out, int((~writer.done).sum()), spec.n_chunks,
+                                            received[0] if received else signal.SIGINT)  # fmt: skip
+            finally:
+                writer.close()
+                if stream is not None:
+                    stream.close()  # idempotent: after finish() it does nothing
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return out
+
+
+def _stored_chunk(out: Path, spec: SurveySpec) -> int:
+    import h5py
+
+    try:
+        with h5py.File(out, "r") as f:
+            return int(f.attrs["chunk_size"])
+    except (OSError, KeyError):
+        return spec.chunk
+
+
+def _progress(spec: SurveySpec, n_pending: int, enabled: bool):
+    if not enabled or n_pending == 0:
+        return None
+    from tqdm import tqdm
+
+    done_points = (spec.n_chunks - n_pending) * spec.chunk * spec.speeds.count
+    return tqdm(total=spec.n_points, initial=min(done_points, spec.n_points), unit="pt", unit_scale=True,
+                desc=spec.name, smoothing=0.1)  # fmt: skip

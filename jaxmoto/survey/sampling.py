@@ -1,0 +1,65 @@
+"""Designs of a survey: a full grid, or Sobol / Latin-hypercube / uniform random samples with a
+seed (:mod:`scipy.stats.qmc`), each a deterministic function of the spec and the design index
+(Sobol by ``fast_forward``, uniform by per-block seeds), so that any chunk can be recomputed alone:
+what makes ``--resume`` and distributed execution give identical results."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .spec import SurveySpec
+
+import functools
+
+import numpy as np
+
+__all__ = ["UNIFORM_BLOCK", "design_values"]
+
+
+#: Designs per random-number block of the "uniform" method (independent of the chunk size).
+UNIFORM_BLOCK = 4096
+
+
+@functools.lru_cache(maxsize=4)
+def _lhs_matrix(d: int, n: int, seed: int) -> np.ndarray:
+    from scipy.stats import qmc
+
+    # A Latin hypercube is defined for all n designs at once; generate it once per process.
+    return qmc.LatinHypercube(d=d, seed=seed).random(n)
+
+
+def _unit_samples(spec: SurveySpec, lo: int, hi: int) -> np.ndarray:
+    d = len(spec.parameters)
+    m = spec.sampling.method
+    if m == "sobol":
+        import warnings
+
+        from scipy.stats import qmc
+
+        eng = qmc.Sobol(d=d, scramble=True, seed=spec.sampling.seed)
+        if lo:
+            eng.fast_forward(lo)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # balance warning for non-2^m counts
+            return eng.random(hi - lo)
+    if m == "lhs":
+        return _lhs_matrix(d, spec.n_designs, spec.sampling.seed)[lo:hi]
+    # uniform: fixed-size blocks, each from its own seed, so values do not depend on chunking.
+    out = np.empty((hi - lo, d))
+    for b in range(lo // UNIFORM_BLOCK, (hi - 1) // UNIFORM_BLOCK + 1):
+        block = np.random.default_rng([spec.sampling.seed, b]).random((UNIFORM_BLOCK, d))
+        s, e = max(lo, b * UNIFORM_BLOCK), min(hi, (b + 1) * UNIFORM_BLOCK)
+        out[s - lo : e - lo] = block[s - b * UNIFORM_BLOCK : e - b * UNIFORM_BLOCK]
+    return out
+
+
+def design_values(spec: SurveySpec, lo: int, hi: int) -> dict[str, np.ndarray]:
+    """Values of the varied parameters for designs ``lo..hi-1`` (deterministic)."""
+    if not spec.parameters:
+        return {}
+    if spec.sampling.method == "grid":
+        idx = np.unravel_index(np.arange(lo, hi), spec.grid_shape)
+        return {a.name: a.grid_values()[i] for a, i in zip(spec.parameters, idx, strict=True)}
+    u = _unit_samples(spec, lo, hi)
+    return {a.name: a.min + u[:, j] * (a.max - a.min) for j, a in enumerate(spec.parameters)}

@@ -1,0 +1,444 @@
+"""Survey definitions and their chunked, vmapped execution.
+
+A :class:`SurveySpec` says which model to run, from which base parameter set, which
+parameters vary and how (a full grid, or Sobol / Latin-hypercube / uniform random samples with a
+seed, via :mod:`scipy.stats.qmc`), over which speeds, and what to store.  It is a frozen
+dataclass that survey scripts build directly or load from TOML (:meth:`SurveySpec.from_toml`)::
+
+    name = "rake_trail"
+    model = "yeh_chen_1990"          # or "whipple_meijaard_2007"
+    base = "weir_125cc"              # optional: the model's cited parameter set
+    consistent = ["H", "j", "Z1"]    # recompute these from the varied parameters
+    chunk = 256                      # optional: designs per chunk (memory is bounded by it)
+    [overrides]
+    B = 1.5
+    [speeds]
+    start = 1.0
+    stop = 40.0
+    count = 200
+    [sampling]
+    method = "sobol"                 # grid | sobol | lhs | uniform
+    count = 4096                     # designs (grid: the product of the per-axis counts)
+    seed = 7
+    [parameters]
+    eps = { min = 0.35, max = 0.60 } # grid: count = N per axis, or values = [...]
+    t = { min = 0.04, max = 0.12 }
+    [store]
+    eigenvalues = true               # also stores max_real
+    max_real = false
+    gains = false
+    [rerun]
+    map = ["eps", "t"]               # two grid axes for the stability-region images
+    root_loci = [0]                  # designs whose root loci are logged
+
+Unknown keys, unknown parameter names, empty or inverted ranges are a :class:`SpecError`
+naming the key.  Designs are a deterministic function of the spec and the design index (Sobol
+by ``fast_forward``, uniform by per-block seeds), so any chunk can be recomputed alone: that is
+what makes ``--resume`` and distributed execution give identical results.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from ..core.protocol import LinearModel
+from .registry import get_model, model_path
+
+__all__ = ["METHODS", "RerunOptions", "Sampling", "SpecError", "Speeds", "Store", "SurveySpec"]
+
+
+METHODS = ("grid", "sobol", "lhs", "uniform")
+
+
+DEFAULT_CHUNK = 256
+
+
+class SpecError(ValueError):
+    """An invalid survey definition; the message names the offending key."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Axis:
+    """How one parameter varies: a range [min, max] (with ``count`` points for a grid) or values."""
+
+    name: str
+    min: float | None = None
+    max: float | None = None
+    count: int | None = None
+    values: tuple[float, ...] | None = None
+
+    def grid_values(self) -> np.ndarray:
+        if self.values is not None:
+            return np.asarray(self.values, dtype=np.float64)
+        return np.linspace(self.min, self.max, self.count)
+
+
+@dataclasses.dataclass(frozen=True)
+class Speeds:
+    """Speed grid: ``count`` speeds from ``start`` to ``stop`` m/s inclusive.
+
+    Stability boundaries are bracketed on the stored grid if its spacing is at most
+    ``bracket_step`` m/s, else on a grid that fine (crossings closer together than the bracket
+    spacing are not separated), then refined by regula falsi with a bisection fallback.
+    """
+
+    start: float
+    stop: float
+    count: int
+    bracket_step: float = 0.25
+
+
+@dataclasses.dataclass(frozen=True)
+class Sampling:
+    method: str = "grid"
+    count: int | None = None
+    seed: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Store:
+    """Optional per-point outputs (classes are always stored)."""
+
+    eigenvalues: bool = False
+    max_real: bool = False
+    gains: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class RerunOptions:
+    map: tuple[str, str] | None = None
+    root_loci: tuple[int, ...] = (0,)
+
+
+@dataclasses.dataclass(frozen=True)
+class SurveySpec:
+    """A whole survey definition (see the module docstring for the TOML form)."""
+
+    name: str
+    model: str | LinearModel  #: a built-in name, an import path "package.module:MODEL", or the model
+    speeds: Speeds
+    parameters: tuple[Axis, ...] = ()
+    sampling: Sampling = Sampling()
+    base: str | None = None
+    overrides: tuple[tuple[str, float], ...] = ()
+    consistent: tuple[str, ...] = ()
+    store: Store = Store()
+    chunk: int = DEFAULT_CHUNK
+    rerun: RerunOptions = RerunOptions()
+
+    # -- construction ------------------------------------------------------------------
+    @classmethod
+    def from_toml(cls, path) -> SurveySpec:
+        """Load and validate a TOML survey definition."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise SpecError(f"{path}: not valid TOML: {exc}") from None
+        return cls.from_dict(data)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> SurveySpec:
+        """Build and validate from the TOML structure (nested dicts)."""
+        data = dict(data)
+        top = {"name", "model", "base", "consistent", "chunk", "overrides", "speeds", "sampling",
+               "parameters", "store", "rerun"}  # fmt: skip
+        _unknown(data, top, "")
+        for key in ("name", "model", "speeds"):
+            if key not in data:
+                raise SpecError(f"survey spec is missing the required key {key!r}")
+        speeds = _table(data, "speeds", {"start", "stop", "count", "bracket_step"})
+        sampling = _table(data, "sampling", {"method", "count", "seed"})
+        store = _table(data, "store", {"eigenvalues", "max_real", "gains"})
+        rerun = _table(data, "rerun", {"map", "root_loci"})
+        params = data.get("parameters", {})
+        if not isinstance(params, dict):
+            raise SpecError("'parameters' must be a table of parameter = {min, max[, count]} or {values}")
+        axes = []
+        for name, ax in params.items():
+            if not isinstance(ax, dict):
+                raise SpecError(f"parameters.{name} must be a table such as {{ min = 0.1, max = 0.2 }}")
+            _unknown(ax, {"min", "max", "count", "values"}, f"parameters.{name}.")
+            values = ax.get("values")
+            axes.append(Axis(name, _num(ax, "min", f"parameters.{name}"), _num(ax, "max", f"parameters.{name}"),
+                             _int(ax, "count", f"parameters.{name}"),
+                             None if values is None else tuple(float(v) for v in values)))  # fmt: skip
+        overrides = data.get("overrides", {})
+        if not isinstance(overrides, dict):
+            raise SpecError("'overrides' must be a table of parameter = value")
+        spec = cls(
+            name=_str(data, "name"),
+            model=_str(data, "model"),
+            base=data.get("base") or _default_base(data["model"]),
+            speeds=Speeds(
+                _num(speeds, "start", "speeds"),
+                _num(speeds, "stop", "speeds"),
+                _int(speeds, "count", "speeds"),
+                _default(_num(speeds, "bracket_step", "speeds"), 0.25),
+            ),
+            parameters=tuple(axes),
+            sampling=Sampling(
+                sampling.get("method", "grid"),
+                _int(sampling, "count", "sampling"),
+                _int(sampling, "seed", "sampling") or 0,
+            ),
+            overrides=tuple(sorted((k, _num(overrides, k, "overrides")) for k in overrides)),
+            consistent=tuple(data.get("consistent", ())),
+            store=Store(**{k: _bool(store, k, "store") for k in store}),
+            chunk=_default(_int(data, "chunk", ""), DEFAULT_CHUNK),
+            rerun=RerunOptions(
+                tuple(rerun["map"]) if "map" in rerun else None,
+                tuple(int(i) for i in rerun.get("root_loci", (0,))),
+            ),
+        )
+        spec.validate()
+        return spec
+
+    def replace(self, **changes) -> SurveySpec:
+        """A validated copy with some fields changed."""
+        spec = dataclasses.replace(self, **changes)
+        spec.validate()
+        return spec
+
+    def to_dict(self) -> dict:
+        """The TOML structure (round-trips through :meth:`from_dict`)."""
+        d = {
+            "name": self.name,
+            "model": model_path(self.model),
+            "base": self.base_name,
+            "consistent": list(self.consistent),
+            "chunk": self.chunk,
+            "overrides": dict(self.overrides),
+            "speeds": dataclasses.asdict(self.speeds),
+            "sampling": {k: v for k, v in dataclasses.asdict(self.sampling).items() if v is not None},
+            "parameters": {
+                a.name: {k: (list(v) if k == "values" else v) for k, v in dataclasses.asdict(a).items()
+                         if k != "name" and v is not None}
+                for a in self.parameters
+            },
+            "store": dataclasses.asdict(self.store),
+            "rerun": {"root_loci": list(self.rerun.root_loci)},
+        }  # fmt: skip
+        if self.rerun.map:
+            d["rerun"]["map"] = list(self.rerun.map)
+        return d
+
+    def to_json(self) -> str:
+        """JSON of :meth:`to_dict` (stored in the HDF5 file).  Key order is kept, not sorted:
+        the order of ``parameters`` is the order of the grid axes."""
+        return json.dumps(self.to_dict())
+
+    # -- derived -----------------------------------------------------------------------
+    @property
+    def model_info(self) -> LinearModel:
+        return get_model(self.model)
+
+    @property
+    def base_name(self) -> str:
+        return self.base or self.model_info.default_base
+
+    @property
+    def varied(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.parameters)
+
+    @property
+    def grid_shape(self) -> tuple[int, ...]:
+        return tuple(len(a.grid_values()) for a in self.parameters)
+
+    @property
+    def n_designs(self) -> int:
+        if self.sampling.method == "grid":
+            return int(np.prod(self.grid_shape, dtype=np.int64)) if self.parameters else 1
+        return int(self.sampling.count)
+
+    @property
+    def n_chunks(self) -> int:
+        return math.ceil(self.n_designs / self.chunk)
+
+    @property
+    def n_points(self) -> int:
+        return self.n_designs * self.speeds.count
+
+    def speed_grid(self) -> np.ndarray:
+        return np.linspace(self.speeds.start, self.speeds.stop, self.speeds.count)
+
+    def bracket_grid(self) -> np.ndarray | None:
+        """Grid on which boundaries are bracketed: the stored grid if its spacing is at most
+        ``speeds.bracket_step`` (``None`` is returned: its counts are reused), else a finer one."""
+        s = self.speeds
+        if (s.stop - s.start) / (s.count - 1) <= s.bracket_step * (1 + 1e-12):
+            return None
+        return np.linspace(s.start, s.stop, math.ceil((s.stop - s.start) / s.bracket_step) + 1)
+
+    def base_params(self):
+        """The base parameter set with the overrides applied (and made consistent)."""
+        model = self.model_info
+        p = model.base_sets[self.base_name](**dict(self.overrides))
+        if self.consistent:
+            p = model.make_consistent(p, self.consistent)
+        return p
+
+    # -- validation --------------------------------------------------------------------
+    def validate(self) -> None:
+        """Raise :class:`SpecError` naming the first offending key."""
+        if not self.name or not all(c.isalnum() or c in "-_." for c in self.name):
+            raise SpecError(f"name must be a non-empty identifier (letters, digits, - _ .), got {self.name!r}")
+        try:
+            model = get_model(self.model)
+        except ValueError as exc:
+            raise SpecError(f"model: {exc}") from None
+        names = set(model.parameter_names)
+        infos = {i.name: i for i in model.parameter_info}
+        if self.base is not None and self.base not in model.base_sets:
+            raise SpecError(f"base: unknown parameter set {self.base!r} for {model.name}; "
+                            f"known: {', '.join(model.base_sets)}")  # fmt: skip
+        for k, _ in self.overrides:
+            if k not in names:
+                raise SpecError(f"overrides.{k}: unknown parameter of {model.name}")
+        for f in self.consistent:
+            if f not in model.consistent_fields:
+                raise SpecError(f"consistent: cannot recompute {f!r} for {model.name}; "
+                                f"allowed: {list(model.consistent_fields)}")  # fmt: skip
+        s = self.speeds
+        if not (math.isfinite(s.start) and math.isfinite(s.stop) and 0 < s.start < s.stop):
+            raise SpecError(f"speeds: need 0 < start < stop, got start = {s.start}, stop = {s.stop}")
+        if s.count is None or s.count < 2:
+            raise SpecError(f"speeds.count must be >= 2, got {s.count}")
+        if not (math.isfinite(s.bracket_step) and s.bracket_step > 0):
+            raise SpecError(f"speeds.bracket_step must be > 0 m/s, got {s.bracket_step}")
+        m = self.sampling.method
+        if m not in METHODS:
+            raise SpecError(f"sampling.method: unknown {m!r}; expected one of {', '.join(METHODS)}")
+        seen = set()
+        for a in self.parameters:
+            key = f"parameters.{a.name}"
+            if a.name not in names:
+                raise SpecError(f"{key}: unknown parameter of {model.name}")
+            if a.name in seen:
+                raise SpecError(f"{key}: given twice")
+            seen.add(a.name)
+            if a.name in dict(self.overrides):
+                raise SpecError(f"{key}: also in overrides; a parameter either varies or is fixed")
+            if a.name in self.consistent:
+                raise SpecError(f"{key}: is recomputed by 'consistent', so it cannot vary")
+            if a.values is not None:
+                if m != "grid":
+                    raise SpecError(f"{key}.values: only a grid can list values; {m} sampling needs min and max")
+                if a.min is not None or a.max is not None or a.count is not None:
+                    raise SpecError(f"{key}: give either values or min/max[/count], not both")
+                if len(a.values) == 0 or not all(math.isfinite(v) for v in a.values):
+                    raise SpecError(f"{key}.values: must be a non-empty list of finite numbers")
+                _check_domain(key, infos[a.name], {f"values[{i}]": v for i, v in enumerate(a.values)})
+                continue
+            if a.min is None or a.max is None:
+                raise SpecError(f"{key}: needs min and max (or values for a grid)")
+            if not (math.isfinite(a.min) and math.isfinite(a.max)):
+                raise SpecError(f"{key}: min and max must be finite")
+            if not a.min < a.max:
+                raise SpecError(f"{key}: empty or inverted range min = {a.min} >= max = {a.max}")
+            _check_domain(key, infos[a.name], {"min": a.min, "max": a.max})  # every domain is an interval
+            if m == "grid" and (a.count is None or a.count < 1):
+                raise SpecError(f"{key}.count: a grid axis needs count >= 1 (or values)")
+            if m != "grid" and a.count is not None:
+                raise SpecError(f"{key}.count: per-axis counts are for grids; use sampling.count")
+        if m == "grid":
+            if self.sampling.count is not None and self.sampling.count != self.n_designs:
+                raise SpecError(f"sampling.count = {self.sampling.count} but the grid has {self.n_designs} designs")
+        else:
+            if not self.parameters:
+                raise SpecError(f"parameters: {m} sampling needs at least one varied parameter")
+            if self.sampling.count is None or self.sampling.count < 1:
+                raise SpecError(f"sampling.count: {m} sampling needs count >= 1")
+        if not (isinstance(self.chunk, int) and self.chunk >= 1):
+            raise SpecError(f"chunk must be a positive integer, got {self.chunk!r}")
+        if self.store.gains and model.gains is None:
+            raise SpecError(f"store.gains: {model.name} has no steady-state gains")
+        if self.rerun.map is not None:
+            if len(self.rerun.map) != 2 or not set(self.rerun.map) <= set(self.varied):
+                raise SpecError(f"rerun.map: needs two varied parameters, got {list(self.rerun.map)}")
+        for i in self.rerun.root_loci:
+            if not 0 <= i < self.n_designs:
+                raise SpecError(f"rerun.root_loci: design index {i} outside 0..{self.n_designs - 1}")
+        # The base design stands in for invalid designs inside the kernel: it must be valid.
+        p = self.base_params()
+        code = int(model.validity(jax.tree_util.tree_map(np.float64, p)))
+        if code != 0:
+            from ..core.validity import Validity
+
+            raise SpecError(f"overrides: the base design {self.base_name} with these overrides is non-physical "
+                            f"({Validity(code).name})")  # fmt: skip
+
+
+def _check_domain(key: str, info, bounds: dict) -> None:
+    """A :class:`SpecError` if any of ``bounds`` (label -> value) lies outside the parameter's
+    own domain (sign, rake range): such a range would fill the survey with non-physical designs."""
+    from ..core.validity import RULES, violates
+
+    for label, v in bounds.items():
+        if bool(violates(info.constraint, v, xp=np)):
+            raise SpecError(f"{key}.{label} = {v:g} is outside the domain of {info.name} ({info.meaning}, "
+                            f"{info.unit}): {info.name} {RULES[info.constraint]}")  # fmt: skip
+
+
+def _default_base(model: str):
+    try:
+        return get_model(model).default_base
+    except ValueError as exc:
+        raise SpecError(f"model: {exc}") from None
+
+
+def _default(value, default):
+    return default if value is None else value
+
+
+def _unknown(d: dict, allowed: set, prefix: str):
+    extra = sorted(set(d) - allowed)
+    if extra:
+        raise SpecError(f"unknown key {prefix}{extra[0]!r} in survey spec; allowed: {', '.join(sorted(allowed))}")
+
+
+def _table(data, key, allowed):
+    t = data.get(key, {})
+    if not isinstance(t, dict):
+        raise SpecError(f"{key!r} must be a table")
+    _unknown(t, allowed, f"{key}.")
+    return t
+
+
+def _num(d, key, where):
+    v = d.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise SpecError(f"{where + '.' if where else ''}{key} must be a number, got {v!r}")
+    return float(v)
+
+
+def _int(d, key, where):
+    v = d.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise SpecError(f"{where + '.' if where else ''}{key} must be an integer, got {v!r}")
+    return v
+
+
+def _bool(d, key, where):
+    v = d[key]
+    if not isinstance(v, bool):
+        raise SpecError(f"{where}.{key} must be true or false, got {v!r}")
+    return v
+
+
+def _str(d, key):
+    v = d.get(key)
+    if not isinstance(v, str):
+        raise SpecError(f"{key} must be a string, got {v!r}")
+    return v

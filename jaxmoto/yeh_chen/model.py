@@ -1,0 +1,66 @@
+"""The Yeh & Chen (1990) motorcycle as an instance of the model protocol (:class:`jaxmoto.LinearModel`).
+
+Its descriptor is eqs (1)-(4) in first-order form (:func:`jaxmoto.yeh_chen.equations.descriptor_kernel`);
+its extras are the paper's reason codes, the closed-form critical speeds U_c and U_c' and the
+strategy case, the steady-state gains, and the derived parameters that ``consistent`` recomputes.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from ..core.protocol import LinearModel
+from ..core.stability import BoundaryKind
+from .closed_forms import closed_form_critical_speeds_kernel, strategy_kernel
+from .equations import INPUTS, STATES, descriptor_kernel, validity_kernel
+from .params import PARAMETERS, WEIR_125CC, Params, consistent, describe_invalid, weir_125cc
+from .steady import INPUT_UNITS, OUTPUT_UNITS, OUTPUTS, steady_state_kernel
+
+__all__ = ["YEH_CHEN"]
+
+
+def _yeh_chen_design_speeds(p, controls, lo, hi):
+    """U_c and U_c' in closed form (eqs (10), (20)) if within [lo, hi]; U_c'' from the boundaries."""
+    Uc, Ucp = closed_form_critical_speeds_kernel(p)
+    free = controls["free"]
+    osc = free["boundary_kind"] == BoundaryKind.OSCILLATORY
+    crit = {
+        "fixed": jnp.where((Uc >= lo) & (Uc <= hi), Uc, jnp.nan),
+        "free_divergence": jnp.where((Ucp >= lo) & (Ucp <= hi), Ucp, jnp.nan),
+        "free_oscillatory": jnp.where(jnp.any(osc), jnp.min(jnp.where(osc, free["boundary_speed"], jnp.inf)), jnp.nan),
+    }
+    return {"critical_speed": crit, "strategy_case": strategy_kernel(Uc, Ucp)}
+
+
+YEH_CHEN = LinearModel(
+    name="yeh_chen_1990",
+    reference=(
+        "E. C. Yeh and Y.-L. Chen, Handling analysis of a motorcycle with added cambering of the "
+        "front frame, Vehicle System Dynamics 19 (1990) 49-70"
+    ),
+    parameters={i.name: (WEIR_125CC[i.name], i.unit, i.meaning) for i in PARAMETERS},
+    states=STATES,
+    descriptor=descriptor_kernel,
+    controls=("fixed", "free"),
+    domains={i.name: i.constraint for i in PARAMETERS},
+    parameter_sets={"weir_125cc": weir_125cc},
+    to_params=lambda d: Params(**d),
+    from_params=lambda p: p.to_dict(),
+    extras={
+        "parameter_info": PARAMETERS,
+        "validity": validity_kernel,  # the generic rules with the paper's reason codes
+        "describe_invalid": describe_invalid,
+        "design_speeds": _yeh_chen_design_speeds,
+        "has_strategy": True,
+        "critical_speed_docs": {
+            "fixed": "U_c, eq (10): a real eigenvalue of fixed control crosses zero",
+            "free_divergence": "U_c', eq (20): a real eigenvalue of free control crosses zero",
+            "free_oscillatory": "U_c'': lowest speed where a complex pair of free control crosses the imaginary axis",
+        },
+        "steady_state": steady_state_kernel,
+        "gain_units": {"inputs": INPUT_UNITS, "outputs": OUTPUT_UNITS},
+        "gains": {c: {i: OUTPUTS[c] for i in INPUTS[c]} for c in ("fixed", "free")},
+        "make_consistent": consistent,
+        "consistent_fields": ("H", "j", "Z1", "c1"),
+    },
+)

@@ -1,0 +1,141 @@
+"""The model protocol: a model written outside the package gets the whole engine (single-point
+API, survey kernel, HDF5, CLI by import path), and the built-in models are instances of it."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxmoto
+from jaxmoto.core import analysis
+from jaxmoto.outputs.reader import open_survey
+from jaxmoto.survey.registry import get_model, model_path
+from jaxmoto.survey.run import run_survey
+from jaxmoto.survey.spec import SpecError, SurveySpec
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+sys.path.insert(0, str(EXAMPLES))
+import single_track  # noqa: E402  (the README's worked example)
+
+CAR = single_track.SINGLE_TRACK
+
+
+def numpy_state_matrix(v, U):
+    """The single-track state matrix typed in again from the equations (not from the descriptor)."""
+    m, Iz, a, b, Cf, Cr = (v[k] for k in ("m", "Iz", "a", "b", "Cf", "Cr"))
+    return np.array([[-(Cf + Cr) / (m * U), -(a * Cf - b * Cr) / (m * U) - U],
+                     [-(a * Cf - b * Cr) / (Iz * U), -(a**2 * Cf + b**2 * Cr) / (Iz * U)]])  # fmt: skip
+
+
+def test_generic_api_gives_the_closed_form_critical_speed_and_lapack_eigenvalues():
+    v = CAR.reference_values
+    want = single_track.critical_speed(v["m"], v["a"], v["b"], v["Cf"], v["Cr"])  # 42.458 m/s
+    got = analysis.critical_speeds(CAR, v, (1.0, 80.0))["divergence"]
+    # Regula falsi on det A refines the root to round-off; 1e-9 m/s is far above it.
+    assert got == pytest.approx(want, abs=1e-9)
+    assert analysis.stable_intervals(CAR, v, speed_range=(1.0, 80.0)) == [pytest.approx((1.0, want), abs=1e-9)]
+    for U in (5.0, 30.0, 60.0):
+        lam = np.sort_complex(np.asarray(analysis.eigenvalues(CAR, v, U)))
+        np.testing.assert_allclose(lam, np.sort_complex(np.linalg.eigvals(numpy_state_matrix(v, U))), rtol=1e-12)
+        np.testing.assert_allclose(analysis.state_matrix(CAR, v, U), numpy_state_matrix(v, U), rtol=1e-13)
+    assert analysis.classify(CAR, v, 30.0) == jaxmoto.StabilityClass.STABLE
+    assert analysis.classify(CAR, v, 60.0) == jaxmoto.StabilityClass.DIVERGENT
+
+
+def test_a_model_outside_the_package_is_surveyed_through_the_cli_by_import_path(tmp_path):
+    spec = tmp_path / "car.toml"
+    spec.write_text("""
+name = "car"
+model = "single_track:SINGLE_TRACK"
+[speeds]
+start = 5.0
+stop = 80.0
+count = 16
+[sampling]
+method = "grid"
+[parameters]
+Cr = { values = [50000.0, 60000.0, 70000.0] }   # the last one understeers: no critical speed
+a = { values = [1.1, 1.2] }
+""")
+    out = tmp_path / "car.h5"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(EXAMPLES), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-m", "jaxmoto", "survey", str(spec), "--out", str(out), "--no-progress"],
+                          capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    r = open_survey(out)
+    assert r.attrs["model"] == "single_track" and json.loads(r.attrs["survey"])["model"] == "single_track:SINGLE_TRACK"
+    v = CAR.reference_values
+    for i in range(6):
+        d = {k: float(r.designs[k][i]) for k in CAR.parameter_names}
+        want = single_track.critical_speed(d["m"], d["a"], d["b"], d["Cf"], d["Cr"])
+        got = float(r.designs["critical_speed"]["divergence"][i])
+        assert (math.isnan(want) and math.isnan(got)) or got == pytest.approx(want, abs=1e-9), (i, d)
+        # Classes against LAPACK on the typed-in matrices: stable below U_crit, divergent above.
+        for j, U in enumerate(r.points["speed"]):
+            lam = np.linalg.eigvals(numpy_state_matrix(d, U))
+            assert r.points["class"]["default"][i, j] == (1 if lam.real.max() > 0 else 0), (i, U)
+    understeer = r.designs["Cr"] == 70000.0
+    assert understeer.sum() == 2 and np.isnan(r.designs["critical_speed"]["divergence"][understeer]).all()
+    del v
+
+
+def test_a_survey_spec_takes_the_model_object_and_names_it_by_import_path(tmp_path):
+    spec = SurveySpec.from_dict({"name": "car_obj", "model": "single_track:SINGLE_TRACK",
+                                 "speeds": {"start": 5.0, "stop": 60.0, "count": 8}})  # fmt: skip
+    by_object = spec.replace(model=CAR)
+    assert by_object.to_dict() == spec.to_dict() and model_path(CAR) == "single_track:SINGLE_TRACK"
+    r = open_survey(run_survey(by_object, tmp_path / "o.h5", progress=False))
+    assert r.designs["critical_speed"]["divergence"][0] == pytest.approx(42.45786, rel=1e-5)
+
+
+@pytest.mark.parametrize(("path", "message"), [
+    ("nowhere_module:MODEL", "cannot import 'nowhere_module'"),
+    ("single_track:NOPE", "has no attribute 'NOPE'"),
+    ("single_track:critical_speed", "is a function, not a jaxmoto.LinearModel"),
+    ("kart", "unknown model 'kart'"),
+])  # fmt: skip
+def test_a_model_that_cannot_be_resolved_is_a_spec_error_naming_it(path, message):
+    with pytest.raises(SpecError, match=message):
+        SurveySpec.from_dict({"name": "x", "model": path, "speeds": {"start": 5.0, "stop": 60.0, "count": 8}})
+
+
+def test_a_malformed_model_is_refused_when_defined():
+    kw = {"name": "bad", "states": ("v", "r"), "descriptor": single_track.descriptor,
+          "parameters": dict(CAR.parameters)}  # fmt: skip
+    with pytest.raises(ValueError, match="domains"):
+        jaxmoto.LinearModel(**kw, domains={"m": "sometimes"})
+    with pytest.raises(ValueError, match=r"parameters\['m'\]"):
+        jaxmoto.LinearModel(**{**kw, "parameters": {"m": 1500.0}})
+    with pytest.raises(ValueError, match="unknown extra"):
+        jaxmoto.LinearModel(**kw, extras={"colour": "red"})
+    wrong = jaxmoto.LinearModel(**{**kw, "states": ("v", "r", "psi")})
+    with pytest.raises(ValueError, match=r"must return \(3, 3\) matrices"):
+        analysis.state_matrix(wrong, wrong.reference_values, 10.0)
+
+
+def test_a_design_outside_its_domain_is_refused_at_the_single_point_api_and_coded_in_surveys():
+    with pytest.raises(ValueError, match=r"m = -1.0 kg .*must be > 0"):
+        analysis.eigenvalues(CAR, {**CAR.reference_values, "m": -1.0}, 10.0)
+    codes = jax.vmap(CAR.validity)({k: jnp.full(3, v) for k, v in CAR.reference_values.items()} | {
+        "m": jnp.array([1500.0, -1.0, jnp.nan])})  # fmt: skip
+    assert codes.tolist() == [0, jaxmoto.Validity.OUTSIDE_DOMAIN, jaxmoto.Validity.NONFINITE]
+
+
+@pytest.mark.parametrize("name", ["yeh_chen_1990", "whipple_meijaard_2007"])
+def test_built_in_models_state_matrices_from_their_descriptor_equal_their_own_assembly(name):
+    model = get_model(name)
+    p = model.base_sets[model.default_base]()
+    own = {"yeh_chen_1990": lambda U, c: jaxmoto.yeh_chen.equations.state_space_kernel(p, U, c)[0],
+           "whipple_meijaard_2007": lambda U, c: jaxmoto.whipple.state_space_kernel(p, U)[0]}[name]  # fmt: skip
+    for c in model.controls:
+        for U in (0.7, 5.0, 23.0, 55.0):
+            A = np.asarray(model.state_space(p, jnp.float64(U), c)[0])
+            # Elimination vs the adjugate: both backward stable; entries reach ~1e3, so 1e-12 relative.
+            np.testing.assert_allclose(A, own(jnp.float64(U), c), rtol=1e-11, atol=1e-12 * np.abs(A).max())
