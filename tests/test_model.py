@@ -12,18 +12,6 @@ P = jaxmoto.weir_125cc()
 SPEEDS = [0.7, 3.0, 7.0, 15.0, 26.0, 45.0]
 
 
-def random_designs(n, seed=0):
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < n:
-        d = {k: v * rng.uniform(0.8, 1.2) for k, v in P.to_dict().items() if k not in ("g", "B")}
-        d["B"] = rng.uniform(0.0, 3.0)
-        p = jaxmoto.consistent(P.replace(**d))
-        if int(jaxmoto.validity(p)) == 0:
-            out.append(p)
-    return out
-
-
 @pytest.mark.parametrize(("control", "n"), [("fixed", 4), ("free", 6)])
 def test_state_and_input_matrix_shapes_and_names(control, n):
     assert jaxmoto.state_matrix(P, 10.0, control).shape == (n, n)
@@ -49,8 +37,8 @@ def test_fixed_control_equations_are_the_first_three_of_free_control():
     np.testing.assert_array_equal(fixed.F[:, 0], -free.K[:3, 1])  # delta moved to the input side
 
 
-def test_mass_matrix_is_symmetric_positive_definite_and_speed_independent():
-    for p in [P, *random_designs(5)]:
+def test_mass_matrix_is_symmetric_positive_definite_and_speed_independent(random_designs):
+    for p in [P, *random_designs(5, 0, damper=(0.0, 3.0))]:
         M1 = np.asarray(jaxmoto.equations_of_motion(p, 2.0, "free").M)
         M2 = np.asarray(jaxmoto.equations_of_motion(p, 30.0, "free").M)
         np.testing.assert_array_equal(M1, M2)
@@ -58,10 +46,10 @@ def test_mass_matrix_is_symmetric_positive_definite_and_speed_independent():
         assert np.all(np.linalg.eigvalsh(M1) > 0)
 
 
-def test_gyroscopic_terms_are_skew_symmetric():
+def test_gyroscopic_terms_are_skew_symmetric(random_designs):
     # Gyroscopic forces do no work, so the part of C due to wheel and flywheel spin must be
     # skew-symmetric whatever the derivation: a physical property, not our formula.
-    for p in random_designs(4, seed=1):
+    for p in random_designs(4, 1, damper=(0.0, 3.0)):
         C = np.asarray(jaxmoto.equations_of_motion(p, 13.0, "free").C)
         C0 = np.asarray(jaxmoto.equations_of_motion(p.replace(iyy1=0.0, iyy2=0.0, iyy3=0.0), 13.0, "free").C)
         G = C - C0
@@ -69,10 +57,10 @@ def test_gyroscopic_terms_are_skew_symmetric():
         assert np.abs(G).max() > 0
 
 
-def test_tyre_and_damper_terms_are_symmetric_dissipation():
+def test_tyre_and_damper_terms_are_symmetric_dissipation(random_designs):
     # The side forces' dependence on contact velocities derives from a Rayleigh function
     # (Ca/2U)(contact lateral velocity)^2, and the damper from (B/2) delta'^2: symmetric.
-    p = random_designs(1, seed=2)[0]
+    p = random_designs(1, 2, damper=(0.0, 3.0))[0]
     C = np.asarray(jaxmoto.equations_of_motion(p, 9.0, "free").C)
     Cn = np.asarray(jaxmoto.equations_of_motion(p.replace(Ca1=1e-9, Ca2=1e-9, B=0.0), 9.0, "free").C)
     D = C - Cn
@@ -80,8 +68,8 @@ def test_tyre_and_damper_terms_are_symmetric_dissipation():
 
 
 @pytest.mark.parametrize("control", ["fixed", "free"])
-def test_vmap_over_speeds_and_designs_equals_single_point_calls(control):
-    designs = random_designs(3, seed=4)
+def test_vmap_over_speeds_and_designs_equals_single_point_calls(random_designs, control):
+    designs = random_designs(3, 4, damper=(0.0, 3.0))
     stacked = jax.tree_util.tree_map(lambda *xs: jnp.array(xs), *designs)
     U = jnp.array([2.0, 11.0, 33.0])
     A = jax.vmap(lambda p, u: jaxmoto.state_matrix(p, u, control))(stacked, U)

@@ -139,3 +139,9 @@ def test_built_in_models_state_matrices_from_their_descriptor_equal_their_own_as
             A = np.asarray(model.state_space(p, jnp.float64(U), c)[0])
             # Elimination vs the adjugate: both backward stable; entries reach ~1e3, so 1e-12 relative.
             np.testing.assert_allclose(A, own(jnp.float64(U), c), rtol=1e-11, atol=1e-12 * np.abs(A).max())
+
+
+def test_the_readme_shows_the_example_model_file_verbatim():
+    readme = (EXAMPLES.parent / "README.md").read_text()
+    block = readme.split("<!-- begin examples/single_track.py -->\n```python\n")[1].split("```\n<!-- end")[0]
+    assert block == (EXAMPLES / "single_track.py").read_text()

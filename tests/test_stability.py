@@ -21,15 +21,8 @@ CASE_C = jaxmoto.consistent(P.replace(
 ))  # fmt: skip
 
 
-def random_designs(n, seed, base=P):
-    rng = np.random.default_rng(seed)
-    names = ["a", "b", "c1", "t", "eps", "k", "h1", "h2", "m1", "Ca1", "Ca2", "Cg1", "Cg2", "iyy1", "hb"]
-    out = []
-    while len(out) < n:
-        p = jaxmoto.consistent(base.replace(**{k: getattr(base, k) * rng.uniform(0.6, 1.4) for k in names}))
-        if int(jaxmoto.validity(p)) == 0:
-            out.append(p)
-    return out
+#: Parameters varied by +-40 % for the random designs of this file (wider than the model tests' 20 %).
+WIDE = ["a", "b", "c1", "t", "eps", "k", "h1", "h2", "m1", "Ca1", "Ca2", "Cg1", "Cg2", "iyy1", "hb"]
 
 
 def det_A(p, U, control):
@@ -79,10 +72,10 @@ def test_eigenvalues_are_sorted_by_decreasing_real_part():
     assert np.all(np.diff(lam.real) <= 0)
 
 
-def test_closed_form_critical_speeds_equal_the_numerical_zero_crossings():
+def test_closed_form_critical_speeds_equal_the_numerical_zero_crossings(random_designs):
     # det A changes sign exactly where a real eigenvalue crosses zero; brentq on det A is an
     # independent root finder (no grid, no bisection on counts).
-    for p in [P, *random_designs(6, seed=5)]:
+    for p in [P, *random_designs(6, 5, names=WIDE, spread=0.4)]:
         crit = jaxmoto.critical_speeds(p, (0.5, 200.0))
         for key, control in (("fixed", "fixed"), ("free_divergence", "free")):
             u = crit[key]
@@ -144,9 +137,11 @@ def test_stable_intervals_of_fixed_control():
     assert jaxmoto.classify(P, 0.5 * (lo + hi), "fixed") == S.STABLE
 
 
-def test_strategy_case_agrees_with_the_order_of_the_numerical_crossings():
+def test_strategy_case_agrees_with_the_order_of_the_numerical_crossings(random_designs):
     seen = set()
-    for p in random_designs(20, seed=11) + random_designs(20, seed=12, base=CASE_C):
+    for p in random_designs(20, 11, names=WIDE, spread=0.4) + random_designs(
+        20, 12, base=CASE_C, names=WIDE, spread=0.4
+    ):
         case = jaxmoto.strategy_case(p)
         # The crossings found numerically (not critical_speeds, which uses the same closed
         # forms as strategy_case).
