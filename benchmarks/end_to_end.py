@@ -1,0 +1,179 @@
+"""End to end: whole ``python -m jaxmoto survey`` commands against the NumPy baseline, in one run.
+
+What a user sees is the whole command -- interpreter and JAX start-up, the spec, compiling (or
+loading the compilation cache), computing, writing and finalising the HDF5 file -- so this times
+exactly that, as a subprocess, for three shapes of survey (issue #13):
+
+* ``small``: 256 designs x 256 speeds (65,536 points), one chunk: against a bare
+  ``python -c "import jax, jaxmoto"`` (the fixed cost);
+* ``eigen``: 4096 x 256 = 1,048,576 points with eigenvalues stored;
+* ``big``: 131,072 x 256 = 33.5M points, classes only.
+
+The baseline is :func:`benchmarks.bench.numpy_baseline` (state matrices assembled vectorised,
+``np.linalg.eigvals`` on stacks, the same classification rules) on the same designs and speeds,
+in this process; for ``big`` it runs on 1/32 of the designs and is scaled linearly (it is
+linear in the number of points: chunks of 65k points, nothing shared), which the report says.
+Each command runs once to warm the compilation cache, then ``repeats`` times; the median is
+reported, with min and max (the machine is shared and noisy).
+
+``python benchmarks/end_to_end.py [--shapes small,eigen,big] [--repeats 3] [--json]``
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SPEEDS = 256
+SHAPES = {"small": (256, False), "eigen": (4096, True), "big": (131072, False)}
+BASELINE_FRACTION = {"small": 1, "eigen": 1, "big": 32}
+
+
+def spec_dict(designs: int, eigenvalues: bool) -> dict:
+    """The benchmark survey (the same design space as :func:`benchmarks.bench.bench_spec`)."""
+    return {
+        "name": "e2e",
+        "model": "yeh_chen_1990",
+        "consistent": ["H", "j", "Z1", "c1"],
+        "chunk": 256,
+        "overrides": {"B": 1.0},
+        "speeds": {"start": 1.0, "stop": 40.0, "count": SPEEDS},
+        "sampling": {"method": "sobol", "count": designs, "seed": 2026},
+        "parameters": {
+            "eps": {"min": 0.30, "max": 0.65}, "t": {"min": 0.04, "max": 0.12}, "m1": {"min": 15.0, "max": 30.0},
+            "k": {"min": 0.60, "max": 0.85}, "h1": {"min": 0.45, "max": 0.70}, "Ca1": {"min": 8000.0, "max": 14000.0},
+            "Ca2": {"min": 9000.0, "max": 16000.0}, "Cg1": {"min": 400.0, "max": 900.0},
+            "Cg2": {"min": 700.0, "max": 1400.0},
+        },
+        "store": {"eigenvalues": eigenvalues},
+    }  # fmt: skip
+
+
+def _toml(d: dict) -> str:
+    lines = []
+    tables = {k: v for k, v in d.items() if isinstance(v, dict)}
+    for k, v in d.items():
+        if not isinstance(v, dict):
+            lines.append(f"{k} = {json.dumps(v)}")
+    for name, t in tables.items():
+        lines.append(f"[{name}]")
+        for k, v in t.items():
+            if isinstance(v, dict):
+                lines.append(f"{k} = {{ " + ", ".join(f"{a} = {json.dumps(b)}" for a, b in v.items()) + " }")
+            else:
+                lines.append(f"{k} = {json.dumps(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def _run(cmd: list[str], env: dict) -> float:
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    return time.perf_counter() - t0
+
+
+def _stats(xs: list[float]) -> dict:
+    return {"median": statistics.median(xs), "min": min(xs), "max": max(xs), "runs": len(xs)}
+
+
+def machine() -> dict:
+    """Machine and versions, so that two JSON records can be compared."""
+    import h5py
+    import jax
+    import numpy as np
+
+    cpu = ""
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    import jaxmoto
+
+    return {
+        "platform": platform.platform(), "cpu": cpu, "cores": len(os.sched_getaffinity(0)),
+        "python": platform.python_version(), "jax": jax.__version__, "numpy": np.__version__,
+        "h5py": h5py.__version__, "jaxmoto": jaxmoto.__version__, "backend": jax.default_backend(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }  # fmt: skip
+
+
+def main(shapes=("small", "eigen", "big"), repeats: int = 3, as_json: bool = False) -> dict:
+    """Time the CLI surveys and the baselines; print the table (and a JSON line).
+
+    Parameters
+    ----------
+    shapes : tuple of str
+        Which of :data:`SHAPES` to run.
+    repeats : int
+        Timed runs of each command after one warm-up run.
+    as_json : bool
+        Also print every figure, the machine and the versions as one JSON line.
+    """
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    import jaxmoto
+
+    jaxmoto.configure_jax()
+    from benchmarks.bench import numpy_baseline
+    from jaxmoto.survey.spec import SurveySpec
+
+    env = dict(os.environ)
+    out = {"machine": machine(), "shapes": {}}
+    with tempfile.TemporaryDirectory(prefix="jaxmoto-e2e-") as tmp:
+        startup = [_run([sys.executable, "-c", "import jax, jaxmoto"], env) for _ in range(repeats + 1)][1:]
+        out["bare_startup_s"] = _stats(startup)
+        for name in shapes:
+            designs, eig = SHAPES[name]
+            d = spec_dict(designs, eig)
+            path = Path(tmp) / f"{name}.toml"
+            path.write_text(_toml(d))
+            cmd = [sys.executable, "-m", "jaxmoto", "survey", str(path), "--out", str(Path(tmp) / f"{name}.h5"),
+                   "--overwrite", "--no-progress"]  # fmt: skip
+            times = [_run(cmd, env) for _ in range(repeats + 1)][1:]  # the first run warms the cache
+            frac = BASELINE_FRACTION[name]
+            base_spec = SurveySpec.from_dict({**d, "sampling": {**d["sampling"], "count": designs // frac}})
+            base = []
+            for _ in range(repeats):
+                _, _, seconds = numpy_baseline(base_spec, eigenvalues=eig)
+                base.append(seconds * frac)
+            row = {"points": designs * SPEEDS, "eigenvalues": eig, "cli_s": _stats(times), "numpy_s": _stats(base),
+                   "numpy_scaled_from": f"1/{frac} of the designs" if frac > 1 else "all designs"}  # fmt: skip
+            row["speedup_vs_numpy"] = row["numpy_s"]["median"] / row["cli_s"]["median"]
+            row["vs_bare_startup"] = row["cli_s"]["median"] / out["bare_startup_s"]["median"]
+            out["shapes"][name] = row
+    _print(out)
+    if as_json:
+        print(json.dumps(out))
+    return out
+
+
+def _print(out: dict) -> None:
+    s = out["bare_startup_s"]
+    print(
+        f"bare start-up (python -c 'import jax, jaxmoto'): {s['median']:.2f} s (min {s['min']:.2f}, max {s['max']:.2f})"
+    )
+    print(f"{'survey':<8} {'points':>12} {'jaxmoto CLI s':>22} {'NumPy s':>22} {'ratio':>7} {'x start-up':>11}")
+    for name, r in out["shapes"].items():
+        c, n = r["cli_s"], r["numpy_s"]
+        print(f"{name:<8} {r['points']:>12,} {c['median']:>8.2f} ({c['min']:.2f}-{c['max']:.2f})"
+              f" {n['median']:>9.2f} ({n['min']:.2f}-{n['max']:.2f}) {r['speedup_vs_numpy']:>6.1f}x"
+              f" {r['vs_bare_startup']:>10.2f}x" + ("" if r["numpy_scaled_from"] == "all designs" else
+                                                    f"  (NumPy on {r['numpy_scaled_from']}, scaled)"))  # fmt: skip
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--shapes", default="small,eigen,big", help="comma-separated subset of small,eigen,big")
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per command after a warm-up run")
+    ap.add_argument("--json", action="store_true", help="also print the record as one JSON line")
+    a = ap.parse_args()
+    main(tuple(a.shapes.split(",")), a.repeats, a.json)
