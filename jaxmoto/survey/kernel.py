@@ -47,6 +47,7 @@ from ..core.stability import (
     class_from_counts,
     intervals_from_grid,
 )
+from .exported import call_chunk_kernel
 from .registry import get_model
 from .sampling import design_values
 
@@ -205,10 +206,9 @@ def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalue
         varied = {first: jnp.full(spec.chunk, model.as_dict(base)[first])}
     bracket = spec.bracket_grid()
     bracket = None if bracket is None else jnp.asarray(bracket)
-    p, out = _chunk_jit(varied, base, speeds, bracket, model=model,
-                        consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
+    p, out = call_chunk_kernel(varied, model.as_dict(base), speeds, bracket, model=model,
+                               consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
     valid = np.asarray(out["valid"])[:n]
-    p = model.as_dict(p)
     rows = {f"designs/{name}": np.asarray(p[name])[:n] for name in model.parameter_names}
     rows["designs/valid"] = valid
     for name, v in out["design"]["critical_speed"].items():

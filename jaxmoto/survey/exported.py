@@ -1,0 +1,103 @@
+"""The chunk kernel, traced once and kept across processes as a serialised :mod:`jax.export` module.
+
+Why: XLA's persistent compilation cache saves compiling, but every process still traces the
+kernel -- Python running every jnp call of the model, the polynomial determinant, the Routh and
+Sturm recurrences and the boundary refinement -- which took about 2 s, most of a small survey's
+fixed cost.  The traced program is exported (StableHLO, with its pytree structure and shapes),
+serialised next to the compilation cache, and on the next run deserialised and called: no
+tracing, and the compilation cache then supplies the executable.
+
+The file name is a hash of everything the traced program depends on: jaxmoto's and JAX's
+versions, the backend, the model (its import path and the source of the module that defines
+its descriptor), the static options and the shapes and dtypes of the arguments.  A file that
+cannot be read is ignored and rewritten.  Without a compilation cache
+(``jax_compilation_cache_dir`` unset, or ``configure_jax("off")``) nothing is kept and the
+kernel is traced as usual.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import inspect
+import os
+import sys
+from pathlib import Path
+
+import jax
+
+__all__ = ["call_chunk_kernel"]
+
+
+def _kernel(varied, base, speeds, bracket, *, model, consistent_fields, opts):
+    """:func:`jaxmoto.survey.kernel._chunk_kernel` on plain dicts (no custom pytree nodes, so that
+    the exported module needs no pytree registrations to be deserialised)."""
+    from .kernel import _chunk_kernel
+
+    p, out = _chunk_kernel(varied, model.to_params(base), speeds, bracket, model=model,
+                           consistent_fields=consistent_fields, opts=opts)  # fmt: skip
+    return model.as_dict(p), out
+
+
+_kernel_jit = jax.jit(_kernel, static_argnames=("model", "consistent_fields", "opts"))
+
+
+def _folder() -> Path | None:
+    base = jax.config.jax_compilation_cache_dir
+    return None if not base else Path(base) / "jaxmoto-exported"
+
+
+@functools.lru_cache(maxsize=32)
+def _model_source_hash(model) -> str:
+    from .registry import model_path
+
+    module = sys.modules.get(getattr(model.descriptor, "__module__", ""), None)
+    try:
+        source = inspect.getsource(module) if module is not None else ""
+    except (OSError, TypeError):
+        source = repr(model)  # no source to hash: then only this process's identity is safe
+    return hashlib.sha256((model_path(model) + "\n" + source).encode()).hexdigest()
+
+
+def _key(args, model, consistent_fields, opts) -> str:
+    from .. import __version__
+
+    shapes = jax.tree_util.tree_map(lambda x: (tuple(x.shape), str(x.dtype)), args)
+    parts = [__version__, jax.__version__, jax.default_backend(), _model_source_hash(model),
+             repr(consistent_fields), repr(opts), repr(jax.tree_util.tree_structure(args)), repr(shapes)]  # fmt: skip
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:32]
+
+
+@functools.lru_cache(maxsize=16)
+def _load(path: Path):
+    from jax import export
+
+    try:
+        return export.deserialize(bytearray(path.read_bytes()))
+    except Exception:  # a truncated or foreign file: trace again and overwrite it
+        return None
+
+
+def call_chunk_kernel(varied: dict, base: dict, speeds, bracket, *, model, consistent_fields, opts):
+    """``(parameters {name: (chunk,)}, outputs)`` of one chunk, through the exported kernel when one
+    is cached (see the module docstring); same values as tracing it afresh."""
+    folder = _folder()
+    kw = {"model": model, "consistent_fields": consistent_fields, "opts": opts}
+    args = (varied, base, speeds, bracket)
+    if folder is None:
+        return _kernel_jit(*args, **kw)
+    path = folder / f"chunk-{_key(args, model, consistent_fields, opts)}.jaxexport"
+    exported = _load(path) if path.exists() else None
+    if exported is None:
+        from jax import export
+
+        _load.cache_clear()
+        exported = export.export(_kernel_jit)(*args, **kw)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_bytes(exported.serialize())
+            os.replace(tmp, path)  # atomic: a concurrent reader never sees half a file
+        except (OSError, ImportError):
+            pass  # a read-only or full cache folder (or no flatbuffers) only costs the tracing next time
+    return exported.call(*args)
