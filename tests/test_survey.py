@@ -1,6 +1,8 @@
 """Survey engine: definitions, sampling, point-by-point agreement with the single-point API."""
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +13,8 @@ from jaxmoto.outputs.reader import open_survey
 from jaxmoto.survey.run import run_survey
 from jaxmoto.survey.sampling import design_values
 from jaxmoto.survey.spec import SpecError, SurveySpec
+
+SURVEYS = Path(__file__).resolve().parent.parent / "surveys"
 
 GRID = {
     "name": "small_grid",
@@ -150,6 +154,48 @@ def test_bad_specs_are_rejected_with_a_message_naming_the_key(change, message):
 def test_spec_round_trips_through_its_stored_json(grid_result):
     spec, r = grid_result
     assert SurveySpec.from_dict(r.survey) == spec
+
+
+# to_json() of the example surveys, as the code wrote it before the schema moved to msgspec: --resume
+# compares the stored JSON byte for byte, so a change here makes existing files look like other surveys.
+PINNED_JSON = {
+    "sobol_design_space": (
+        '{"name": "sobol_design_space", "model": "yeh_chen_1990", "base": "weir_125cc", "consistent": ["H", '
+        '"j", "Z1", "c1"], "chunk": 256, "overrides": {"B": 1.0}, "speeds": {"start": 1.0, "stop": 40.0, '
+        '"count": 128, "bracket_step": 0.25}, "sampling": {"method": "sobol", "count": 8192, "seed": 1990}, '
+        '"parameters": {"eps": {"min": 0.3, "max": 0.65}, "t": {"min": 0.04, "max": 0.12}, "m1": {"min": '
+        '15.0, "max": 30.0}, "k": {"min": 0.6, "max": 0.85}, "h1": {"min": 0.45, "max": 0.7}, "h2": {"min": '
+        '0.55, "max": 0.8}, "Ca1": {"min": 8000.0, "max": 14000.0}, "Ca2": {"min": 9000.0, "max": 16000.0}, '
+        '"Cg1": {"min": 400.0, "max": 900.0}, "Cg2": {"min": 700.0, "max": 1400.0}}, "store": '
+        '{"eigenvalues": false, "max_real": true, "gains": false}, "rerun": {"root_loci": [0, 1, 2]}}'
+    ),
+    "rake_trail": (
+        '{"name": "rake_trail", "model": "yeh_chen_1990", "base": "weir_125cc", "consistent": ["H", "j", '
+        '"Z1", "c1"], "chunk": 256, "overrides": {}, "speeds": {"start": 1.0, "stop": 40.0, "count": 100, '
+        '"bracket_step": 0.25}, "sampling": {"method": "grid", "seed": 0}, "parameters": {"eps": {"min": '
+        '0.25, "max": 0.7, "count": 100}, "t": {"min": 0.02, "max": 0.14, "count": 100}}, "store": '
+        '{"eigenvalues": false, "max_real": true, "gains": false}, "rerun": {"root_loci": [0, 5050, 9999], '
+        '"map": ["eps", "t"]}}'
+    ),
+    # Integers where numbers are expected are stored as floats (1 -> 1.0), as they always were.
+    "ints": (
+        '{"name": "ints", "model": "whipple_meijaard_2007", "base": "meijaard_2007", "consistent": [], "chunk": '
+        '256, "overrides": {}, "speeds": {"start": 1.0, "stop": 10.0, "count": 3, "bracket_step": 1.0}, '
+        '"sampling": {"method": "grid", "seed": 0}, "parameters": {"mB": {"values": [80.0, 90.0]}, "w": {"min": '
+        '1.0, "max": 2.0, "count": 2}}, "store": {"eigenvalues": false, "max_real": false, "gains": false}, '
+        '"rerun": {"root_loci": [0]}}'
+    ),
+}
+INTS = {"name": "ints", "model": "whipple_meijaard_2007",
+        "speeds": {"start": 1, "stop": 10, "count": 3, "bracket_step": 1},
+        "parameters": {"mB": {"values": [80, 90]}, "w": {"min": 1, "max": 2, "count": 2}}}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", PINNED_JSON)
+def test_stored_json_of_the_example_surveys_is_unchanged(name):
+    spec = SurveySpec.from_dict(INTS) if name == "ints" else SurveySpec.from_toml(SURVEYS / f"{name}.toml")
+    assert spec.to_json() == PINNED_JSON[name]
+    assert SurveySpec.from_dict(json.loads(spec.to_json())) == spec
 
 
 def test_toml_spec_from_the_issue_loads(tmp_path):
