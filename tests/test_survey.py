@@ -10,9 +10,10 @@ import pytest
 import jaxmoto
 from jaxmoto.executors import LocalExecutor
 from jaxmoto.outputs.reader import open_survey
+from jaxmoto.survey.registry import MODELS
 from jaxmoto.survey.run import run_survey
 from jaxmoto.survey.sampling import design_values
-from jaxmoto.survey.spec import SpecError, SurveySpec
+from jaxmoto.survey.spec import Axis, SpecError, Speeds, SurveySpec
 
 SURVEYS = Path(__file__).resolve().parent.parent / "surveys"
 
@@ -142,13 +143,56 @@ BAD_SPECS = [
     ({"parameters": {"Cg1": {"min": -1.0, "max": 900.0, "count": 2}}}, r"parameters\.Cg1\.min .*must be >= 0"),
     ({"parameters": {"eps": {"values": [0.3, 2.0]}}}, r"parameters\.eps\.values\[1\] = 2 .*\(-pi/2, pi/2\)"),
     ({"parameters": {"Ca2": {"min": 0.0, "max": 1e4, "count": 2}}}, r"parameters\.Ca2\.min = 0 .*must be > 0"),
+    # Missing keys and wrong types (msgspec's errors, in the dotted form of the key).
+    ({"speeds": {"start": 1.0, "stop": 40.0}}, r"missing the required key speeds\.'count'"),
+    ({"speeds": {"start": 1.0, "stop": 40.0, "count": "ten"}}, r"^speeds\.count must be an integer, got 'ten'$"),
+    ({"speeds": {"start": True, "stop": 40.0, "count": 10}}, r"^speeds\.start must be a number, got True$"),
+    ({"speeds": 40.0}, r"^speeds must be a table, got 40\.0$"),
+    ({"sampling": {"method": "sobol", "count": 8, "seed": 1.5}}, r"^sampling\.seed must be an integer, got 1\.5$"),
+    ({"name": 3}, r"^name must be a string, got 3$"),
+    ({"base": ["weir_125cc"]}, r"^base must be a string, got \['weir_125cc'\]$"),
+    ({"model": 3}, r"^model: a model is a name or a jaxmoto\.LinearModel, got int$"),
+    ({"chunk": 2.5}, r"^chunk must be an integer, got 2\.5$"),
+    ({"consistent": "H"}, r"^consistent must be an array, got 'H'$"),
+    ({"store": {"gains": 1}}, r"^store\.gains must be true or false, got 1$"),
+    ({"overrides": {"B": "soft"}}, r"^overrides\.B must be a number, got 'soft'$"),
+    ({"parameters": {"t": 0.05}}, r"^parameters\.t must be a table, got 0\.05$"),
+    (
+        {"parameters": {"t": {"min": "low", "max": 0.1, "count": 2}}},
+        r"^parameters\.t\.min must be a number, got 'low'$",
+    ),
+    ({"parameters": {"t": {"values": [0.05, "x"]}}}, r"^parameters\.t\.values\[1\] must be a number, got 'x'$"),
+    ({"rerun": {"root_loci": [0, 0.5]}}, r"^rerun\.root_loci\[1\] must be an integer, got 0\.5$"),
 ]
 
 
 @pytest.mark.parametrize(("change", "message"), BAD_SPECS)
 def test_bad_specs_are_rejected_with_a_message_naming_the_key(change, message):
-    with pytest.raises(SpecError, match=message):
+    with pytest.raises(SpecError, match=message) as err:
         SurveySpec.from_dict({**GRID, **change})
+    assert "\n" not in str(err.value) and "`" not in str(err.value) and "$" not in str(err.value)  # no msgspec paths
+
+
+def test_a_missing_top_level_key_or_a_spec_that_is_not_a_table_is_named():
+    with pytest.raises(SpecError, match=r"^survey spec is missing the required key 'name'$"):
+        SurveySpec.from_dict({k: v for k, v in GRID.items() if k != "name"})
+    with pytest.raises(SpecError, match=r"^survey spec must be a table, got \[1\]$"):
+        SurveySpec.from_dict([1])
+
+
+def test_keys_left_out_take_the_dataclass_defaults():
+    minimal = {"name": "m", "model": "whipple_meijaard_2007", "speeds": {"start": 1.0, "stop": 2.0, "count": 2}}
+    want = SurveySpec("m", "whipple_meijaard_2007", Speeds(1.0, 2.0, 2), base="meijaard_2007")
+    assert SurveySpec.from_dict(minimal) == want
+    axis = SurveySpec.from_dict({**minimal, "parameters": {"w": {"values": [1.0]}}}).parameters[0]
+    assert axis == Axis("w", values=(1.0,))
+
+
+def test_the_model_may_be_given_as_the_object():
+    named = {"name": "m", "model": "whipple_meijaard_2007", "speeds": {"start": 1.0, "stop": 2.0, "count": 2}}
+    spec = SurveySpec.from_dict({**named, "model": MODELS["whipple_meijaard_2007"]})
+    assert spec.model is MODELS["whipple_meijaard_2007"]
+    assert spec.to_json() == SurveySpec.from_dict(named).to_json()
 
 
 def test_spec_round_trips_through_its_stored_json(grid_result):

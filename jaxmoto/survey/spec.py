@@ -31,9 +31,10 @@ dataclass that survey scripts build directly or load from TOML (:meth:`SurveySpe
     map = ["eps", "t"]               # two grid axes for the stability-region images
     root_loci = [0]                  # designs whose root loci are logged
 
-Unknown keys, unknown parameter names, empty or inverted ranges are a :class:`SpecError`
-naming the key.  Designs are a deterministic function of the spec and the design index (Sobol
-by ``fast_forward``, uniform by per-block seeds), so any chunk can be recomputed alone: that is
+Unknown keys, missing keys and wrong types (checked by msgspec against :mod:`.spec_schema`),
+unknown parameter names, empty or inverted ranges are a :class:`SpecError` naming the key.
+Designs are a deterministic function of the spec and the design index (Sobol by
+``fast_forward``, uniform by per-block seeds), so any chunk can be recomputed alone: that is
 what makes ``--resume`` and distributed execution give identical results.
 """
 
@@ -47,9 +48,11 @@ from pathlib import Path
 
 import jax
 import numpy as np
+from msgspec import structs
 
 from ..core.protocol import LinearModel
 from .registry import get_model, model_path
+from .spec_schema import AxisTable, SpecError, SpecTable, convert
 
 __all__ = ["METHODS", "RerunOptions", "Sampling", "SpecError", "Speeds", "Store", "SurveySpec"]
 
@@ -58,10 +61,6 @@ METHODS = ("grid", "sobol", "lhs", "uniform")
 
 
 DEFAULT_CHUNK = 256
-
-
-class SpecError(ValueError):
-    """An invalid survey definition; the message names the offending key."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,57 +145,23 @@ class SurveySpec:
 
     @classmethod
     def from_dict(cls, data: dict) -> SurveySpec:
-        """Build and validate from the TOML structure (nested dicts)."""
-        data = dict(data)
-        top = {"name", "model", "base", "consistent", "chunk", "overrides", "speeds", "sampling",
-               "parameters", "store", "rerun"}  # fmt: skip
-        _unknown(data, top, "")
-        for key in ("name", "model", "speeds"):
-            if key not in data:
-                raise SpecError(f"survey spec is missing the required key {key!r}")
-        speeds = _table(data, "speeds", {"start", "stop", "count", "bracket_step"})
-        sampling = _table(data, "sampling", {"method", "count", "seed"})
-        store = _table(data, "store", {"eigenvalues", "max_real", "gains"})
-        rerun = _table(data, "rerun", {"map", "root_loci"})
-        params = data.get("parameters", {})
-        if not isinstance(params, dict):
-            raise SpecError("'parameters' must be a table of parameter = {min, max[, count]} or {values}")
-        axes = []
-        for name, ax in params.items():
-            if not isinstance(ax, dict):
-                raise SpecError(f"parameters.{name} must be a table such as {{ min = 0.1, max = 0.2 }}")
-            _unknown(ax, {"min", "max", "count", "values"}, f"parameters.{name}.")
-            values = ax.get("values")
-            axes.append(Axis(name, _num(ax, "min", f"parameters.{name}"), _num(ax, "max", f"parameters.{name}"),
-                             _int(ax, "count", f"parameters.{name}"),
-                             None if values is None else tuple(float(v) for v in values)))  # fmt: skip
-        overrides = data.get("overrides", {})
-        if not isinstance(overrides, dict):
-            raise SpecError("'overrides' must be a table of parameter = value")
+        """Build and validate from the TOML structure (nested dicts): its keys and types are checked
+        against :mod:`.spec_schema`, what the values mean by :meth:`validate`."""
+        t = convert(data, SpecTable)
+        axes = tuple(Axis(name, **structs.asdict(convert(ax, AxisTable, f"parameters.{name}")))
+                     for name, ax in t.parameters.items())  # fmt: skip
         spec = cls(
-            name=_str(data, "name"),
-            model=_str(data, "model"),
-            base=data.get("base") or _default_base(data["model"]),
-            speeds=Speeds(
-                _num(speeds, "start", "speeds"),
-                _num(speeds, "stop", "speeds"),
-                _int(speeds, "count", "speeds"),
-                _default(_num(speeds, "bracket_step", "speeds"), 0.25),
-            ),
-            parameters=tuple(axes),
-            sampling=Sampling(
-                sampling.get("method", "grid"),
-                _int(sampling, "count", "sampling"),
-                _int(sampling, "seed", "sampling") or 0,
-            ),
-            overrides=tuple(sorted((k, _num(overrides, k, "overrides")) for k in overrides)),
-            consistent=tuple(data.get("consistent", ())),
-            store=Store(**{k: _bool(store, k, "store") for k in store}),
-            chunk=_default(_int(data, "chunk", ""), DEFAULT_CHUNK),
-            rerun=RerunOptions(
-                tuple(rerun["map"]) if "map" in rerun else None,
-                tuple(int(i) for i in rerun.get("root_loci", (0,))),
-            ),
+            name=t.name,
+            model=t.model,
+            base=t.base or _default_base(t.model),
+            speeds=Speeds(**structs.asdict(t.speeds)),
+            parameters=axes,
+            sampling=Sampling(**structs.asdict(t.sampling)),
+            overrides=tuple(sorted((k, convert(v, float, f"overrides.{k}")) for k, v in t.overrides.items())),
+            consistent=t.consistent,
+            store=Store(**structs.asdict(t.store)),
+            chunk=t.chunk,
+            rerun=RerunOptions(**structs.asdict(t.rerun)),
         )
         spec.validate()
         return spec
@@ -387,58 +352,8 @@ def _check_domain(key: str, info, bounds: dict) -> None:
                             f"{info.unit}): {info.name} {RULES[info.constraint]}")  # fmt: skip
 
 
-def _default_base(model: str):
+def _default_base(model):
     try:
         return get_model(model).default_base
     except ValueError as exc:
         raise SpecError(f"model: {exc}") from None
-
-
-def _default(value, default):
-    return default if value is None else value
-
-
-def _unknown(d: dict, allowed: set, prefix: str):
-    extra = sorted(set(d) - allowed)
-    if extra:
-        raise SpecError(f"unknown key {prefix}{extra[0]!r} in survey spec; allowed: {', '.join(sorted(allowed))}")
-
-
-def _table(data, key, allowed):
-    t = data.get(key, {})
-    if not isinstance(t, dict):
-        raise SpecError(f"{key!r} must be a table")
-    _unknown(t, allowed, f"{key}.")
-    return t
-
-
-def _num(d, key, where):
-    v = d.get(key)
-    if v is None:
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise SpecError(f"{where + '.' if where else ''}{key} must be a number, got {v!r}")
-    return float(v)
-
-
-def _int(d, key, where):
-    v = d.get(key)
-    if v is None:
-        return None
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise SpecError(f"{where + '.' if where else ''}{key} must be an integer, got {v!r}")
-    return v
-
-
-def _bool(d, key, where):
-    v = d[key]
-    if not isinstance(v, bool):
-        raise SpecError(f"{where}.{key} must be true or false, got {v!r}")
-    return v
-
-
-def _str(d, key):
-    v = d.get(key)
-    if not isinstance(v, str):
-        raise SpecError(f"{key} must be a string, got {v!r}")
-    return v
