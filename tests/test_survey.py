@@ -1,5 +1,6 @@
 """Survey engine: definitions, sampling, point-by-point agreement with the single-point API."""
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -13,7 +14,7 @@ from jaxmoto.outputs.reader import open_survey
 from jaxmoto.survey.registry import MODELS
 from jaxmoto.survey.run import run_survey
 from jaxmoto.survey.sampling import design_values
-from jaxmoto.survey.spec import Axis, SpecError, Speeds, SurveySpec
+from jaxmoto.survey.spec import Axis, SpecError, Speeds, SurveySpec, _jit_validity
 
 SURVEYS = Path(__file__).resolve().parent.parent / "surveys"
 
@@ -193,6 +194,24 @@ def test_the_model_may_be_given_as_the_object():
     spec = SurveySpec.from_dict({**named, "model": MODELS["whipple_meijaard_2007"]})
     assert spec.model is MODELS["whipple_meijaard_2007"]
     assert spec.to_json() == SurveySpec.from_dict(named).to_json()
+
+
+@pytest.mark.parametrize("name", ["yeh_chen_1990", "whipple_meijaard_2007"])
+def test_the_compiled_base_design_check_agrees_with_the_eager_rules(name):
+    """validate() checks the base design with ``jax.jit(model.validity)`` (once per model, not ~600
+    eager dispatches); its codes must be the eager ones, valid and invalid designs alike."""
+    model = MODELS[name]
+    p = model.base_sets[model.default_base]()
+    rng = np.random.default_rng(13)
+    n = 64
+    batch = {k: v * (1 + 0.6 * rng.uniform(-1, 1, n)) * np.where(rng.uniform(size=n) < 0.03, -1.0, 1.0)
+             for k, v in model.as_dict(p).items()}  # fmt: skip
+    batch[model.parameter_names[0]][5] = np.nan
+    eager = np.asarray(model.validity(dataclasses.replace(p, **batch)))
+    compiled = [int(_jit_validity(model)(dataclasses.replace(p, **{k: v[i] for k, v in batch.items()})))
+                for i in range(n)]  # fmt: skip
+    np.testing.assert_array_equal(compiled, eager)
+    assert len(set(eager)) >= 3  # valid, a domain code and a combination (or non-finite) code all occur
 
 
 def test_spec_round_trips_through_its_stored_json(grid_result):

@@ -41,6 +41,7 @@ what makes ``--resume`` and distributed execution give identical results.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import tomllib
@@ -333,7 +334,7 @@ class SurveySpec:
                 raise SpecError(f"rerun.root_loci: design index {i} outside 0..{self.n_designs - 1}")
         # The base design stands in for invalid designs inside the kernel: it must be valid.
         p = self.base_params()
-        code = int(model.validity(jax.tree_util.tree_map(np.float64, p)))
+        code = int(_jit_validity(model)(jax.tree_util.tree_map(np.float64, p)))
         if code != 0:
             from ..core.validity import Validity
 
@@ -350,6 +351,15 @@ def _check_domain(key: str, info, bounds: dict) -> None:
         if bool(violates(info.constraint, v, xp=np)):
             raise SpecError(f"{key}.{label} = {v:g} is outside the domain of {info.name} ({info.meaning}, "
                             f"{info.unit}): {info.name} {RULES[info.constraint]}")  # fmt: skip
+
+
+@functools.lru_cache(maxsize=16)
+def _jit_validity(model: LinearModel):
+    """``model.validity`` compiled once per model and process.  Called eagerly, each of its few
+    hundred small JAX operations is compiled and dispatched on its own: 1.5-3 s for the first spec
+    a process loads (issue #13), against about 0.4 s for one compiled program.  The rules are the
+    same, and the survey kernel applies them to every design in compiled form anyway."""
+    return jax.jit(model.validity)
 
 
 def _default_base(model):
