@@ -1,6 +1,9 @@
 """Survey engine: definitions, sampling, point-by-point agreement with the single-point API."""
 
+import dataclasses
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,9 +11,12 @@ import pytest
 import jaxmoto
 from jaxmoto.executors import LocalExecutor
 from jaxmoto.outputs.reader import open_survey
+from jaxmoto.survey.registry import MODELS
 from jaxmoto.survey.run import run_survey
 from jaxmoto.survey.sampling import design_values
-from jaxmoto.survey.spec import SpecError, SurveySpec
+from jaxmoto.survey.spec import Axis, SpecError, Speeds, SurveySpec, _jit_validity
+
+SURVEYS = Path(__file__).resolve().parent.parent / "surveys"
 
 GRID = {
     "name": "small_grid",
@@ -138,18 +144,121 @@ BAD_SPECS = [
     ({"parameters": {"Cg1": {"min": -1.0, "max": 900.0, "count": 2}}}, r"parameters\.Cg1\.min .*must be >= 0"),
     ({"parameters": {"eps": {"values": [0.3, 2.0]}}}, r"parameters\.eps\.values\[1\] = 2 .*\(-pi/2, pi/2\)"),
     ({"parameters": {"Ca2": {"min": 0.0, "max": 1e4, "count": 2}}}, r"parameters\.Ca2\.min = 0 .*must be > 0"),
+    # Missing keys and wrong types (msgspec's errors, in the dotted form of the key).
+    ({"speeds": {"start": 1.0, "stop": 40.0}}, r"missing the required key speeds\.'count'"),
+    ({"speeds": {"start": 1.0, "stop": 40.0, "count": "ten"}}, r"^speeds\.count must be an integer, got 'ten'$"),
+    ({"speeds": {"start": True, "stop": 40.0, "count": 10}}, r"^speeds\.start must be a number, got True$"),
+    ({"speeds": 40.0}, r"^speeds must be a table, got 40\.0$"),
+    ({"sampling": {"method": "sobol", "count": 8, "seed": 1.5}}, r"^sampling\.seed must be an integer, got 1\.5$"),
+    ({"name": 3}, r"^name must be a string, got 3$"),
+    ({"base": ["weir_125cc"]}, r"^base must be a string, got \['weir_125cc'\]$"),
+    ({"model": 3}, r"^model: a model is a name or a jaxmoto\.LinearModel, got int$"),
+    ({"chunk": 2.5}, r"^chunk must be an integer, got 2\.5$"),
+    ({"consistent": "H"}, r"^consistent must be an array, got 'H'$"),
+    ({"store": {"gains": 1}}, r"^store\.gains must be true or false, got 1$"),
+    ({"overrides": {"B": "soft"}}, r"^overrides\.B must be a number, got 'soft'$"),
+    ({"parameters": {"t": 0.05}}, r"^parameters\.t must be a table, got 0\.05$"),
+    (
+        {"parameters": {"t": {"min": "low", "max": 0.1, "count": 2}}},
+        r"^parameters\.t\.min must be a number, got 'low'$",
+    ),
+    ({"parameters": {"t": {"values": [0.05, "x"]}}}, r"^parameters\.t\.values\[1\] must be a number, got 'x'$"),
+    ({"rerun": {"root_loci": [0, 0.5]}}, r"^rerun\.root_loci\[1\] must be an integer, got 0\.5$"),
 ]
 
 
 @pytest.mark.parametrize(("change", "message"), BAD_SPECS)
 def test_bad_specs_are_rejected_with_a_message_naming_the_key(change, message):
-    with pytest.raises(SpecError, match=message):
+    with pytest.raises(SpecError, match=message) as err:
         SurveySpec.from_dict({**GRID, **change})
+    assert "\n" not in str(err.value) and "`" not in str(err.value) and "$" not in str(err.value)  # no msgspec paths
+
+
+def test_a_missing_top_level_key_or_a_spec_that_is_not_a_table_is_named():
+    with pytest.raises(SpecError, match=r"^survey spec is missing the required key 'name'$"):
+        SurveySpec.from_dict({k: v for k, v in GRID.items() if k != "name"})
+    with pytest.raises(SpecError, match=r"^survey spec must be a table, got \[1\]$"):
+        SurveySpec.from_dict([1])
+
+
+def test_keys_left_out_take_the_dataclass_defaults():
+    minimal = {"name": "m", "model": "whipple_meijaard_2007", "speeds": {"start": 1.0, "stop": 2.0, "count": 2}}
+    want = SurveySpec("m", "whipple_meijaard_2007", Speeds(1.0, 2.0, 2), base="meijaard_2007")
+    assert SurveySpec.from_dict(minimal) == want
+    axis = SurveySpec.from_dict({**minimal, "parameters": {"w": {"values": [1.0]}}}).parameters[0]
+    assert axis == Axis("w", values=(1.0,))
+
+
+def test_the_model_may_be_given_as_the_object():
+    named = {"name": "m", "model": "whipple_meijaard_2007", "speeds": {"start": 1.0, "stop": 2.0, "count": 2}}
+    spec = SurveySpec.from_dict({**named, "model": MODELS["whipple_meijaard_2007"]})
+    assert spec.model is MODELS["whipple_meijaard_2007"]
+    assert spec.to_json() == SurveySpec.from_dict(named).to_json()
+
+
+@pytest.mark.parametrize("name", ["yeh_chen_1990", "whipple_meijaard_2007"])
+def test_the_compiled_base_design_check_agrees_with_the_eager_rules(name):
+    """validate() checks the base design with ``jax.jit(model.validity)`` (once per model, not ~600
+    eager dispatches); its codes must be the eager ones, valid and invalid designs alike."""
+    model = MODELS[name]
+    p = model.base_sets[model.default_base]()
+    rng = np.random.default_rng(13)
+    n = 64
+    batch = {k: v * (1 + 0.6 * rng.uniform(-1, 1, n)) * np.where(rng.uniform(size=n) < 0.03, -1.0, 1.0)
+             for k, v in model.as_dict(p).items()}  # fmt: skip
+    batch[model.parameter_names[0]][5] = np.nan
+    eager = np.asarray(model.validity(dataclasses.replace(p, **batch)))
+    compiled = [int(_jit_validity(model)(dataclasses.replace(p, **{k: v[i] for k, v in batch.items()})))
+                for i in range(n)]  # fmt: skip
+    np.testing.assert_array_equal(compiled, eager)
+    assert len(set(eager)) >= 3  # valid, a domain code and a combination (or non-finite) code all occur
 
 
 def test_spec_round_trips_through_its_stored_json(grid_result):
     spec, r = grid_result
     assert SurveySpec.from_dict(r.survey) == spec
+
+
+# to_json() of the example surveys, as the code wrote it before the schema moved to msgspec: --resume
+# compares the stored JSON byte for byte, so a change here makes existing files look like other surveys.
+PINNED_JSON = {
+    "sobol_design_space": (
+        '{"name": "sobol_design_space", "model": "yeh_chen_1990", "base": "weir_125cc", "consistent": ["H", '
+        '"j", "Z1", "c1"], "chunk": 256, "overrides": {"B": 1.0}, "speeds": {"start": 1.0, "stop": 40.0, '
+        '"count": 128, "bracket_step": 0.25}, "sampling": {"method": "sobol", "count": 8192, "seed": 1990}, '
+        '"parameters": {"eps": {"min": 0.3, "max": 0.65}, "t": {"min": 0.04, "max": 0.12}, "m1": {"min": '
+        '15.0, "max": 30.0}, "k": {"min": 0.6, "max": 0.85}, "h1": {"min": 0.45, "max": 0.7}, "h2": {"min": '
+        '0.55, "max": 0.8}, "Ca1": {"min": 8000.0, "max": 14000.0}, "Ca2": {"min": 9000.0, "max": 16000.0}, '
+        '"Cg1": {"min": 400.0, "max": 900.0}, "Cg2": {"min": 700.0, "max": 1400.0}}, "store": '
+        '{"eigenvalues": false, "max_real": true, "gains": false}, "rerun": {"root_loci": [0, 1, 2]}}'
+    ),
+    "rake_trail": (
+        '{"name": "rake_trail", "model": "yeh_chen_1990", "base": "weir_125cc", "consistent": ["H", "j", '
+        '"Z1", "c1"], "chunk": 256, "overrides": {}, "speeds": {"start": 1.0, "stop": 40.0, "count": 100, '
+        '"bracket_step": 0.25}, "sampling": {"method": "grid", "seed": 0}, "parameters": {"eps": {"min": '
+        '0.25, "max": 0.7, "count": 100}, "t": {"min": 0.02, "max": 0.14, "count": 100}}, "store": '
+        '{"eigenvalues": false, "max_real": true, "gains": false}, "rerun": {"root_loci": [0, 5050, 9999], '
+        '"map": ["eps", "t"]}}'
+    ),
+    # Integers where numbers are expected are stored as floats (1 -> 1.0), as they always were.
+    "ints": (
+        '{"name": "ints", "model": "whipple_meijaard_2007", "base": "meijaard_2007", "consistent": [], "chunk": '
+        '256, "overrides": {}, "speeds": {"start": 1.0, "stop": 10.0, "count": 3, "bracket_step": 1.0}, '
+        '"sampling": {"method": "grid", "seed": 0}, "parameters": {"mB": {"values": [80.0, 90.0]}, "w": {"min": '
+        '1.0, "max": 2.0, "count": 2}}, "store": {"eigenvalues": false, "max_real": false, "gains": false}, '
+        '"rerun": {"root_loci": [0]}}'
+    ),
+}
+INTS = {"name": "ints", "model": "whipple_meijaard_2007",
+        "speeds": {"start": 1, "stop": 10, "count": 3, "bracket_step": 1},
+        "parameters": {"mB": {"values": [80, 90]}, "w": {"min": 1, "max": 2, "count": 2}}}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", PINNED_JSON)
+def test_stored_json_of_the_example_surveys_is_unchanged(name):
+    spec = SurveySpec.from_dict(INTS) if name == "ints" else SurveySpec.from_toml(SURVEYS / f"{name}.toml")
+    assert spec.to_json() == PINNED_JSON[name]
+    assert SurveySpec.from_dict(json.loads(spec.to_json())) == spec
 
 
 def test_toml_spec_from_the_issue_loads(tmp_path):
