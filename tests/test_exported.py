@@ -1,0 +1,72 @@
+"""The chunk kernel kept across processes (jaxmoto.survey.exported): the same numbers as tracing
+it afresh, one file per program, and a damaged file is replaced rather than trusted."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxmoto.survey import exported
+from jaxmoto.survey.kernel import _opts
+from jaxmoto.survey.sampling import design_values
+from jaxmoto.survey.spec import SurveySpec
+
+SPEC = {
+    "name": "exported",
+    "model": "yeh_chen_1990",
+    "consistent": ["H", "j", "Z1"],
+    "chunk": 8,
+    "speeds": {"start": 2.0, "stop": 30.0, "count": 12, "bracket_step": 0.5},
+    "sampling": {"method": "sobol", "count": 8, "seed": 5},
+    "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
+    "store": {"max_real": True},
+}
+
+
+def _args(spec):
+    model = spec.model_info
+    varied = {k: jnp.asarray(v) for k, v in design_values(spec, 0, spec.chunk).items()}
+    base = {k: jnp.float64(v) for k, v in model.as_dict(spec.base_params()).items()}
+    bracket = spec.bracket_grid()
+    kw = {"model": model, "consistent_fields": tuple(spec.consistent), "opts": _opts(spec)}
+    return (varied, base, jnp.asarray(spec.speed_grid()), None if bracket is None else jnp.asarray(bracket)), kw
+
+
+def test_the_exported_kernel_gives_the_traced_kernels_numbers_and_is_reused(tmp_path, monkeypatch):
+    monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
+    spec = SurveySpec.from_dict(SPEC)
+    args, kw = _args(spec)
+    traced = exported._kernel_jit(*args, **kw)
+    first = exported.call_chunk_kernel(*args, **kw)  # exports and writes the file
+    files = list(tmp_path.glob("chunk-*.jaxexport"))
+    assert len(files) == 1
+    exported._load.cache_clear()
+    again = exported.call_chunk_kernel(*args, **kw)  # reads it back
+    assert list(tmp_path.glob("chunk-*.jaxexport")) == files
+    for got in (first, again):
+        leaves_t, tree_t = jax.tree_util.tree_flatten(traced)
+        leaves_g, tree_g = jax.tree_util.tree_flatten(got)
+        assert tree_t == tree_g
+        for a, b in zip(leaves_t, leaves_g, strict=True):
+            assert np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
+
+
+def test_a_damaged_file_is_traced_again_and_replaced(tmp_path, monkeypatch):
+    monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
+    spec = SurveySpec.from_dict(SPEC)
+    args, kw = _args(spec)
+    exported.call_chunk_kernel(*args, **kw)
+    (path,) = tmp_path.glob("chunk-*.jaxexport")
+    good = path.read_bytes()
+    path.write_bytes(b"not a module")
+    exported._load.cache_clear()
+    out = exported.call_chunk_kernel(*args, **kw)
+    assert path.read_bytes() == good
+    assert np.array_equal(np.asarray(out[1]["valid"]), np.asarray(exported._kernel_jit(*args, **kw)[1]["valid"]))
+
+
+def test_a_different_model_source_or_shape_gets_its_own_file(tmp_path, monkeypatch):
+    monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
+    for count in (12, 13):
+        spec = SurveySpec.from_dict({**SPEC, "speeds": {**SPEC["speeds"], "count": count}})
+        exported.call_chunk_kernel(*_args(spec)[0], **_args(spec)[1])
+    assert len(list(tmp_path.glob("chunk-*.jaxexport"))) == 2
