@@ -22,12 +22,15 @@ Method
   offset makes the set not conjugate-symmetric (a conjugate-symmetric start of a real
   polynomial stays symmetric and can never split a complex pair into two distinct reals).
   Warm start (:func:`roots_along_speed`): the unsorted, unsymmetrised roots of the previous
-  speed, rotated by a small angle ``kick`` for the same reason (real starting points of a
-  real polynomial stay real and could never become a complex pair).
+  speed (linearly extrapolated from the two before), rotated by a small angle ``kick`` for the
+  same reason (real starting points of a real polynomial stay real and could never become a
+  complex pair).
 * Stop on convergence: ``lax.while_loop`` until ``|w_i| <= tol * max(|z_i|, floor * R)`` for
   every root (``R = max_j |z_j|``; the floor lets a zero root converge absolutely), or
   ``max_iter`` steps.  Under ``vmap`` XLA runs the loop until the slowest polynomial of the
-  batch has converged, the others frozen by a select.
+  batch has converged, the others frozen by a select.  Default ``tol = 1e-6``: the step that
+  meets it leaves an error ~``tol^3`` (cubic convergence; ``tol^2 / delta`` next to a root at
+  relative distance ``delta``), and the polish step below takes it to rounding level.
 * Polish: ``polish`` more Aberth steps (Newton steps corrected for the other roots, which unlike
   plain Newton cannot jump to a neighbour of a cluster).
 * Symmetrise (real coefficients): each root is paired with the root nearest to its conjugate,
@@ -72,7 +75,7 @@ from .hurwitz import charpoly_at_speed
 __all__ = ["polynomial_roots", "roots_along_speed"]
 
 #: Default stopping tolerance on the relative Aberth correction.
-TOL = 1e-10
+TOL = 1e-6
 #: Default iteration cap of the while loop (per polynomial).
 MAX_ITER = 60
 #: Relative floor of the convergence scale: a root below ``FLOOR * max|z|`` converges absolutely.
@@ -89,7 +92,7 @@ def _monic_scaled(c):
     """``(b, s)``: coefficients ``b_k = a_k / s^k`` (``b_0 = 1`` omitted) of the monic polynomial in
     ``y = lambda / s``, ``s`` a power of two near the Fujiwara bound, and ``F / s``."""
     n = c.shape[-1] - 1
-    a = [c[k] / c[0] for k in range(1, n + 1)]
+    a = [c[..., k] / c[..., 0] for k in range(1, n + 1)]
     terms = [jnp.abs(a[k - 1]) ** (1.0 / k) for k in range(1, n)] + [jnp.abs(0.5 * a[n - 1]) ** (1.0 / n)]
     F = 2.0 * terms[0]
     for t in terms[1:]:
@@ -205,22 +208,47 @@ def _symmetrise(xr, xi):
 
 
 def _sort(xr, xi):
-    """Odd-even transposition sort: decreasing real part, then decreasing imaginary part."""
-    xr, xi = list(xr), list(xi)
+    """Decreasing real part, then decreasing imaginary part (ties by position), by ranks.
+
+    ``rank_i`` = the number of roots that go before root ``i``; output ``k`` is the root of rank
+    ``k``.  Every output depends on the inputs at depth one, so XLA fuses it without the
+    duplication that a compare-exchange network's chain of selects causes.
+    """
     n = len(xr)
-    for rnd in range(n):
-        for i in range(rnd % 2, n - 1, 2):
-            a_r, a_i, b_r, b_i = xr[i], xi[i], xr[i + 1], xi[i + 1]
-            swap = (b_r > a_r) | ((b_r == a_r) & (b_i > a_i))
-            xr[i], xr[i + 1] = jnp.where(swap, b_r, a_r), jnp.where(swap, a_r, b_r)
-            xi[i], xi[i + 1] = jnp.where(swap, b_i, a_i), jnp.where(swap, a_i, b_i)
-    return xr, xi
+    rank = []
+    for i in range(n):
+        r = jnp.zeros(jnp.shape(xr[i]), jnp.int32)
+        for j in range(n):
+            if j == i:
+                continue
+            tie = (xi[j] > xi[i]) if j > i else (xi[j] >= xi[i])
+            before = (xr[j] > xr[i]) | ((xr[j] == xr[i]) & tie)
+            r = r + before.astype(jnp.int32)
+        rank.append(r)
+    out_r, out_i = [], []
+    for k in range(n):
+        sel_r, sel_i = jnp.zeros_like(xr[0]), jnp.zeros_like(xr[0])
+        for i in range(n):
+            hit = rank[i] == k
+            sel_r = jnp.where(hit, xr[i], sel_r)
+            sel_i = jnp.where(hit, xi[i], sel_i)
+        out_r.append(sel_r)
+        out_i.append(sel_i)
+    return out_r, out_i
 
 
 def _finish(xr, xi, s, symmetrise):
+    # Barriers keep the stages apart: fused into one expression XLA duplicates producers
+    # into their many consumers, which costs far more than materialising 2n scalars.
+    xr, xi = lax.optimization_barrier((xr, xi))
     if symmetrise:
-        xr, xi = _symmetrise(xr, xi)
+        xr, xi = lax.optimization_barrier(_symmetrise(xr, xi))
+    bad = jnp.zeros(jnp.shape(xr[0]), bool)
+    for x, y in zip(xr, xi, strict=True):
+        bad = bad | jnp.isnan(x) | jnp.isnan(y)
     xr, xi = _sort(xr, xi)
+    # a NaN root (NaN or infinite coefficients) would scramble the ranks: NaN throughout
+    xr = [jnp.where(bad, jnp.nan, x) for x in xr]
     return lax.complex(jnp.stack(xr, -1) * s, jnp.stack(xi, -1) * s)
 
 
@@ -269,7 +297,10 @@ def polynomial_roots(
     return (roots, k) if return_iterations else roots
 
 
-@partial(jax.jit, static_argnames=("max_iter", "tol", "floor", "polish", "kick", "warm", "return_iterations"))
+@partial(
+    jax.jit,
+    static_argnames=("max_iter", "tol", "floor", "polish", "kick", "warm", "predict", "block", "return_iterations"),
+)
 def roots_along_speed(
     Q,
     speeds,
@@ -280,42 +311,130 @@ def roots_along_speed(
     polish: int = 1,
     kick: float = KICK,
     warm: bool = True,
+    predict: bool = True,
+    block: int = 8,
     return_iterations: bool = False,
 ):
     """Eigenvalues of one design at every speed: ``(len(speeds), n)`` complex128, rows sorted by
     decreasing real part, then decreasing imaginary part (as :func:`jaxmoto.survey.host_eigenvalues`).
 
     ``Q`` from ``model.charpoly_in_speed(p, control)`` (shape ``(n + 1, d + 1)``); the polynomial
-    at speed ``U`` is :func:`jaxmoto.hurwitz.charpoly_at_speed`.  A ``lax.scan`` over ``speeds``
-    (in the given order; a sorted grid makes neighbours close) starts each speed from the roots
-    of the previous one rotated by ``kick`` radians (``warm``; the first speed from the circle),
-    iterates to convergence as :func:`polynomial_roots`, polishes and symmetrises.  With
-    ``warm=False`` every speed starts cold (for comparison).  ``return_iterations`` also returns
-    the loop steps per speed, ``(len(speeds),)`` int32.  vmap over designs for a survey chunk.
+    at speed ``U`` is :func:`jaxmoto.hurwitz.charpoly_at_speed`.  The speeds are taken in the given
+    order (a sorted grid makes neighbours close).  The first starts cold (the circle of
+    :func:`polynomial_roots`); each later one (``warm``) starts from the roots of the previous
+    speed -- linearly extrapolated from the two previous speeds with ``predict`` -- rotated by
+    ``kick`` radians, and iterates to convergence as :func:`polynomial_roots` (same ``tol``,
+    ``floor``, ``max_iter``, ``polish``); then the roots are symmetrised and sorted.  With
+    ``warm=False`` every speed starts cold (for comparison).
+
+    Layout: a ``lax.scan`` over blocks of ``block`` consecutive speeds; within a block one
+    ``lax.while_loop`` in which each trip takes one Aberth step and moves on to the next speed
+    once the current one has converged.  Under ``vmap`` over designs a while loop runs until its
+    slowest design is done, so a loop per speed would cost the sum over speeds of the slowest
+    design's steps; a loop per block costs the slowest design's *total* over the block, which
+    averages the stragglers out.  (One loop over all speeds would need a scatter into a
+    ``(len(speeds), n)`` buffer per step, which XLA's CPU backend makes ~10x dearer than the
+    step; a block's buffer is small enough for a masked select.)
+
+    ``return_iterations`` also returns the steps per speed (polish included), ``(len(speeds),)``
+    int32.  vmap over designs for a survey chunk.
     """
     Q = jnp.asarray(Q)
     speeds = jnp.asarray(speeds)
     n = Q.shape[0] - 1
+    m = speeds.shape[0]
+    nb = -(-m // block)
+    pad = nb * block - m
+    U = jnp.concatenate([speeds, jnp.broadcast_to(speeds[-1:], (pad,))]) if pad else speeds
     rot_r, rot_i = math.cos(kick), math.sin(kick)
+    tol2 = tol * tol
+    cr, ci = _circle(n, 0.5)
 
-    def solve(xr, xi, U, cold):
-        b, s, radius = _monic_scaled(charpoly_at_speed(Q, U))
-        cr, ci = _circle(n, 1.0)
-        # previous roots in this speed's scaled units, rotated by ``kick``
-        wr = [(x * rot_r - y * rot_i) / s for x, y in zip(xr, xi, strict=True)]
-        wi = [(x * rot_i + y * rot_r) / s for x, y in zip(xr, xi, strict=True)]
-        zr = [jnp.where(cold, 0.5 * radius * c, w) for c, w in zip(cr, wr, strict=True)]
-        zi = [jnp.where(cold, 0.5 * radius * c, w) for c, w in zip(ci, wi, strict=True)]
-        zr, zi, k = _iterate(b, zr, zi, max_iter=max_iter, tol=tol, floor=floor, polish=polish)
-        return [x * s for x in zr], [y * s for y in zi], _finish(zr, zi, s, True), k
+    C = jax.vmap(lambda u: charpoly_at_speed(Q, u))(U)  # (nb * block, n + 1)
+    b_all, s_all, rad_all = _monic_scaled(C)
+    b_all = jnp.stack(b_all, -1)
+    # extrapolation ratio (U_i - U_(i-1)) / (U_(i-1) - U_(i-2)) for the start of speed i
+    du = jnp.diff(U)
+    g = jnp.concatenate([jnp.zeros(2, du.dtype), du[1:] / jnp.where(du[:-1] == 0, 1.0, du[:-1])])
+    if not predict:
+        g = jnp.zeros_like(g)
+    cold_all = jnp.arange(nb * block) == 0 if warm else jnp.ones(nb * block, bool)
+    per_block = [x.reshape((nb, block, *x.shape[1:])) for x in (b_all, s_all, rad_all, g, cold_all)]
+    slots = jnp.arange(block, dtype=jnp.int32)
 
-    def step(carry, U):
-        xr, xi, first = carry
-        cold = first if warm else jnp.bool_(True)
-        xr, xi, roots, k = solve(xr, xi, U, cold)
-        return (xr, xi, jnp.bool_(False)), (roots, k)
+    def start(j, bb, ss, rr, gg, cold, cur_r, cur_i, prev_r, prev_i):
+        """Scaled starting points of slot ``j`` of the block from the last two converged speeds."""
+        s, rad, gj = ss[j], rr[j], gg[j]
+        pr = [c + gj * (c - q) for c, q in zip(cur_r, prev_r, strict=True)]
+        pi_ = [c + gj * (c - q) for c, q in zip(cur_i, prev_i, strict=True)]
+        wr = [(x * rot_r - y * rot_i) / s for x, y in zip(pr, pi_, strict=True)]
+        wi = [(x * rot_i + y * rot_r) / s for x, y in zip(pr, pi_, strict=True)]
+        zr = [jnp.where(cold[j], c * rad, w) for c, w in zip(cr, wr, strict=True)]
+        zi = [jnp.where(cold[j], c * rad, w) for c, w in zip(ci, wi, strict=True)]
+        return zr, zi
 
-    zero = jnp.zeros((), Q.dtype)
-    init = ([zero] * n, [zero] * n, jnp.bool_(True))
-    _, (roots, k) = lax.scan(step, init, speeds)
-    return (roots, k) if return_iterations else roots
+    def one_block(carry, blk):
+        cur_r, cur_i, prev_r, prev_i = carry
+        bb, ss, rr, gg, cold = blk
+        xr, xi = start(0, bb, ss, rr, gg, cold, cur_r, cur_i, prev_r, prev_i)
+
+        def cond(state):
+            return state[0] < block
+
+        def body(state):
+            j, xr, xi, cur_r, cur_i, prev_r, prev_i, k, err, done, buf_r, buf_i, steps = state
+            b = [bb[j, q] for q in range(n)]
+            s = ss[j]
+            done = jnp.where(err <= tol2, done + 1, done)
+            xr, xi, w2 = _aberth_step(b, xr, xi)
+            err = _converged_measure(xr, xi, w2, floor)
+            k = k + 1
+            going = (k < max_iter + polish) & ((err > tol2) | (done < polish)) & ~jnp.isnan(err)
+            finished = ~going
+            new_r, new_i = [x * s for x in xr], [y * s for y in xi]
+            here = (slots == j) & finished
+            buf_r = jnp.where(here[:, None], jnp.stack(new_r)[None, :], buf_r)
+            buf_i = jnp.where(here[:, None], jnp.stack(new_i)[None, :], buf_i)
+            steps = jnp.where(here, k, steps)
+            prev_r = [jnp.where(finished, c, q) for c, q in zip(cur_r, prev_r, strict=True)]
+            prev_i = [jnp.where(finished, c, q) for c, q in zip(cur_i, prev_i, strict=True)]
+            cur_r = [jnp.where(finished, a, c) for a, c in zip(new_r, cur_r, strict=True)]
+            cur_i = [jnp.where(finished, a, c) for a, c in zip(new_i, cur_i, strict=True)]
+            nxt = jnp.minimum(j + 1, block - 1)
+            nr, ni = start(nxt, bb, ss, rr, gg, cold, cur_r, cur_i, prev_r, prev_i)
+            xr = [jnp.where(finished, a, x) for a, x in zip(nr, xr, strict=True)]
+            xi = [jnp.where(finished, a, x) for a, x in zip(ni, xi, strict=True)]
+            k = jnp.where(finished, 0, k)
+            err = jnp.where(finished, jnp.inf, err)
+            done = jnp.where(finished, 0, done)
+            j = j + finished.astype(j.dtype)
+            return j, xr, xi, cur_r, cur_i, prev_r, prev_i, k, err, done, buf_r, buf_i, steps
+
+        izero = jnp.zeros((), jnp.int32)
+        buf = jnp.zeros((block, n), Q.dtype)
+        inf = jnp.array(jnp.inf, Q.dtype)
+        state = (
+            izero,
+            xr,
+            xi,
+            cur_r,
+            cur_i,
+            prev_r,
+            prev_i,
+            izero,
+            inf,
+            izero,
+            buf,
+            buf,
+            jnp.zeros((block,), jnp.int32),
+        )
+        state = lax.while_loop(cond, body, state)
+        _, _, _, cur_r, cur_i, prev_r, prev_i, _, _, _, buf_r, buf_i, steps = state
+        return (cur_r, cur_i, prev_r, prev_i), (buf_r, buf_i, steps)
+
+    zeros = [jnp.zeros((), Q.dtype)] * n
+    _, (buf_r, buf_i, steps) = lax.scan(one_block, (zeros, zeros, zeros, zeros), tuple(per_block))
+    buf_r = buf_r.reshape(nb * block, n)[:m]
+    buf_i = buf_i.reshape(nb * block, n)[:m]
+    roots = _finish([buf_r[:, q] for q in range(n)], [buf_i[:, q] for q in range(n)], 1.0, True)
+    return (roots, steps.reshape(-1)[:m]) if return_iterations else roots
