@@ -6,8 +6,9 @@ up to +-20 %, seeded; invalid designs redrawn) and speeds (1-40 m/s) feed both r
 
 * ``np.linalg.eigvals`` on the stacked state matrices (LAPACK ``geev``, outside XLA);
 * :func:`jaxmoto.roots.roots_along_speed` vmapped over designs, from the characteristic
-  polynomials ``Q`` (their construction, once per design, is timed separately), warm start
-  along speed and, for comparison, cold start at every speed.
+  polynomials ``Q`` (their construction, once per design, is timed separately): warm start
+  along speed with the defaults, the same with a tighter stop and no polish step, and, for
+  comparison, a cold start at every speed.
 
 Times are the median of 3 runs after a warm-up run (which includes compilation).  Printed: per
 matrix rates and their ratio, the worst error relative to the spectral radius (ordinary and
@@ -80,14 +81,19 @@ def main(n_designs=1000, n_speeds=200, model="yeh_chen_1990", control="free"):
     A = np.asarray(states(designs)).reshape(points, Q.shape[1] - 1, -1)
     n = A.shape[-1]
 
-    def route(warm):
-        f = jax.jit(jax.vmap(lambda q: roots_along_speed(q, speeds, warm=warm, return_iterations=True)))
+    def route(**kw):
+        f = jax.jit(jax.vmap(lambda q: roots_along_speed(q, speeds, return_iterations=True, **kw)))
         return lambda: jax.block_until_ready(f(Q))
+
+    variants = {
+        "roots warm start": {},
+        "  same, tol 1e-8, no polish": {"tol": 1e-8, "polish": 0},
+        "roots cold start": {"warm": False},
+    }
 
     t_q = timed(lambda: jax.block_until_ready(charpoly(designs)))
     t_lapack = timed(lambda: np.linalg.eigvals(A))
-    t_warm = timed(route(True))
-    t_cold = timed(route(False))
+    times = {label: timed(route(**kw)) for label, kw in variants.items()}
 
     ref = host_eigenvalues(A)
     rho = np.abs(ref).max(-1)
@@ -97,8 +103,9 @@ def main(n_designs=1000, n_speeds=200, model="yeh_chen_1990", control="free"):
     print(f"  devices: {jax.devices()}; near-defective points: {near.sum()}")
     print(f"  build Q once per design   : {t_q * 1e3:8.1f} ms  ({n_designs / t_q:.3g} designs/s)")
     print(f"  np.linalg.eigvals         : {t_lapack * 1e3:8.1f} ms  ({points / t_lapack:.3g} matrices/s)")
-    for label, t, warm in (("roots warm start", t_warm, True), ("roots cold start", t_cold, False)):
-        roots, k = route(warm)()
+    for label, kw in variants.items():
+        t = times[label]
+        roots, k = route(**kw)()
         roots = np.asarray(roots).reshape(points, n)
         k = np.asarray(k)
         err = np.abs(roots - ref).max(-1) / rho

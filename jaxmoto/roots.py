@@ -252,6 +252,31 @@ def _finish(xr, xi, s, symmetrise):
     return lax.complex(jnp.stack(xr, -1) * s, jnp.stack(xi, -1) * s)
 
 
+def _extrapolation_weights(U, order):
+    """``W[i]``: weights of the roots at speeds ``i-1, i-2, i-3`` in the Lagrange extrapolation of
+    degree ``order`` (at most ``i - 1``) to speed ``i``; ``(1, 0, 0)`` where two speeds coincide."""
+    m = U.shape[0]
+    pad = jnp.full((3,), U[0])
+    P = jnp.concatenate([pad, U])
+    u, u1, u2, u3 = U, P[2 : m + 2], P[1 : m + 1], P[:m]
+    i = jnp.arange(m)
+    one, zero = jnp.ones_like(U), jnp.zeros_like(U)
+
+    def safe(d):
+        return jnp.where(d == 0, 1.0, d)
+
+    lin_ok = (i >= 2) & (u1 != u2)
+    g = (u - u1) / safe(u1 - u2)
+    lin = (jnp.where(lin_ok, 1 + g, one), jnp.where(lin_ok, -g, zero), zero)
+    quad_ok = (i >= 3) & (u1 != u2) & (u1 != u3) & (u2 != u3)
+    L1 = (u - u2) * (u - u3) / safe((u1 - u2) * (u1 - u3))
+    L2 = (u - u1) * (u - u3) / safe((u2 - u1) * (u2 - u3))
+    L3 = (u - u1) * (u - u2) / safe((u3 - u1) * (u3 - u2))
+    quad = tuple(jnp.where(quad_ok, L, w) for L, w in zip((L1, L2, L3), lin, strict=True))
+    W = {0: (one, zero, zero), 1: lin, 2: quad}[order]
+    return jnp.stack(W, -1)
+
+
 # ---------------------------------------------------------------------------------------
 # Public API
 
@@ -311,7 +336,7 @@ def roots_along_speed(
     polish: int = 1,
     kick: float = KICK,
     warm: bool = True,
-    predict: bool = True,
+    predict: int = 1,
     block: int = 8,
     return_iterations: bool = False,
 ):
@@ -322,7 +347,8 @@ def roots_along_speed(
     at speed ``U`` is :func:`jaxmoto.hurwitz.charpoly_at_speed`.  The speeds are taken in the given
     order (a sorted grid makes neighbours close).  The first starts cold (the circle of
     :func:`polynomial_roots`); each later one (``warm``) starts from the roots of the previous
-    speed -- linearly extrapolated from the two previous speeds with ``predict`` -- rotated by
+    speed -- extrapolated by the polynomial of degree ``predict`` (0, 1 or 2) through the last
+    ``predict + 1`` speeds' roots (the roots keep their identity along the sweep) -- rotated by
     ``kick`` radians, and iterates to convergence as :func:`polynomial_roots` (same ``tol``,
     ``floor``, ``max_iter``, ``polish``); then the roots are symmetrised and sorted.  With
     ``warm=False`` every speed starts cold (for comparison).
@@ -353,36 +379,33 @@ def roots_along_speed(
     C = jax.vmap(lambda u: charpoly_at_speed(Q, u))(U)  # (nb * block, n + 1)
     b_all, s_all, rad_all = _monic_scaled(C)
     b_all = jnp.stack(b_all, -1)
-    # extrapolation ratio (U_i - U_(i-1)) / (U_(i-1) - U_(i-2)) for the start of speed i
-    du = jnp.diff(U)
-    g = jnp.concatenate([jnp.zeros(2, du.dtype), du[1:] / jnp.where(du[:-1] == 0, 1.0, du[:-1])])
-    if not predict:
-        g = jnp.zeros_like(g)
+    W = _extrapolation_weights(U, predict)  # (nb * block, 3): start of speed i from speeds i-1, i-2, i-3
     cold_all = jnp.arange(nb * block) == 0 if warm else jnp.ones(nb * block, bool)
-    per_block = [x.reshape((nb, block, *x.shape[1:])) for x in (b_all, s_all, rad_all, g, cold_all)]
+    per_block = [x.reshape((nb, block, *x.shape[1:])) for x in (b_all, s_all, rad_all, W, cold_all)]
     slots = jnp.arange(block, dtype=jnp.int32)
 
-    def start(j, bb, ss, rr, gg, cold, cur_r, cur_i, prev_r, prev_i):
-        """Scaled starting points of slot ``j`` of the block from the last two converged speeds."""
-        s, rad, gj = ss[j], rr[j], gg[j]
-        pr = [c + gj * (c - q) for c, q in zip(cur_r, prev_r, strict=True)]
-        pi_ = [c + gj * (c - q) for c, q in zip(cur_i, prev_i, strict=True)]
+    def start(j, bb, ss, rr, ww, cold, hist):
+        """Scaled starting points of slot ``j`` of the block from the last three converged speeds."""
+        s, rad = ss[j], rr[j]
+        (h1r, h1i), (h2r, h2i), (h3r, h3i) = hist
+        w1, w2, w3 = ww[j, 0], ww[j, 1], ww[j, 2]
+        pr = [w1 * a + w2 * b + w3 * c for a, b, c in zip(h1r, h2r, h3r, strict=True)]
+        pi_ = [w1 * a + w2 * b + w3 * c for a, b, c in zip(h1i, h2i, h3i, strict=True)]
         wr = [(x * rot_r - y * rot_i) / s for x, y in zip(pr, pi_, strict=True)]
         wi = [(x * rot_i + y * rot_r) / s for x, y in zip(pr, pi_, strict=True)]
         zr = [jnp.where(cold[j], c * rad, w) for c, w in zip(cr, wr, strict=True)]
         zi = [jnp.where(cold[j], c * rad, w) for c, w in zip(ci, wi, strict=True)]
         return zr, zi
 
-    def one_block(carry, blk):
-        cur_r, cur_i, prev_r, prev_i = carry
-        bb, ss, rr, gg, cold = blk
-        xr, xi = start(0, bb, ss, rr, gg, cold, cur_r, cur_i, prev_r, prev_i)
+    def one_block(hist, blk):
+        bb, ss, rr, ww, cold = blk
+        xr, xi = start(0, bb, ss, rr, ww, cold, hist)
 
         def cond(state):
             return state[0] < block
 
         def body(state):
-            j, xr, xi, cur_r, cur_i, prev_r, prev_i, k, err, done, buf_r, buf_i, steps = state
+            j, xr, xi, hist, k, err, done, buf_r, buf_i, steps = state
             b = [bb[j, q] for q in range(n)]
             s = ss[j]
             done = jnp.where(err <= tol2, done + 1, done)
@@ -391,49 +414,34 @@ def roots_along_speed(
             k = k + 1
             going = (k < max_iter + polish) & ((err > tol2) | (done < polish)) & ~jnp.isnan(err)
             finished = ~going
-            new_r, new_i = [x * s for x in xr], [y * s for y in xi]
+            new = ([x * s for x in xr], [y * s for y in xi])
             here = (slots == j) & finished
-            buf_r = jnp.where(here[:, None], jnp.stack(new_r)[None, :], buf_r)
-            buf_i = jnp.where(here[:, None], jnp.stack(new_i)[None, :], buf_i)
+            buf_r = jnp.where(here[:, None], jnp.stack(new[0])[None, :], buf_r)
+            buf_i = jnp.where(here[:, None], jnp.stack(new[1])[None, :], buf_i)
             steps = jnp.where(here, k, steps)
-            prev_r = [jnp.where(finished, c, q) for c, q in zip(cur_r, prev_r, strict=True)]
-            prev_i = [jnp.where(finished, c, q) for c, q in zip(cur_i, prev_i, strict=True)]
-            cur_r = [jnp.where(finished, a, c) for a, c in zip(new_r, cur_r, strict=True)]
-            cur_i = [jnp.where(finished, a, c) for a, c in zip(new_i, cur_i, strict=True)]
+            shifted = (new, hist[0], hist[1])
+            hist = jax.tree_util.tree_map(lambda a, h: jnp.where(finished, a, h), shifted, hist)
             nxt = jnp.minimum(j + 1, block - 1)
-            nr, ni = start(nxt, bb, ss, rr, gg, cold, cur_r, cur_i, prev_r, prev_i)
+            nr, ni = start(nxt, bb, ss, rr, ww, cold, hist)
             xr = [jnp.where(finished, a, x) for a, x in zip(nr, xr, strict=True)]
             xi = [jnp.where(finished, a, x) for a, x in zip(ni, xi, strict=True)]
             k = jnp.where(finished, 0, k)
             err = jnp.where(finished, jnp.inf, err)
             done = jnp.where(finished, 0, done)
             j = j + finished.astype(j.dtype)
-            return j, xr, xi, cur_r, cur_i, prev_r, prev_i, k, err, done, buf_r, buf_i, steps
+            return j, xr, xi, hist, k, err, done, buf_r, buf_i, steps
 
         izero = jnp.zeros((), jnp.int32)
         buf = jnp.zeros((block, n), Q.dtype)
         inf = jnp.array(jnp.inf, Q.dtype)
-        state = (
-            izero,
-            xr,
-            xi,
-            cur_r,
-            cur_i,
-            prev_r,
-            prev_i,
-            izero,
-            inf,
-            izero,
-            buf,
-            buf,
-            jnp.zeros((block,), jnp.int32),
-        )
+        state = (izero, xr, xi, hist, izero, inf, izero, buf, buf, jnp.zeros((block,), jnp.int32))
         state = lax.while_loop(cond, body, state)
-        _, _, _, cur_r, cur_i, prev_r, prev_i, _, _, _, buf_r, buf_i, steps = state
-        return (cur_r, cur_i, prev_r, prev_i), (buf_r, buf_i, steps)
+        hist, buf_r, buf_i, steps = state[3], state[7], state[8], state[9]
+        return hist, (buf_r, buf_i, steps)
 
     zeros = [jnp.zeros((), Q.dtype)] * n
-    _, (buf_r, buf_i, steps) = lax.scan(one_block, (zeros, zeros, zeros, zeros), tuple(per_block))
+    hist0 = ((zeros, zeros), (zeros, zeros), (zeros, zeros))
+    _, (buf_r, buf_i, steps) = lax.scan(one_block, hist0, tuple(per_block))
     buf_r = buf_r.reshape(nb * block, n)[:m]
     buf_i = buf_i.reshape(nb * block, n)[:m]
     roots = _finish([buf_r[:, q] for q in range(n)], [buf_i[:, q] for q in range(n)], 1.0, True)
