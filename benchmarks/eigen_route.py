@@ -10,10 +10,11 @@ up to +-20 %, seeded; invalid designs redrawn) and speeds (1-40 m/s) feed both r
   along speed with the defaults, the same with a tighter stop and no polish step, and, for
   comparison, a cold start at every speed.
 
-Times are the median of 3 runs after a warm-up run (which includes compilation).  Printed: per
-matrix rates and their ratio, the worst error relative to the spectral radius (ordinary and
-near-defective points: minimum pairwise eigenvalue distance below 1e-4 of the spectral
-radius), and the loop steps per point (polish included).
+Times are the median of 3 runs after a warm-up run (which includes compilation), the runs of
+all contenders interleaved round by round.  Printed: per matrix rates and their ratio, the worst
+error relative to the spectral radius (ordinary and near-defective points: minimum pairwise
+eigenvalue distance below 1e-4 of the spectral radius), and the loop steps per point (polish
+included).
 """
 
 from __future__ import annotations
@@ -34,7 +35,6 @@ import numpy as np  # noqa: E402
 
 from jaxmoto.models import get_model  # noqa: E402
 from jaxmoto.roots import roots_along_speed  # noqa: E402
-from jaxmoto.survey import host_eigenvalues  # noqa: E402
 
 NEAR_DEFECTIVE = 1e-4
 
@@ -46,27 +46,30 @@ def random_designs(m, n_designs, seed=0, n_perturb=8, spread=0.2):
     ref = m.as_dict(base)
     names = [k for k in m.parameter_names if float(ref[k]) != 0.0]
     validity = jax.jit(jax.vmap(m.validity))
-    out = []
-    while len(out) < n_designs:
-        batch = []
-        for _ in range(2 * (n_designs - len(out))):
-            pick = rng.choice(names, n_perturb, replace=False)
-            batch.append({k: float(ref[k]) * (1 + rng.uniform(-spread, spread)) for k in pick})
-        ps = [m.replace(base, {k: jnp.float64(v) for k, v in d.items()}) for d in batch]
-        stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *ps)
-        ok = np.asarray(validity(stacked)) == 0
-        out += [p for p, good in zip(ps, ok, strict=True) if good]
-    return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *out[:n_designs])
+    draws = 2 * n_designs
+    factor = np.ones((draws, len(names)))
+    for row in factor:
+        pick = rng.choice(len(names), n_perturb, replace=False)
+        row[pick] = 1 + rng.uniform(-spread, spread, n_perturb)
+    values = {k: jnp.asarray(float(ref[k]) * factor[:, i]) for i, k in enumerate(names)}
+    stacked = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (draws,)), m.replace(base, values))
+    keep = np.flatnonzero(np.asarray(validity(stacked)) == 0)[:n_designs]
+    assert keep.size == n_designs, "too many invalid designs"
+    return jax.tree_util.tree_map(lambda x: x[keep], stacked)
 
 
-def timed(f, repeat=3):
-    f()  # warm-up (compilation)
-    times = []
+def timed(fs, repeat=3):
+    """``{name: (median seconds, last result)}`` of ``repeat`` runs of each ``fs[name]`` after a warm-up
+    run (compilation).  The runs are interleaved round by round, so that a machine shared with
+    other jobs loads every contender alike and the ratios stay meaningful."""
+    out = {name: f() for name, f in fs.items()}
+    times = {name: [] for name in fs}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        for name, f in fs.items():
+            t0 = time.perf_counter()
+            out[name] = f()
+            times[name].append(time.perf_counter() - t0)
+    return {name: (statistics.median(times[name]), out[name]) for name in fs}
 
 
 def main(n_designs=1000, n_speeds=200, model="yeh_chen_1990", control="free"):
@@ -91,11 +94,12 @@ def main(n_designs=1000, n_speeds=200, model="yeh_chen_1990", control="free"):
         "roots cold start": {"warm": False},
     }
 
-    t_q = timed(lambda: jax.block_until_ready(charpoly(designs)))
-    t_lapack = timed(lambda: np.linalg.eigvals(A))
-    times = {label: timed(route(**kw)) for label, kw in variants.items()}
+    fs = {"Q": lambda: jax.block_until_ready(charpoly(designs)), "eigvals": lambda: np.linalg.eigvals(A)}
+    fs.update({label: route(**kw) for label, kw in variants.items()})
+    times = timed(fs)
+    t_q, t_lapack, lam = times.pop("Q")[0], *times.pop("eigvals")
 
-    ref = host_eigenvalues(A)
+    ref = np.take_along_axis(lam, np.lexsort((-lam.imag, -lam.real), axis=-1), axis=-1)  # as host_eigenvalues
     rho = np.abs(ref).max(-1)
     gaps = np.abs(ref[:, :, None] - ref[:, None, :]) + np.where(np.eye(n, dtype=bool), np.inf, 0.0)
     near = gaps.min(axis=(1, 2)) / rho < NEAR_DEFECTIVE
@@ -103,9 +107,7 @@ def main(n_designs=1000, n_speeds=200, model="yeh_chen_1990", control="free"):
     print(f"  devices: {jax.devices()}; near-defective points: {near.sum()}")
     print(f"  build Q once per design   : {t_q * 1e3:8.1f} ms  ({n_designs / t_q:.3g} designs/s)")
     print(f"  np.linalg.eigvals         : {t_lapack * 1e3:8.1f} ms  ({points / t_lapack:.3g} matrices/s)")
-    for label, kw in variants.items():
-        t = times[label]
-        roots, k = route(**kw)()
+    for label, (t, (roots, k)) in times.items():
         roots = np.asarray(roots).reshape(points, n)
         k = np.asarray(k)
         err = np.abs(roots - ref).max(-1) / rho

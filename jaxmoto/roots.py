@@ -358,9 +358,11 @@ def roots_along_speed(
     once the current one has converged.  Under ``vmap`` over designs a while loop runs until its
     slowest design is done, so a loop per speed would cost the sum over speeds of the slowest
     design's steps; a loop per block costs the slowest design's *total* over the block, which
-    averages the stragglers out.  (One loop over all speeds would need a scatter into a
-    ``(len(speeds), n)`` buffer per step, which XLA's CPU backend makes ~10x dearer than the
-    step; a block's buffer is small enough for a masked select.)
+    averages the stragglers out (1000 Yeh & Chen designs x 200 speeds: 860 lockstep steps with
+    blocks of 8 against 1207 with one loop per speed, for a mean of 659 per design).  One loop
+    over all speeds would need a scatter into a ``(len(speeds), n)`` buffer per step, which XLA's
+    CPU backend makes ~10x dearer than the step; a block's buffer is small enough for a masked
+    select.  Longer blocks cost more per step (the select touches the whole buffer).
 
     ``return_iterations`` also returns the steps per speed (polish included), ``(len(speeds),)``
     int32.  vmap over designs for a survey chunk.
