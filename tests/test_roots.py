@@ -183,3 +183,29 @@ def test_vmap_jit_and_no_custom_calls():
         text = jax.jit(f).lower(arg).as_text()
         assert "custom_call" not in text
         assert "lapack" not in text.lower() and "cusolver" not in text.lower()
+
+
+def test_at_a_pair_splitting_speed_the_weaker_bound_holds():
+    # The Whipple bicycle's two real capsize/weave roots meet and turn into the weave pair between
+    # 0.5 and 1 m/s: bisect (with LAPACK) to the speed where they meet, a (nearly) defective point.
+    m = get_model("whipple_meijaard_2007")
+    p = jax.tree_util.tree_map(jnp.float64, m.base_sets[m.default_base]())
+
+    def n_real(U):
+        lam = np.linalg.eigvals(np.asarray(m.state_space(p, U, "free")[0]))
+        return int(np.sum(np.abs(lam.imag) < 1e-12 * np.abs(lam).max()))
+
+    lo, hi = 0.5, 1.0
+    assert n_real(lo) != n_real(hi)
+    for _ in range(45):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if n_real(mid) == n_real(lo) else (lo, mid)
+    speeds = jnp.asarray(np.concatenate([np.linspace(0.5, lo, 20), [hi], np.linspace(hi, 1.0, 20)[1:]]))
+    A = np.asarray(jax.vmap(lambda U: m.state_space(p, U, "free")[0])(speeds))
+    ref = host_eigenvalues(A)
+    near = near_defective(ref)
+    assert near.sum() >= 2  # the points next to the split are flagged by the independent measure
+    roots = np.asarray(roots_along_speed(m.charpoly_in_speed(p, "free"), speeds))
+    err = matched_error(roots, ref) / np.abs(ref).max(-1)
+    assert err[near].max() < NEAR_DEFECTIVE
+    assert err[~near].max() < ORDINARY
