@@ -5,7 +5,7 @@ free control, 6 x 6).  The same random designs (the base design with 8 parameter
 up to +-20 %, seeded; invalid designs redrawn) and speeds (1-40 m/s) feed both routes:
 
 * ``np.linalg.eigvals`` on the stacked state matrices (LAPACK ``geev``, outside XLA);
-* :func:`jaxmoto.roots.roots_along_speed` vmapped over designs, from the characteristic
+* :func:`jaxmoto.core.roots.roots_along_speed` vmapped over designs, from the characteristic
   polynomials ``Q`` (their construction, once per design, is timed separately): warm start
   along speed with the defaults, the same with a tighter stop and no polish step, and, for
   comparison, a cold start at every speed.
@@ -33,8 +33,8 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxmoto.models import get_model  # noqa: E402
-from jaxmoto.roots import roots_along_speed  # noqa: E402
+from jaxmoto.core.roots import roots_along_speed  # noqa: E402
+from jaxmoto.survey.registry import get_model  # noqa: E402
 
 NEAR_DEFECTIVE = 1e-4
 

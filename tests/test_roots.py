@@ -1,4 +1,4 @@
-"""The in-XLA eigenvalue route (jaxmoto.roots) against LAPACK and against polynomials with known roots."""
+"""The in-XLA eigenvalue route (jaxmoto.core.roots) against LAPACK and against polynomials with known roots."""
 
 import jax
 import jax.numpy as jnp
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from jaxmoto.hurwitz import charpoly_at_speed
-from jaxmoto.models import get_model
-from jaxmoto.roots import polynomial_roots, roots_along_speed
-from jaxmoto.survey import host_eigenvalues
+from jaxmoto.core.polynomial import charpoly_at_speed
+from jaxmoto.core.roots import polynomial_roots, roots_along_speed
+from jaxmoto.survey.kernel import host_eigenvalues
+from jaxmoto.survey.registry import get_model
 
 ORDINARY = 1e-9  # worst error / spectral radius at ordinary points
 NEAR_DEFECTIVE = 1e-6  # ... where two LAPACK eigenvalues are closer than GAP * spectral radius

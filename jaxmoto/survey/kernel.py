@@ -16,10 +16,11 @@ import path, ``"package.module:MODEL"`` (:func:`get_model`).
 
 Per design and control the kernel computes, on the survey's speed grid: the class of each point
 (:class:`jaxmoto.StabilityClass`, from Routh and Sturm counts of the characteristic polynomial),
-optionally the state matrices (whose eigenvalues the engine computes on the host with NumPy) and
+optionally the eigenvalues (the roots of the same characteristic polynomial, found in XLA by a
+warm-started Aberth-Ehrlich iteration along speed, :mod:`jaxmoto.core.roots`) and
 the steady-state gains; the stability boundaries (bracketed on a fine grid, refined by regula
 falsi to far below 1e-6 m/s), the stable speed intervals, and the model's named critical speeds.  An invalid
-design is replaced by the base design inside the kernel (so LAPACK never sees NaN) and its
+design is replaced by the base design inside the kernel (so the solvers never see NaN) and its
 outputs are masked: class ``-1``, NaN speeds, strategy ``-1``.
 """
 
@@ -39,6 +40,7 @@ import numpy as np
 from .._checks import require_x64
 from ..core.polynomial import charpoly_at_speed, rhp_counts, routh_count
 from ..core.protocol import LinearModel
+from ..core.roots import roots_along_speed
 from ..core.stability import (
     MAX_BOUNDARIES,
     MAX_INTERVALS,
@@ -79,8 +81,8 @@ def _control_outputs(model: LinearModel, p, speeds, bracket, control: str, opts:
         boundary_count=jnp.sum(strict[1:] != strict[:-1]).astype(jnp.int16),
         stable_intervals=intervals_from_grid(bracket, strict, speed, MAX_INTERVALS),
     )
-    if opts.get("matrices"):  # for eigenvalues computed on the host (NumPy/LAPACK)
-        out["state_matrix"] = jax.vmap(lambda U: model.state_space(p, U, control)[0])(speeds)
+    if opts.get("eigenvalues"):  # roots of the same polynomial, in XLA (no LAPACK; warm-started along speed)
+        out["eigenvalues"] = roots_along_speed(Q, speeds)
     if opts.get("gains") and model.steady_state is not None:
         out["gains"] = jax.vmap(lambda U: model.steady_state(p, U, control))(speeds)
     return out
@@ -91,8 +93,6 @@ def _mask_invalid(tree, valid):
 
     def one(path, x):
         key = getattr(path[-1], "key", None)
-        if key == "state_matrix":  # of the substituted design: the host masks its eigenvalues
-            return x
         if key in ("class", "strategy_case"):
             return jnp.where(valid, x, jnp.int8(StabilityClass.INVALID))
         if jnp.issubdtype(x.dtype, jnp.inexact):
@@ -106,8 +106,8 @@ def design_kernel(model: LinearModel, p, base, speeds, bracket, opts: dict):
     """All survey outputs of one design on the speed grid (pure jnp, no LAPACK; vmapped by the engine).
 
     ``speeds``: the stored grid; ``bracket``: the grid boundaries are bracketed on; ``opts`` is
-    static: ``{"matrices": bool, "gains": bool}`` (state matrices for host-side eigenvalues,
-    steady-state gains).  No LAPACK custom call: XLA's CPU runtime has hung when ``geev`` shared
+    static: ``{"eigenvalues": bool, "gains": bool}`` (eigenvalues at every speed, steady-state
+    gains).  No LAPACK custom call: XLA's CPU runtime has hung when ``geev`` shared
     a program with a ``while_loop``, and the same program runs on a GPU.
     """
     code = model.validity(p)
@@ -137,8 +137,8 @@ _chunk_jit = jax.jit(_chunk_kernel, static_argnames=("model", "consistent_fields
 
 
 def _opts(spec: SurveySpec):
-    matrices = spec.store.eigenvalues or spec.store.max_real
-    return (("gains", spec.store.gains), ("matrices", matrices))
+    eigenvalues = spec.store.eigenvalues or spec.store.max_real
+    return (("eigenvalues", eigenvalues), ("gains", spec.store.gains))
 
 
 def host_eigenvalues(A: np.ndarray) -> np.ndarray:
@@ -195,7 +195,7 @@ def base_design_results(spec: SurveySpec) -> dict:
 
 def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalues: bool) -> dict[str, np.ndarray]:
     """``{dataset path: rows}`` of ``n`` designs (``values``: the varied parameters), computed as
-    one padded chunk; ``eigenvalues=False`` skips the host eigenvalues even if the spec stores them."""
+    one padded chunk; ``eigenvalues=False`` drops the eigenvalues even if the spec stores them."""
     model = spec.model_info
     pad = spec.chunk - n
     varied = {name: jnp.asarray(np.pad(v, (0, pad), mode="edge")) for name, v in values.items()}
@@ -216,14 +216,13 @@ def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalue
     if model.has_strategy:
         rows["designs/strategy_case"] = np.asarray(out["design"]["strategy_case"])[:n]
     for o in out["controls"].values():
-        if "state_matrix" in o and not eigenvalues:
-            del o["state_matrix"]
-        if "state_matrix" in o:
-            lam = host_eigenvalues(np.asarray(o.pop("state_matrix"))[:n])
-            lam[valid != 0] = complex(np.nan, np.nan)
-            o["max_real"] = lam[..., 0].real
-            if spec.store.eigenvalues:
-                o["eigenvalues"] = lam
+        if "eigenvalues" in o:
+            lam = np.array(o.pop("eigenvalues"))[:n]
+            if eigenvalues:
+                lam[valid != 0] = complex(np.nan, np.nan)
+                o["max_real"] = lam[..., 0].real
+                if spec.store.eigenvalues:
+                    o["eigenvalues"] = lam
     for c, o in out["controls"].items():
         rows[f"designs/stable_intervals/{c}"] = np.asarray(o["stable_intervals"])[:n]
         for key in ("speed", "kind", "direction", "count"):

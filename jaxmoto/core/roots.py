@@ -5,7 +5,7 @@ Why: a survey that stores eigenvalues used to compute them on the host with LAPA
 cannot move into the compiled kernel (XLA's CPU runtime has hung with ``geev`` next to a
 ``while_loop``; cuSOLVER's ``eig`` is one matrix at a time on a GPU).  The kernel already has the
 exact characteristic polynomial of every design as a polynomial in lambda and the speed
-(:func:`jaxmoto.hurwitz.poly_det`), so the eigenvalues are its roots: pure ``jax.numpy``
+(:func:`jaxmoto.core.polynomial.poly_det`), so the eigenvalues are its roots: pure ``jax.numpy``
 arithmetic, no custom calls, vmap-able, the same program on CPU and GPU.
 
 Method
@@ -43,7 +43,7 @@ Method
   imaginary part (an odd-even transposition network on scalars, so it fuses).
 
 The recurrences are written on Python lists of scalars (one entry per root, real and imaginary
-parts separately), as in :mod:`jaxmoto.hurwitz`: under ``vmap`` XLA fuses each one into a single
+parts separately), as in :mod:`jaxmoto.core.polynomial`: under ``vmap`` XLA fuses each one into a single
 elementwise loop.
 
 Accuracy
@@ -70,7 +70,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from .hurwitz import charpoly_at_speed
+from .polynomial import charpoly_at_speed
 
 __all__ = ["polynomial_roots", "roots_along_speed"]
 
@@ -344,7 +344,7 @@ def roots_along_speed(
     decreasing real part, then decreasing imaginary part (as :func:`jaxmoto.survey.host_eigenvalues`).
 
     ``Q`` from ``model.charpoly_in_speed(p, control)`` (shape ``(n + 1, d + 1)``); the polynomial
-    at speed ``U`` is :func:`jaxmoto.hurwitz.charpoly_at_speed`.  The speeds are taken in the given
+    at speed ``U`` is :func:`jaxmoto.core.polynomial.charpoly_at_speed`.  The speeds are taken in the given
     order (a sorted grid makes neighbours close).  The first starts cold (the circle of
     :func:`polynomial_roots`); each later one (``warm``) starts from the roots of the previous
     speed -- extrapolated by the polynomial of degree ``predict`` (0, 1 or 2) through the last
