@@ -16,8 +16,10 @@ rr = pytest.importorskip("rerun")
 pytest.importorskip("rerun.chunk")
 
 from jaxmoto import whipple  # noqa: E402
+from jaxmoto.outputs.palette import CLASS_RGB, class_colors  # noqa: E402
 from jaxmoto.outputs.reader import open_survey  # noqa: E402
-from jaxmoto.outputs.rerun import CLASS_COLORS, HISTOGRAM_BINS, SurveyStream, class_colors, design_eigenvalues  # noqa: E402
+from jaxmoto.outputs.rerun import SurveyStream  # noqa: E402
+from jaxmoto.outputs.tally import HISTOGRAM_BINS, design_eigenvalues  # noqa: E402
 from jaxmoto.survey.kernel import compute_chunk  # noqa: E402
 from jaxmoto.survey.run import run_survey  # noqa: E402
 from jaxmoto.survey.spec import SurveySpec  # noqa: E402
@@ -114,9 +116,9 @@ def test_speed_values_are_logged_on_the_speed_index_timeline(grid_run):
 
 
 def test_palette_is_fixed():
-    assert class_colors([-2, -1, 0, 1, 2, 3]).tolist() == [list(CLASS_COLORS[k]) for k in range(-2, 4)]
-    assert CLASS_COLORS[-2] == (0, 0, 0)  # not computed: black
-    r, g, b = (np.array([CLASS_COLORS[k] for k in range(4)]).T).astype(int)
+    assert class_colors([-2, -1, 0, 1, 2, 3]).tolist() == [list(CLASS_RGB[k]) for k in range(-2, 4)]
+    assert CLASS_RGB[-2] == (0, 0, 0)  # not computed: black
+    r, g, b = (np.array([CLASS_RGB[k] for k in range(4)]).T).astype(int)
     assert g[0] > max(r[0], b[0]) and r[1] > max(g[1], b[1]) and b[2] > max(r[2], g[2])  # green, red, blue
     assert r[3] > g[3] and b[3] > g[3]  # purple
     with pytest.raises(ValueError, match=r"-2\.\.3"):
@@ -134,7 +136,7 @@ def test_final_map_pixels_have_the_palette_colour_of_the_stored_classes(grid_run
             # Column = eps index (to the right), row = n_t - 1 - t index (t upwards).
             for ie, it in [(0, 0), (3, 0), (0, 3), (2, 1), (3, 3)]:
                 code = int(res.points["class"][c][np.ravel_multi_index((ie, it), spec.grid_shape), j])
-                assert tuple(img[n_t - 1 - it, ie]) == CLASS_COLORS[code]
+                assert tuple(img[n_t - 1 - it, ie]) == CLASS_RGB[code]
             design = np.ravel_multi_index(np.meshgrid(np.arange(n_eps), np.arange(n_t)[::-1]), spec.grid_shape)
             np.testing.assert_array_equal(img, class_colors(res.points["class"][c][design, j]))
 
