@@ -48,7 +48,7 @@ __version__ = "0.1.0"
 
 # Survey, storage and the Whipple model are loaded on first use (as scipy loads its
 # submodules), so that ``import jaxmoto`` stays light: no h5py, scipy or tqdm until needed;
-# matplotlib and rerun are only ever imported by jaxmoto.outputs.plots and .rerun.
+# matplotlib and rerun are only ever imported by jaxmoto.outputs' figure and rerun modules.
 _LAZY = {
     "open_survey": ("outputs.reader", "open_survey"),
     "SurveyResult": ("outputs.reader", "SurveyResult"),

@@ -6,7 +6,7 @@ the survey-engine version of Figs 8 and 10, checked against the single-point API
 
 from common import run_script
 
-from jaxmoto.outputs.plots import plot_survey_real_parts
+from jaxmoto.outputs.survey_figures import plot_survey_real_parts
 from jaxmoto.survey.spec import SurveySpec
 
 

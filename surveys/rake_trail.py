@@ -9,7 +9,7 @@ from pathlib import Path
 
 from common import run_script
 
-from jaxmoto.outputs.plots import plot_critical_speed_maps, plot_stability_maps, plot_strategy_map
+from jaxmoto.outputs.survey_figures import plot_critical_speed_maps, plot_stability_maps, plot_strategy_map
 from jaxmoto.survey.spec import SurveySpec
 
 SPEC = Path(__file__).with_suffix(".toml")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from common import run_script
 
-from jaxmoto.outputs.plots import plot_critical_speed_histograms, plot_stable_fraction, plot_strategy_map
+from jaxmoto.outputs.survey_figures import plot_critical_speed_histograms, plot_stable_fraction, plot_strategy_map
 from jaxmoto.survey.spec import Sampling, SurveySpec
 
 SPEC = Path(__file__).with_suffix(".toml")

@@ -7,7 +7,7 @@ capsize (6.02426201538837 m/s) speeds found by the survey engine.
 
 from common import run_script
 
-from jaxmoto.outputs.plots import plot_survey_real_parts
+from jaxmoto.outputs.survey_figures import plot_survey_real_parts
 from jaxmoto.survey.spec import SurveySpec
 
 

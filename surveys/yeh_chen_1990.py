@@ -18,7 +18,8 @@ import jaxmoto
 jaxmoto.configure_jax()  # an entry point: float64 and the compilation cache
 
 import jaxmoto  # noqa: E402
-from jaxmoto.outputs.plots import mode_names, paper_figures  # noqa: E402
+from jaxmoto.outputs.paper_figures import paper_figures  # noqa: E402
+from jaxmoto.yeh_chen.modes import mode_names  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -56,7 +57,7 @@ def _beyond_the_paper(p: jaxmoto.Params, control: str, above: float, key: str) -
 
     The paper's figures stop at 50 m/s (fixed) and 40 m/s (Fig. 10, free); the search range
     (0.5-60 m/s) goes further.  The mode is named from the eigenvectors of the eigenvalue that
-    crosses (:func:`jaxmoto.outputs.plots.mode_names`), its frequency is Im(lambda)/(2 pi) there.
+    crosses (:func:`jaxmoto.yeh_chen.modes.mode_names`), its frequency is Im(lambda)/(2 pi) there.
     """
     found = [b for b in jaxmoto.stability_boundaries(p, control) if b.speed > above + 1e-6]
     if not found:

@@ -6,10 +6,22 @@ import re
 import pytest
 
 import jaxmoto
-import jaxmoto.outputs.plots
+import jaxmoto.outputs.palette
+import jaxmoto.outputs.paper_figures
+import jaxmoto.outputs.survey_figures
+import jaxmoto.outputs.tally
 import jaxmoto.whipple
+import jaxmoto.yeh_chen.modes
 
-MODULES = [jaxmoto, jaxmoto.whipple, jaxmoto.outputs.plots]
+MODULES = [
+    jaxmoto,
+    jaxmoto.whipple,
+    jaxmoto.yeh_chen.modes,
+    jaxmoto.outputs.palette,
+    jaxmoto.outputs.tally,
+    jaxmoto.outputs.paper_figures,
+    jaxmoto.outputs.survey_figures,
+]
 
 
 def public_functions():

@@ -85,8 +85,7 @@ def test_the_cycle_check_finds_a_cycle_when_there_is_one(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("path", sorted(PACKAGE.rglob("*.py")), ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_modules_are_readable_in_one_sitting(path):
-    # The brief's "about 400 lines"; the two that are over are listed with the reason.
-    allowed = {"outputs/rerun.py": 700, "outputs/plots.py": 720}
-    limit = allowed.get(str(path.relative_to(PACKAGE)), 460)
+    # The brief's "about 400 lines", with some slack for long docstrings; no module is exempt.
+    limit = 460
     n = len(path.read_text().splitlines())
     assert n <= limit, f"{path.relative_to(PACKAGE)} has {n} lines"

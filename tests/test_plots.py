@@ -5,7 +5,7 @@ import pytest
 from matplotlib.lines import Line2D
 
 import jaxmoto
-from jaxmoto.outputs.plots import paper_figure_objects
+from jaxmoto.outputs.paper_figures import paper_figure_objects
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,8 @@ with Added Cambering of the Front Frame", Vehicle System Dynamics 19, 49-70.
 * :mod:`~jaxmoto.yeh_chen.closed_forms` -- U_c, U_c' and the strategy case;
 * :mod:`~jaxmoto.yeh_chen.model` -- the model as a :class:`jaxmoto.LinearModel`;
 * :mod:`~jaxmoto.yeh_chen.stability` -- eigenvalues, classes, boundaries, critical speeds;
-* :mod:`~jaxmoto.yeh_chen.handling` -- handling diagrams, semi-direct steering.
+* :mod:`~jaxmoto.yeh_chen.handling` -- handling diagrams, semi-direct steering;
+* :mod:`~jaxmoto.yeh_chen.modes` -- the modes' names, from the eigenvectors.
 
 Its public names are also those of the top-level :mod:`jaxmoto` namespace.
 """

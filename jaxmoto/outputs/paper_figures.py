@@ -1,9 +1,10 @@
-"""Matplotlib figures: the paper's Figs 3-15 and survey summaries.
+"""Matplotlib figures of the paper: Yeh & Chen (1990), Figs 3-15, for one design.
 
 Plotting only: every function takes data computed elsewhere (or computes it through the public
 API) and returns a :class:`matplotlib.figure.Figure`; nothing here changes global matplotlib
-state (no pyplot), so it works headless.  Imported lazily: ``import jaxmoto`` does not import
-matplotlib.
+state (no pyplot), so it works headless.  Colours come from :mod:`jaxmoto.outputs.palette`; the
+figures of a survey's results are in :mod:`jaxmoto.outputs.survey_figures`.  Imported lazily:
+``import jaxmoto`` does not import matplotlib.
 """
 
 from __future__ import annotations
@@ -14,24 +15,19 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..yeh_chen.modes import mode_names
 from ..yeh_chen.steady import INPUT_UNITS
-from .schema import CLASS_CODES, STRATEGY_CODES
+from .palette import CLASS_COLOURS, CRITICAL_SPEED_COLOURS, MODE_COLOURS
 
 __all__ = [
     "MODE_COLOURS",
-    "mode_names",
+    "mark_speeds",
     "paper_figure_objects",
     "paper_figures",
-    "plot_critical_speed_histograms",
-    "plot_critical_speed_maps",
     "plot_handling_diagram",
     "plot_ratio",
     "plot_real_parts",
     "plot_responses",
-    "plot_stability_maps",
-    "plot_stable_fraction",
-    "plot_strategy_map",
-    "plot_survey_real_parts",
 ]
 
 _INPUT_LABEL = {"delta": r"steer $\delta$", "theta": r"twist $\theta$", "tau": r"torque $\tau$"}
@@ -41,10 +37,11 @@ _OUTPUT_LABEL = {
     "sideslip": ("Lateral response", r"$\beta = v/U$ per unit input", "rad"),
     "steer": ("Steer response", r"$\delta$ per unit input", "rad"),
 }
+# Critical speed -> (colour, line style, symbol) of the lines marking it.
 _CRIT_STYLE = {
-    "fixed": ("k", "--", r"$U_c$"),
-    "free_divergence": ("tab:red", "--", r"$U_c'$"),
-    "free_oscillatory": ("tab:purple", ":", r"$U_c''$"),
+    "fixed": (CRITICAL_SPEED_COLOURS["fixed"], "--", r"$U_c$"),
+    "free_divergence": (CRITICAL_SPEED_COLOURS["free_divergence"], "--", r"$U_c'$"),
+    "free_oscillatory": (CRITICAL_SPEED_COLOURS["free_oscillatory"], ":", r"$U_c''$"),
 }
 
 
@@ -67,13 +64,23 @@ def _mark_critical(ax, critical, xmax):
         if np.isfinite(u) and u <= xmax:
             colour, style, label = _CRIT_STYLE[name]
             marks.append((u, f"{label} = {u:.2f}", colour, style))
-    _mark_speeds(ax, marks)
+    mark_speeds(ax, marks)
 
 
-def _mark_speeds(ax, marks, fontsize=8):
-    """Vertical lines at speeds ``[(u, text, colour, style), ...]``, each labelled just above the
-    top of the axes, where no curve can run through the label; of two close lines the lower
-    speed's label goes to the left of its line and the higher one's to the right."""
+def mark_speeds(ax, marks, fontsize=8):
+    """Vertical lines at speeds, each labelled just above the top of the axes, where no curve can
+    run through the label; of two close lines the lower speed's label goes to the left of its
+    line and the higher one's to the right.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes, with their x-limits already set.
+    marks : list of (float, str, str, str)
+        ``(speed, text, colour, line style)`` of each line.
+    fontsize : float
+        Size of the labels.
+    """
     marks = sorted(marks)
     lo, hi = ax.get_xlim()  # set the limits before marking
     span = max(hi - lo, 1e-9)
@@ -172,79 +179,6 @@ def plot_ratio(speeds, ratio, *, ylabel, critical=None, title=None, ylim=None) -
     return fig
 
 
-#: Colours of the modes named by :func:`mode_names`.
-MODE_COLOURS = {
-    "capsize": "tab:red",
-    "weave": "tab:blue",
-    "wobble": "tab:green",
-    "roll": "tab:red",
-    "roll-yaw oscillation": "tab:blue",
-    "yaw/sideslip": "tab:orange",
-    "other real": "0.45",
-}
-
-
-def mode_names(p, speeds, control):
-    """Eigenvalues of the Yeh & Chen model over ``speeds`` and the name of the mode of each.
-
-    LAPACK (NumPy) eigenvalues and eigenvectors of :func:`jaxmoto.state_matrix`; each row sorted
-    by decreasing real part.  The name comes from the eigenvector, comparing the angles
-    phi (roll), delta (steer) and the sideslip v/U, all in rad:
-
-    free control
-        a complex pair is *wobble* if |delta| > 3 |phi| (steer-dominated) and its frequency is
-        above 1 Hz (Table 1: up to 7.6 Hz), else *weave* (roll, yaw and steer together, up
-        to about 4 Hz; steer-heavy only near 0.6 m/s, where it is slow); of the real
-        eigenvalues with |phi| > |delta| the one with the largest real part is *capsize*, the
-        other real ones (fast steer and tyre roots, off the chart of Fig. 10) are *other real*.
-    fixed control (steer locked: no steer state)
-        a complex pair is the *roll-yaw oscillation*; a real eigenvalue is *roll* if
-        |phi| > 3 |v|/U, else *yaw/sideslip*.
-
-    Parameters
-    ----------
-    p : jaxmoto.Params
-        One design.
-    speeds : array of float
-        Forward speeds, m/s.
-    control : {"fixed", "free"}
-        Steering control.
-
-    Returns
-    -------
-    (lam, names) : ``(len(speeds), n)`` complex array and object array of str.
-    """
-    from ..survey.kernel import state_matrix_sweep
-
-    speeds = np.asarray(speeds, dtype=float)
-    A = np.asarray(state_matrix_sweep(p, speeds, model="yeh_chen_1990", control=control))
-    w, V = np.linalg.eig(A)
-    order = np.argsort(-w.real, axis=-1, kind="stable")
-    w = np.take_along_axis(w, order, axis=-1)
-    V = np.take_along_axis(V, order[:, None, :], axis=-1)
-    names = np.empty(w.shape, dtype=object)
-    for s_, u in enumerate(speeds):
-        scale = max(1.0, float(np.abs(w[s_]).max()))
-        has_capsize = False
-        for i, lam in enumerate(w[s_]):
-            vec = np.abs(V[s_, :, i])
-            complex_ = abs(lam.imag) > 1e-8 * scale
-            phi = vec[2]
-            if control == "free":
-                delta = vec[4]
-                if complex_:
-                    names[s_, i] = "wobble" if delta > 3 * phi and abs(lam.imag) > 2 * np.pi else "weave"
-                elif phi > delta and not has_capsize:
-                    names[s_, i], has_capsize = "capsize", True
-                else:
-                    names[s_, i] = "other real"
-            elif complex_:
-                names[s_, i] = "roll-yaw oscillation"
-            else:
-                names[s_, i] = "roll" if phi > 3 * vec[0] / u else "yaw/sideslip"
-    return w, names
-
-
 def plot_real_parts(speeds, eigenvalues, *, modes=None, critical=None, title=None, ylim=(-20.0, 10.0)) -> Figure:
     """Real parts of the eigenvalues vs speed (Figs 8, 10).
 
@@ -255,8 +189,9 @@ def plot_real_parts(speeds, eigenvalues, *, modes=None, critical=None, title=Non
     eigenvalues : array
         ``(len(speeds), n)`` complex (as :func:`jaxmoto.eigenvalue_sweep`).
     modes : array of str, optional
-        Mode name of each eigenvalue (as :func:`mode_names`): the curves are then coloured and
-        labelled by mode.  Without it, one line per rank of the real part, unlabelled.
+        Mode name of each eigenvalue (as :func:`jaxmoto.yeh_chen.modes.mode_names`): the curves
+        are then coloured and labelled by mode.  Without it, one line per rank of the real part,
+        unlabelled.
     critical : dict, optional
         Critical speeds to mark.
     title : str, optional
@@ -340,9 +275,9 @@ def plot_handling_diagram(hd, *, title=None) -> Figure:
         ax.plot(ay, line, color=colour, ls=style, lw=1.4, zorder=3, label=f"{label} = {speed:.2f} m/s")
     lines = hd.critical_lines
     if hd.control == "fixed" and "fixed" in lines:
-        ax.fill_between(ay, 0, lines["fixed"], color="tab:green", alpha=0.12, label="stable")
+        ax.fill_between(ay, 0, lines["fixed"], color=CLASS_COLOURS[0], alpha=0.12, label="stable")
     elif {"free_divergence", "free_oscillatory"} <= set(lines):
-        ax.fill_between(ay, lines["free_divergence"], lines["free_oscillatory"], color="tab:green",
+        ax.fill_between(ay, lines["free_divergence"], lines["free_oscillatory"], color=CLASS_COLOURS[0],
                         alpha=0.12, label="stable")  # fmt: skip
     label = f"characteristic, P = {hd.P:.3g} s²/m²"
     if same:
@@ -457,245 +392,3 @@ def _to_numpy(gains):
 
 def _head(gains, n):
     return {i: {o: v[:n] for o, v in d.items()} for i, d in gains.items()}
-
-
-# ---------------------------------------------------------------------------------------
-# Survey figures (data from jaxmoto.open_survey)
-
-#: Class colours of the figures (matplotlib's palette; the rerun stream has its own RGB table).
-CLASS_COLOURS = {0: "#2ca02c", 1: "#d62728", 2: "#1f77b4", 3: "#9467bd", -1: "#7f7f7f", -2: "#000000"}
-#: Names of the codes, as in the HDF5 ``codes`` attributes.
-CLASS_NAMES = CLASS_CODES
-STRATEGY_COLOURS = {0: "#2ca02c", 1: "#ff7f0e", 2: "#1f77b4", 3: "#bcbd22", 4: "#e377c2", 5: "#8c564b", -1: "#7f7f7f"}
-STRATEGY_NAMES = {code: name.replace("_", " ") for code, name in STRATEGY_CODES.items()}
-
-
-def _grid_axes(result, x, y):
-    """Unique values of two grid parameters and the index of each design in the (y, x) image."""
-    xs, ys = np.unique(result.designs[x]), np.unique(result.designs[y])
-    ix = np.searchsorted(xs, result.designs[x])
-    iy = np.searchsorted(ys, result.designs[y])
-    return xs, ys, ix, iy
-
-
-def plot_stability_maps(result, x, y, *, speeds, title=None) -> Figure:
-    """Class of each control over two grid parameters at a few speeds (rows: controls).
-
-    Parameters
-    ----------
-    result : SurveyResult
-        A grid survey read with :func:`jaxmoto.open_survey`.
-    x, y : str
-        The two varied parameters (abscissa, ordinate).
-    speeds : sequence of float
-        Speeds (m/s) to show; the nearest stored speed is used.
-    title : str, optional
-        Figure title.
-    """
-    from matplotlib.colors import BoundaryNorm, ListedColormap
-
-    codes = [-2, -1, 0, 1, 2, 3]
-    cmap = ListedColormap([CLASS_COLOURS[c] for c in codes])
-    norm = BoundaryNorm(np.arange(-2.5, 4.0, 1.0), cmap.N)
-    xs, ys, ix, iy = _grid_axes(result, x, y)
-    controls = list(result.points["class"])
-    fig = Figure(figsize=(3.0 * len(speeds) + 1.0, 2.8 * len(controls)), layout="constrained")
-    axes = fig.subplots(len(controls), len(speeds), squeeze=False)
-    grid = result.points["speed"]
-    for r, c in enumerate(controls):
-        for k, u in enumerate(speeds):
-            j = int(np.argmin(np.abs(grid - u)))
-            img = np.full((ys.size, xs.size), -2, dtype=int)
-            img[iy, ix] = result.points["class"][c][:, j]
-            ax = axes[r, k]
-            ax.pcolormesh(xs, ys, img, cmap=cmap, norm=norm, shading="nearest")
-            ax.set_title(f"{c} control, U = {grid[j]:.1f} m/s", fontsize=9)
-            ax.set_xlabel(_label(result, x))
-            ax.set_ylabel(_label(result, y))
-    handles = [_patch(CLASS_COLOURS[c], CLASS_NAMES[c]) for c in (0, 1, 2, 3, -1)]
-    fig.legend(handles=handles, loc="outside lower center", ncol=5, fontsize=8)
-    fig.suptitle(title or "Stability regions")
-    return fig
-
-
-def plot_critical_speed_maps(result, x, y, *, title=None) -> Figure:
-    """Each per-design critical speed over two grid parameters (m/s; white where none).
-
-    Parameters
-    ----------
-    result : SurveyResult
-        A grid survey.
-    x, y : str
-        The two varied parameters.
-    title : str, optional
-        Figure title.
-    """
-    xs, ys, ix, iy = _grid_axes(result, x, y)
-    names = list(result.designs["critical_speed"])
-    fig = Figure(figsize=(3.6 * len(names), 3.2), layout="constrained")
-    axes = fig.subplots(1, len(names), squeeze=False)[0]
-    for ax, name in zip(axes, names, strict=True):
-        img = np.full((ys.size, xs.size), np.nan)
-        img[iy, ix] = result.designs["critical_speed"][name]
-        m = ax.pcolormesh(xs, ys, img, shading="nearest", cmap="viridis")
-        fig.colorbar(m, ax=ax, label="m/s")
-        title = name.replace("_", " ")
-        fin = img[np.isfinite(img)]
-        if fin.size and np.ptp(fin) <= 1e-9 * max(1.0, abs(fin[0])):
-            title += f": {fin[0]:.4g} m/s everywhere"  # a constant map says so, not just its colour
-        ax.set_title(title, fontsize=9)
-        ax.set_xlabel(_label(result, x))
-        ax.set_ylabel(_label(result, y))
-    fig.suptitle(title or "Critical speeds")
-    return fig
-
-
-def plot_strategy_map(result, x, y, *, title=None, max_points=50_000) -> Figure:
-    """Strategy case (section 4.5) of each design over two parameters (grid or scattered samples).
-
-    Parameters
-    ----------
-    result : SurveyResult
-        A Yeh & Chen survey.
-    x, y : str
-        The two parameters.
-    title : str, optional
-        Figure title.
-    max_points : int
-        At most this many designs are drawn (a deterministic subsample).
-    """
-    case = result.designs["strategy_case"]
-    n = case.size
-    take = np.arange(n) if n <= max_points else np.linspace(0, n - 1, max_points).astype(int)
-    fig = Figure(figsize=(6.0, 4.6), layout="constrained")
-    ax = fig.subplots()
-    for code, colour in STRATEGY_COLOURS.items():
-        sel = take[case[take] == code]
-        if sel.size:
-            ax.scatter(result.designs[x][sel], result.designs[y][sel], s=4, color=colour,
-                       label=f"{STRATEGY_NAMES[code]} ({np.mean(case == code):.1%})")  # fmt: skip
-    ax.set_xlabel(_label(result, x))
-    ax.set_ylabel(_label(result, y))
-    ax.legend(fontsize=7, markerscale=3, loc="best")
-    fig.suptitle(title or "Steering strategy case")
-    return fig
-
-
-def plot_stable_fraction(result, *, title=None) -> Figure:
-    """Fraction of valid designs in each class vs speed, per control.
-
-    Parameters
-    ----------
-    result : SurveyResult
-        Any survey.
-    title : str, optional
-        Figure title.
-    """
-    speeds = result.points["speed"]
-    controls = list(result.points["class"])
-    fig = Figure(figsize=(6.4, 2.8 * len(controls)), layout="constrained")
-    axes = fig.subplots(len(controls), 1, sharex=True, squeeze=False)[:, 0]
-    valid = result.designs["valid"] == 0
-    for ax, c in zip(axes, controls, strict=True):
-        cls = result.points["class"][c][valid]
-        bottom = np.zeros(speeds.size)
-        for code in (0, 1, 2, 3):
-            frac = np.mean(cls == code, axis=0) if cls.size else bottom * 0
-            ax.fill_between(speeds, bottom, bottom + frac, color=CLASS_COLOURS[code], label=CLASS_NAMES[code],
-                            step="mid")  # fmt: skip
-            bottom = bottom + frac
-        ax.set_ylim(0, 1)
-        ax.set_ylabel(f"fraction ({c})")
-        ax.legend(fontsize=7, loc="upper right")
-    axes[-1].set_xlabel("SPEED (m/s)")
-    fig.suptitle(title or f"Class fractions of {int(valid.sum()):,} valid designs")
-    return fig
-
-
-def plot_critical_speed_histograms(result, *, title=None, bins=60) -> Figure:
-    """Distributions of the per-design critical speeds (designs where each exists).
-
-    Parameters
-    ----------
-    result : SurveyResult
-        Any survey.
-    title : str, optional
-        Figure title.
-    bins : int
-        Histogram bins over the speed range.
-    """
-    speeds = result.points["speed"]
-    names = list(result.designs["critical_speed"])
-    fig = Figure(figsize=(3.4 * len(names), 3.0), layout="constrained")
-    axes = fig.subplots(1, len(names), squeeze=False)[0]
-    edges = np.linspace(speeds[0], speeds[-1], bins + 1)
-    for ax, name in zip(axes, names, strict=True):
-        v = result.designs["critical_speed"][name]
-        fin = v[np.isfinite(v)]
-        ax.hist(fin, bins=edges, color="tab:blue")
-        ax.set_title(f"{name.replace('_', ' ')}: {fin.size:,}/{v.size:,} designs", fontsize=9)
-        ax.set_xlabel("m/s")
-    axes[0].set_ylabel("designs")
-    fig.suptitle(title or "Critical speeds")
-    return fig
-
-
-def plot_survey_real_parts(result, *, design=0, title=None, ylim=None) -> Figure:
-    """Real (and imaginary) parts of the stored eigenvalues of one design vs speed.
-
-    Parameters
-    ----------
-    result : SurveyResult
-        A survey stored with ``store.eigenvalues = true``.
-    design : int
-        Design index.
-    title : str, optional
-        Figure title.
-    ylim : (float, float), optional
-        y-limits of the real-part panel.
-    """
-    speeds = result.points["speed"]
-    controls = list(result.points["eigenvalues"])
-    fig = Figure(figsize=(6.4, 3.4 * len(controls)), layout="constrained")
-    axes = fig.subplots(len(controls), 1, squeeze=False)[:, 0]
-    for ax, c in zip(axes, controls, strict=True):
-        lam = result.points["eigenvalues"][c][design]
-        re = np.sort(lam.real, axis=1)
-        for k in range(re.shape[1]):
-            ax.plot(speeds, re[:, k], lw=1.1)
-        im = np.abs(lam.imag).max(axis=1)
-        ax.plot(speeds, im, color="0.5", ls=":", lw=1, label="largest |imaginary part|")
-        ax.axhline(0, color="k", lw=0.8)
-        if ylim:
-            ax.set_ylim(*ylim)
-        ax.set_xlim(speeds[0], speeds[-1])
-        crit = result.designs["critical_speed"]
-        # Mark this control's critical speeds (Yeh & Chen: fixed / free_*; Whipple: all).
-        names = [n for n in crit if n.startswith(c)] or list(crit)
-        marks = [(float(crit[n][design]), f"{n} {float(crit[n][design]):.4f}", "tab:red", "--") for n in names]
-        _mark_speeds(ax, [m for m in marks if np.isfinite(m[0])], fontsize=7)
-        ax.set_ylabel(f"eigenvalues, {c} (1/s)")
-        from matplotlib.lines import Line2D
-
-        rank = Line2D([], [], color="tab:blue", lw=1.1, label="real parts: colour = rank, not mode")
-        ax.legend(handles=[rank, *ax.get_legend_handles_labels()[0]], fontsize=7, loc="lower left")
-    axes[-1].set_xlabel("SPEED (m/s)")
-    fig.suptitle(title or "Eigenvalues vs speed")
-    return fig
-
-
-def _patch(colour, label):
-    from matplotlib.patches import Patch
-
-    return Patch(color=colour, label=label)
-
-
-def _label(result, name):
-    units = {i.name: i.unit for i in _parameters(result)}
-    return f"{name} ({units.get(name, '')})"
-
-
-def _parameters(result):
-    from ..survey.registry import get_model
-
-    return get_model(result.survey["model"]).parameter_info  # the survey names it resolvably

@@ -1,0 +1,262 @@
+"""Matplotlib figures of a survey's results (data from :func:`jaxmoto.open_survey`).
+
+Stability-region, critical-speed and strategy maps over two parameters, class fractions and
+critical-speed histograms over the designs, and the stored eigenvalues of one design.  Plotting
+only, as :mod:`jaxmoto.outputs.paper_figures` (the paper's figures): each function returns a
+:class:`matplotlib.figure.Figure` without touching global matplotlib state; colours come from
+:mod:`jaxmoto.outputs.palette`.  Imported lazily: ``import jaxmoto`` does not import matplotlib.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .palette import CLASS_COLOURS, SPEED_COLORMAP, STRATEGY_COLOURS, critical_speed_colour
+from .paper_figures import mark_speeds
+from .schema import CLASS_CODES, STRATEGY_CODES
+
+__all__ = [
+    "plot_critical_speed_histograms",
+    "plot_critical_speed_maps",
+    "plot_stability_maps",
+    "plot_stable_fraction",
+    "plot_strategy_map",
+    "plot_survey_real_parts",
+]
+
+#: Names of the codes, as in the HDF5 ``codes`` attributes.
+CLASS_NAMES = CLASS_CODES
+STRATEGY_NAMES = {code: name.replace("_", " ") for code, name in STRATEGY_CODES.items()}
+
+
+def _grid_axes(result, x, y):
+    """Unique values of two grid parameters and the index of each design in the (y, x) image."""
+    xs, ys = np.unique(result.designs[x]), np.unique(result.designs[y])
+    ix = np.searchsorted(xs, result.designs[x])
+    iy = np.searchsorted(ys, result.designs[y])
+    return xs, ys, ix, iy
+
+
+def plot_stability_maps(result, x, y, *, speeds, title=None) -> Figure:
+    """Class of each control over two grid parameters at a few speeds (rows: controls).
+
+    Parameters
+    ----------
+    result : SurveyResult
+        A grid survey read with :func:`jaxmoto.open_survey`.
+    x, y : str
+        The two varied parameters (abscissa, ordinate).
+    speeds : sequence of float
+        Speeds (m/s) to show; the nearest stored speed is used.
+    title : str, optional
+        Figure title.
+    """
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    codes = [-2, -1, 0, 1, 2, 3]
+    cmap = ListedColormap([CLASS_COLOURS[c] for c in codes])
+    norm = BoundaryNorm(np.arange(-2.5, 4.0, 1.0), cmap.N)
+    xs, ys, ix, iy = _grid_axes(result, x, y)
+    controls = list(result.points["class"])
+    fig = Figure(figsize=(3.0 * len(speeds) + 1.0, 2.8 * len(controls)), layout="constrained")
+    axes = fig.subplots(len(controls), len(speeds), squeeze=False)
+    grid = result.points["speed"]
+    for r, c in enumerate(controls):
+        for k, u in enumerate(speeds):
+            j = int(np.argmin(np.abs(grid - u)))
+            img = np.full((ys.size, xs.size), -2, dtype=int)
+            img[iy, ix] = result.points["class"][c][:, j]
+            ax = axes[r, k]
+            ax.pcolormesh(xs, ys, img, cmap=cmap, norm=norm, shading="nearest")
+            ax.set_title(f"{c} control, U = {grid[j]:.1f} m/s", fontsize=9)
+            ax.set_xlabel(_label(result, x))
+            ax.set_ylabel(_label(result, y))
+    handles = [_patch(CLASS_COLOURS[c], CLASS_NAMES[c]) for c in (0, 1, 2, 3, -1)]
+    fig.legend(handles=handles, loc="outside lower center", ncol=5, fontsize=8)
+    fig.suptitle(title or "Stability regions")
+    return fig
+
+
+def plot_critical_speed_maps(result, x, y, *, title=None) -> Figure:
+    """Each per-design critical speed over two grid parameters (m/s; white where none).
+
+    Parameters
+    ----------
+    result : SurveyResult
+        A grid survey.
+    x, y : str
+        The two varied parameters.
+    title : str, optional
+        Figure title.
+    """
+    xs, ys, ix, iy = _grid_axes(result, x, y)
+    names = list(result.designs["critical_speed"])
+    fig = Figure(figsize=(3.6 * len(names), 3.2), layout="constrained")
+    axes = fig.subplots(1, len(names), squeeze=False)[0]
+    for ax, name in zip(axes, names, strict=True):
+        img = np.full((ys.size, xs.size), np.nan)
+        img[iy, ix] = result.designs["critical_speed"][name]
+        m = ax.pcolormesh(xs, ys, img, shading="nearest", cmap=SPEED_COLORMAP)
+        fig.colorbar(m, ax=ax, label="m/s")
+        title = name.replace("_", " ")
+        fin = img[np.isfinite(img)]
+        if fin.size and np.ptp(fin) <= 1e-9 * max(1.0, abs(fin[0])):
+            title += f": {fin[0]:.4g} m/s everywhere"  # a constant map says so, not just its colour
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel(_label(result, x))
+        ax.set_ylabel(_label(result, y))
+    fig.suptitle(title or "Critical speeds")
+    return fig
+
+
+def plot_strategy_map(result, x, y, *, title=None, max_points=50_000) -> Figure:
+    """Strategy case (section 4.5) of each design over two parameters (grid or scattered samples).
+
+    Parameters
+    ----------
+    result : SurveyResult
+        A Yeh & Chen survey.
+    x, y : str
+        The two parameters.
+    title : str, optional
+        Figure title.
+    max_points : int
+        At most this many designs are drawn (a deterministic subsample).
+    """
+    case = result.designs["strategy_case"]
+    n = case.size
+    take = np.arange(n) if n <= max_points else np.linspace(0, n - 1, max_points).astype(int)
+    fig = Figure(figsize=(6.0, 4.6), layout="constrained")
+    ax = fig.subplots()
+    for code, colour in STRATEGY_COLOURS.items():
+        sel = take[case[take] == code]
+        if sel.size:
+            ax.scatter(result.designs[x][sel], result.designs[y][sel], s=4, color=colour,
+                       label=f"{STRATEGY_NAMES[code]} ({np.mean(case == code):.1%})")  # fmt: skip
+    ax.set_xlabel(_label(result, x))
+    ax.set_ylabel(_label(result, y))
+    ax.legend(fontsize=7, markerscale=3, loc="best")
+    fig.suptitle(title or "Steering strategy case")
+    return fig
+
+
+def plot_stable_fraction(result, *, title=None) -> Figure:
+    """Fraction of valid designs in each class vs speed, per control.
+
+    Parameters
+    ----------
+    result : SurveyResult
+        Any survey.
+    title : str, optional
+        Figure title.
+    """
+    speeds = result.points["speed"]
+    controls = list(result.points["class"])
+    fig = Figure(figsize=(6.4, 2.8 * len(controls)), layout="constrained")
+    axes = fig.subplots(len(controls), 1, sharex=True, squeeze=False)[:, 0]
+    valid = result.designs["valid"] == 0
+    for ax, c in zip(axes, controls, strict=True):
+        cls = result.points["class"][c][valid]
+        bottom = np.zeros(speeds.size)
+        for code in (0, 1, 2, 3):
+            frac = np.mean(cls == code, axis=0) if cls.size else bottom * 0
+            ax.fill_between(speeds, bottom, bottom + frac, color=CLASS_COLOURS[code], label=CLASS_NAMES[code],
+                            step="mid")  # fmt: skip
+            bottom = bottom + frac
+        ax.set_ylim(0, 1)
+        ax.set_ylabel(f"fraction ({c})")
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("SPEED (m/s)")
+    fig.suptitle(title or f"Class fractions of {int(valid.sum()):,} valid designs")
+    return fig
+
+
+def plot_critical_speed_histograms(result, *, title=None, bins=60) -> Figure:
+    """Distributions of the per-design critical speeds (designs where each exists).
+
+    Parameters
+    ----------
+    result : SurveyResult
+        Any survey.
+    title : str, optional
+        Figure title.
+    bins : int
+        Histogram bins over the speed range.
+    """
+    speeds = result.points["speed"]
+    names = list(result.designs["critical_speed"])
+    fig = Figure(figsize=(3.4 * len(names), 3.0), layout="constrained")
+    axes = fig.subplots(1, len(names), squeeze=False)[0]
+    edges = np.linspace(speeds[0], speeds[-1], bins + 1)
+    for k, (ax, name) in enumerate(zip(axes, names, strict=True)):
+        v = result.designs["critical_speed"][name]
+        fin = v[np.isfinite(v)]
+        ax.hist(fin, bins=edges, color=critical_speed_colour(name, k))
+        ax.set_title(f"{name.replace('_', ' ')}: {fin.size:,}/{v.size:,} designs", fontsize=9)
+        ax.set_xlabel("m/s")
+    axes[0].set_ylabel("designs")
+    fig.suptitle(title or "Critical speeds")
+    return fig
+
+
+def plot_survey_real_parts(result, *, design=0, title=None, ylim=None) -> Figure:
+    """Real (and imaginary) parts of the stored eigenvalues of one design vs speed.
+
+    Parameters
+    ----------
+    result : SurveyResult
+        A survey stored with ``store.eigenvalues = true``.
+    design : int
+        Design index.
+    title : str, optional
+        Figure title.
+    ylim : (float, float), optional
+        y-limits of the real-part panel.
+    """
+    speeds = result.points["speed"]
+    controls = list(result.points["eigenvalues"])
+    fig = Figure(figsize=(6.4, 3.4 * len(controls)), layout="constrained")
+    axes = fig.subplots(len(controls), 1, squeeze=False)[:, 0]
+    for ax, c in zip(axes, controls, strict=True):
+        lam = result.points["eigenvalues"][c][design]
+        re = np.sort(lam.real, axis=1)
+        for k in range(re.shape[1]):
+            ax.plot(speeds, re[:, k], lw=1.1)
+        im = np.abs(lam.imag).max(axis=1)
+        ax.plot(speeds, im, color="0.5", ls=":", lw=1, label="largest |imaginary part|")
+        ax.axhline(0, color="k", lw=0.8)
+        if ylim:
+            ax.set_ylim(*ylim)
+        ax.set_xlim(speeds[0], speeds[-1])
+        crit = result.designs["critical_speed"]
+        # Mark this control's critical speeds (Yeh & Chen: fixed / free_*; Whipple: all).
+        names = [n for n in crit if n.startswith(c)] or list(crit)
+        colour = {n: critical_speed_colour(n, k) for k, n in enumerate(crit)}
+        marks = [(float(crit[n][design]), f"{n} {float(crit[n][design]):.4f}", colour[n], "--") for n in names]
+        mark_speeds(ax, [m for m in marks if np.isfinite(m[0])], fontsize=7)
+        ax.set_ylabel(f"eigenvalues, {c} (1/s)")
+        from matplotlib.lines import Line2D
+
+        rank = Line2D([], [], color="tab:blue", lw=1.1, label="real parts: colour = rank, not mode")
+        ax.legend(handles=[rank, *ax.get_legend_handles_labels()[0]], fontsize=7, loc="lower left")
+    axes[-1].set_xlabel("SPEED (m/s)")
+    fig.suptitle(title or "Eigenvalues vs speed")
+    return fig
+
+
+def _patch(colour, label):
+    from matplotlib.patches import Patch
+
+    return Patch(color=colour, label=label)
+
+
+def _label(result, name):
+    units = {i.name: i.unit for i in _parameters(result)}
+    return f"{name} ({units.get(name, '')})"
+
+
+def _parameters(result):
+    from ..survey.registry import get_model
+
+    return get_model(result.survey["model"]).parameter_info  # the survey names it resolvably

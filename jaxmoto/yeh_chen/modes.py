@@ -1,0 +1,73 @@
+"""Names of the Yeh & Chen modes, read from the eigenvectors (computation; the figures draw them).
+
+:func:`mode_names` labels every eigenvalue of :func:`jaxmoto.state_matrix` over a speed grid as
+capsize, weave, wobble (free control) or the roll-yaw oscillation, roll, yaw/sideslip (fixed
+control); Figs 8 and 10 (:mod:`jaxmoto.outputs.paper_figures`) colour the real parts by it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["mode_names"]
+
+
+def mode_names(p, speeds, control):
+    """Eigenvalues of the Yeh & Chen model over ``speeds`` and the name of the mode of each.
+
+    LAPACK (NumPy) eigenvalues and eigenvectors of :func:`jaxmoto.state_matrix`; each row sorted
+    by decreasing real part.  The name comes from the eigenvector, comparing the angles
+    phi (roll), delta (steer) and the sideslip v/U, all in rad:
+
+    free control
+        a complex pair is *wobble* if |delta| > 3 |phi| (steer-dominated) and its frequency is
+        above 1 Hz (Table 1: up to 7.6 Hz), else *weave* (roll, yaw and steer together, up
+        to about 4 Hz; steer-heavy only near 0.6 m/s, where it is slow); of the real
+        eigenvalues with |phi| > |delta| the one with the largest real part is *capsize*, the
+        other real ones (fast steer and tyre roots, off the chart of Fig. 10) are *other real*.
+    fixed control (steer locked: no steer state)
+        a complex pair is the *roll-yaw oscillation*; a real eigenvalue is *roll* if
+        |phi| > 3 |v|/U, else *yaw/sideslip*.
+
+    Parameters
+    ----------
+    p : jaxmoto.Params
+        One design.
+    speeds : array of float
+        Forward speeds, m/s.
+    control : {"fixed", "free"}
+        Steering control.
+
+    Returns
+    -------
+    (lam, names) : ``(len(speeds), n)`` complex array and object array of str.
+    """
+    from ..survey.kernel import state_matrix_sweep
+
+    speeds = np.asarray(speeds, dtype=float)
+    A = np.asarray(state_matrix_sweep(p, speeds, model="yeh_chen_1990", control=control))
+    w, V = np.linalg.eig(A)
+    order = np.argsort(-w.real, axis=-1, kind="stable")
+    w = np.take_along_axis(w, order, axis=-1)
+    V = np.take_along_axis(V, order[:, None, :], axis=-1)
+    names = np.empty(w.shape, dtype=object)
+    for s_, u in enumerate(speeds):
+        scale = max(1.0, float(np.abs(w[s_]).max()))
+        has_capsize = False
+        for i, lam in enumerate(w[s_]):
+            vec = np.abs(V[s_, :, i])
+            complex_ = abs(lam.imag) > 1e-8 * scale
+            phi = vec[2]
+            if control == "free":
+                delta = vec[4]
+                if complex_:
+                    names[s_, i] = "wobble" if delta > 3 * phi and abs(lam.imag) > 2 * np.pi else "weave"
+                elif phi > delta and not has_capsize:
+                    names[s_, i], has_capsize = "capsize", True
+                else:
+                    names[s_, i] = "other real"
+            elif complex_:
+                names[s_, i] = "roll-yaw oscillation"
+            else:
+                names[s_, i] = "roll" if phi > 3 * vec[0] / u else "yaw/sideslip"
+    return w, names
