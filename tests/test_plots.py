@@ -48,3 +48,26 @@ def test_mode_legends_of_figs_8_and_10(figures):
 
     assert {"capsize", "weave", "wobble"} <= set(labels(figures["fig10_free_real_parts"]))
     assert {"roll", "roll-yaw oscillation"} <= set(labels(figures["fig08_fixed_real_parts"]))
+
+
+def test_survey_figures_share_the_palette_and_keep_their_titles(tmp_path):
+    from matplotlib.colors import to_hex
+
+    from jaxmoto.outputs.palette import CLASS_COLOURS, critical_speed_colour
+    from jaxmoto.outputs.reader import open_survey
+    from jaxmoto.outputs.survey_figures import plot_critical_speed_histograms, plot_critical_speed_maps
+    from jaxmoto.survey.run import run_survey
+    from jaxmoto.survey.spec import SurveySpec
+
+    spec = SurveySpec.from_dict({
+        "name": "figs", "model": "yeh_chen_1990", "chunk": 4, "speeds": {"start": 1.0, "stop": 40.0, "count": 8},
+        "parameters": {"eps": {"min": 0.35, "max": 0.60, "count": 2}, "t": {"min": 0.04, "max": 0.12, "count": 2}},
+    })  # fmt: skip
+    res = open_survey(run_survey(spec, tmp_path / "s.h5", progress=False))
+    maps = plot_critical_speed_maps(res, "eps", "t")
+    assert maps._suptitle.get_text() == "Critical speeds"  # not the title of the last panel
+    assert plot_critical_speed_maps(res, "eps", "t", title="T")._suptitle.get_text() == "T"
+    hist = plot_critical_speed_histograms(res)
+    for k, (ax, name) in enumerate(zip(hist.axes, res.designs["critical_speed"], strict=True)):
+        assert to_hex(ax.patches[0].get_facecolor()) == critical_speed_colour(name, k)
+    assert CLASS_COLOURS[0] == to_hex("tab:green")  # the figures' colours, in rerun too

@@ -99,11 +99,11 @@ def plot_critical_speed_maps(result, x, y, *, title=None) -> Figure:
         img[iy, ix] = result.designs["critical_speed"][name]
         m = ax.pcolormesh(xs, ys, img, shading="nearest", cmap=SPEED_COLORMAP)
         fig.colorbar(m, ax=ax, label="m/s")
-        title = name.replace("_", " ")
+        panel = name.replace("_", " ")
         fin = img[np.isfinite(img)]
         if fin.size and np.ptp(fin) <= 1e-9 * max(1.0, abs(fin[0])):
-            title += f": {fin[0]:.4g} m/s everywhere"  # a constant map says so, not just its colour
-        ax.set_title(title, fontsize=9)
+            panel += f": {fin[0]:.4g} m/s everywhere"  # a constant map says so, not just its colour
+        ax.set_title(panel, fontsize=9)
         ax.set_xlabel(_label(result, x))
         ax.set_ylabel(_label(result, y))
     fig.suptitle(title or "Critical speeds")
