@@ -71,3 +71,22 @@ def test_survey_figures_share_the_palette_and_keep_their_titles(tmp_path):
     for k, (ax, name) in enumerate(zip(hist.axes, res.designs["critical_speed"], strict=True)):
         assert to_hex(ax.patches[0].get_facecolor()) == critical_speed_colour(name, k)
     assert CLASS_COLOURS[0] == to_hex("tab:green")  # the figures' colours, in rerun too
+
+
+def test_one_palette_in_hex_for_matplotlib_and_rgb_for_rerun():
+    from matplotlib import colormaps
+    from matplotlib.colors import to_rgb
+
+    from jaxmoto.outputs import palette
+
+    tables = [palette.CLASS_COLOURS, palette.STRATEGY_COLOURS, palette.CRITICAL_SPEED_COLOURS, palette.MODE_COLOURS]
+    for table in tables:
+        for colour in table.values():
+            assert palette.rgb(colour) == tuple(round(255 * v) for v in to_rgb(colour))
+    assert palette.CLASS_RGB == {k: palette.rgb(v) for k, v in palette.CLASS_COLOURS.items()}
+    ramp = palette.speed_colours(5)
+    np.testing.assert_array_equal(ramp, np.round(255 * colormaps["viridis"](np.linspace(0, 1, 5))[:, :3]))
+    assert palette.critical_speed_colour("fixed") == palette.CRITICAL_SPEED_COLOURS["fixed"]
+    assert palette.critical_speed_colour("someone_elses", 1) != palette.critical_speed_colour("someone_elses", 2)
+    with pytest.raises(ValueError, match="rrggbb"):
+        palette.rgb("tab:red")

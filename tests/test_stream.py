@@ -16,7 +16,7 @@ rr = pytest.importorskip("rerun")
 pytest.importorskip("rerun.chunk")
 
 from jaxmoto import whipple  # noqa: E402
-from jaxmoto.outputs.palette import CLASS_RGB, class_colors  # noqa: E402
+from jaxmoto.outputs.palette import CLASS_RGB, class_colors, critical_speed_colour, rgb, speed_colours  # noqa: E402
 from jaxmoto.outputs.reader import open_survey  # noqa: E402
 from jaxmoto.outputs.rerun import SurveyStream  # noqa: E402
 from jaxmoto.outputs.tally import HISTOGRAM_BINS, design_eigenvalues  # noqa: E402
@@ -123,6 +123,24 @@ def test_palette_is_fixed():
     assert r[3] > g[3] and b[3] > g[3]  # purple
     with pytest.raises(ValueError, match=r"-2\.\.3"):
         class_colors([4])
+
+
+def _rgb(packed) -> np.ndarray:
+    """rerun's packed 0xRRGGBBAA colours -> (..., 3) RGB."""
+    rgba = np.asarray(packed, dtype=np.uint32)
+    return np.stack([(rgba >> 24) & 255, (rgba >> 16) & 255, (rgba >> 8) & 255], -1)
+
+
+def test_root_loci_are_coloured_by_viridis_and_histograms_by_the_critical_speed_colours(grid_run):
+    spec, _, rrd = grid_run
+    ramp = speed_colours(spec.speeds.count)
+    assert tuple(ramp[0]) == (68, 1, 84) and tuple(ramp[-1]) == (253, 231, 37)  # viridis' ends
+    rows = _rows(rrd, "/survey/root_locus/free/design_0")
+    for j in (0, 5, 11):
+        assert (_rgb(_at(rows, "speed", j, "Points2D:colors")) == ramp[j]).all()
+    for k, name in enumerate(spec.model_info.critical_speed_names):
+        color = _at(_rows(rrd, f"/survey/critical_speed/{name}"), "speed", 0, "BarChart:color")
+        assert tuple(_rgb(color).ravel()) == rgb(critical_speed_colour(name, k))
 
 
 def test_final_map_pixels_have_the_palette_colour_of_the_stored_classes(grid_run):
