@@ -16,8 +16,10 @@ rr = pytest.importorskip("rerun")
 pytest.importorskip("rerun.chunk")
 
 from jaxmoto import whipple  # noqa: E402
+from jaxmoto.outputs.palette import CLASS_RGB, class_colors, critical_speed_colour, rgb, speed_colours  # noqa: E402
 from jaxmoto.outputs.reader import open_survey  # noqa: E402
-from jaxmoto.outputs.rerun import CLASS_COLORS, HISTOGRAM_BINS, SurveyStream, class_colors, design_eigenvalues  # noqa: E402
+from jaxmoto.outputs.rerun import SurveyStream  # noqa: E402
+from jaxmoto.outputs.tally import HISTOGRAM_BINS, design_eigenvalues  # noqa: E402
 from jaxmoto.survey.kernel import compute_chunk  # noqa: E402
 from jaxmoto.survey.run import run_survey  # noqa: E402
 from jaxmoto.survey.spec import SurveySpec  # noqa: E402
@@ -114,13 +116,31 @@ def test_speed_values_are_logged_on_the_speed_index_timeline(grid_run):
 
 
 def test_palette_is_fixed():
-    assert class_colors([-2, -1, 0, 1, 2, 3]).tolist() == [list(CLASS_COLORS[k]) for k in range(-2, 4)]
-    assert CLASS_COLORS[-2] == (0, 0, 0)  # not computed: black
-    r, g, b = (np.array([CLASS_COLORS[k] for k in range(4)]).T).astype(int)
+    assert class_colors([-2, -1, 0, 1, 2, 3]).tolist() == [list(CLASS_RGB[k]) for k in range(-2, 4)]
+    assert CLASS_RGB[-2] == (0, 0, 0)  # not computed: black
+    r, g, b = (np.array([CLASS_RGB[k] for k in range(4)]).T).astype(int)
     assert g[0] > max(r[0], b[0]) and r[1] > max(g[1], b[1]) and b[2] > max(r[2], g[2])  # green, red, blue
     assert r[3] > g[3] and b[3] > g[3]  # purple
     with pytest.raises(ValueError, match=r"-2\.\.3"):
         class_colors([4])
+
+
+def _rgb(packed) -> np.ndarray:
+    """rerun's packed 0xRRGGBBAA colours -> (..., 3) RGB."""
+    rgba = np.asarray(packed, dtype=np.uint32)
+    return np.stack([(rgba >> 24) & 255, (rgba >> 16) & 255, (rgba >> 8) & 255], -1)
+
+
+def test_root_loci_are_coloured_by_viridis_and_histograms_by_the_critical_speed_colours(grid_run):
+    spec, _, rrd = grid_run
+    ramp = speed_colours(spec.speeds.count)
+    assert tuple(ramp[0]) == (68, 1, 84) and tuple(ramp[-1]) == (253, 231, 37)  # viridis' ends
+    rows = _rows(rrd, "/survey/root_locus/free/design_0")
+    for j in (0, 5, 11):
+        assert (_rgb(_at(rows, "speed", j, "Points2D:colors")) == ramp[j]).all()
+    for k, name in enumerate(spec.model_info.critical_speed_names):
+        color = _at(_rows(rrd, f"/survey/critical_speed/{name}"), "speed", 0, "BarChart:color")
+        assert tuple(_rgb(color).ravel()) == rgb(critical_speed_colour(name, k))
 
 
 def test_final_map_pixels_have_the_palette_colour_of_the_stored_classes(grid_run):
@@ -134,7 +154,7 @@ def test_final_map_pixels_have_the_palette_colour_of_the_stored_classes(grid_run
             # Column = eps index (to the right), row = n_t - 1 - t index (t upwards).
             for ie, it in [(0, 0), (3, 0), (0, 3), (2, 1), (3, 3)]:
                 code = int(res.points["class"][c][np.ravel_multi_index((ie, it), spec.grid_shape), j])
-                assert tuple(img[n_t - 1 - it, ie]) == CLASS_COLORS[code]
+                assert tuple(img[n_t - 1 - it, ie]) == CLASS_RGB[code]
             design = np.ravel_multi_index(np.meshgrid(np.arange(n_eps), np.arange(n_t)[::-1]), spec.grid_shape)
             np.testing.assert_array_equal(img, class_colors(res.points["class"][c][design, j]))
 
