@@ -185,3 +185,10 @@ def test_a_batch_of_designs_at_the_single_point_api_is_a_clear_error():
     with pytest.raises(ValueError, match=r"one design expected .* t \(2,\)"):
         jaxmoto.state_matrix(p, 10.0, "free")
     assert jaxmoto.validity(p).shape == (2,)  # the batch API takes it
+
+
+def test_validity_of_python_float_parameters_equals_that_of_float64_arrays():
+    # ~ of a Python bool is -2 (true): every comparison must be an array before it is negated.
+    p = jaxmoto.weir_125cc()
+    assert int(jaxmoto.yeh_chen.model.YEH_CHEN.validity(p)) == 0
+    assert int(jaxmoto.yeh_chen.model.YEH_CHEN.validity(p.replace(Ixz=-20.0))) == Validity.INERTIA_NOT_POSITIVE_DEFINITE

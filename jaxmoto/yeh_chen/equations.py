@@ -280,7 +280,7 @@ def _speed_codes(code, U):
     """Add the speed's reason codes (non-finite, U <= 0) to valid entries of ``code``."""
     code = jnp.broadcast_to(code, jnp.broadcast_shapes(code.shape, jnp.shape(U)))
     code = jnp.where((code == 0) & ~jnp.isfinite(U), jnp.int8(Validity.NONFINITE), code)
-    return jnp.where((code == 0) & ~(U > 0), jnp.int8(Validity.NONPOSITIVE_SPEED), code)
+    return jnp.where((code == 0) & ~(jnp.asarray(U) > 0), jnp.int8(Validity.NONPOSITIVE_SPEED), code)
 
 
 _validity_batch = jax.jit(jax.vmap(validity_kernel))

@@ -238,7 +238,7 @@ def parameter_validity(p: Params):
     inertia tensor (Ix Iz > Ixz^2).  The system mass matrix is checked in
     :func:`jaxmoto.validity`, which builds on this.
     """
-    return table_validity(p.to_dict(), PARAMETERS, [(_C.INERTIA_NOT_POSITIVE_DEFINITE, ~(p.Ix * p.Iz - p.Ixz**2 > 0))])
+    return table_validity(p.to_dict(), PARAMETERS, [(_C.INERTIA_NOT_POSITIVE_DEFINITE, ~jnp.asarray(p.Ix * p.Iz - p.Ixz**2 > 0))])
 
 
 def describe_invalid(p: Params, code: int, U=None) -> str:
