@@ -137,7 +137,7 @@ def test_open_survey_returns_arrays_and_an_xarray_dataset(reference):
 
 def test_a_second_writer_gets_a_clear_error(tmp_path):
     path = tmp_path / "s.h5"
-    with writer_lock(path), pytest.raises(SurveyFileLocked, match="another process"):
+    with writer_lock(path), pytest.raises(SurveyFileLocked, match=rf"another process \(pid {os.getpid()}\)"):
         run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
     assert not path.exists()
 

@@ -9,7 +9,8 @@ chunk marked complete is intact (rows of incomplete chunks hold fill values: NaN
 class codes).  When the last chunk is done the file is rewritten chunked and gzip-compressed
 (HDF5 chunks aligned with survey chunks) to a temporary file that atomically replaces it
 (``stage = "complete"``).  A second writer on the same file gets a clear error (an exclusive
-``flock`` on ``<file>.lock``, released by the OS if the writer dies).
+:class:`filelock.FileLock` on ``<file>.lock`` -- ``flock`` on Unix -- released by the OS if the
+writer dies).
 
 A write that fails (a full disk, a quota, an I/O error) is kept from HDF5 by :class:`_GuardedFile`
 (see :mod:`jaxmoto.outputs.space`).
@@ -25,11 +26,11 @@ if TYPE_CHECKING:
 import contextlib
 import datetime as _dt
 import errno
-import fcntl
 import json
 import os
 from pathlib import Path
 
+import filelock
 import h5py
 import numpy as np
 from h5py import h5d, h5p
@@ -57,24 +58,33 @@ def _set_meta(ds, d: DatasetSpec):
 
 @contextlib.contextmanager
 def writer_lock(path: Path):
-    """Exclusive lock on ``<path>.lock`` for the lifetime of a writer; clear error if taken."""
+    """Exclusive lock on ``<path>.lock`` for the lifetime of a writer; clear error if taken.
+
+    A :class:`filelock.FileLock` (``flock`` on Unix, released by the OS when the holder dies);
+    the holder writes its pid into the lock file so that the error can name it."""
     lock_path = Path(str(path) + ".lock")
     lock_path.parent.mkdir(parents=True, exist_ok=True)  # the lock is taken before the file exists
-    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    lock = filelock.FileLock(lock_path, timeout=0)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            other = os.pread(fd, 64, 0).decode(errors="replace").strip()
-            raise SurveyFileLocked(
-                f"{path} is being written by another process ({other or 'pid unknown'}); "
-                "two writers on one survey file would corrupt it"
-            ) from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"pid {os.getpid()}".encode(), 0)
+        lock.acquire()
+    except filelock.Timeout:
+        raise SurveyFileLocked(
+            f"{path} is being written by another process ({_lock_holder(lock_path) or 'pid unknown'}); "
+            "two writers on one survey file would corrupt it"
+        ) from None
+    try:
+        with contextlib.suppress(OSError):  # the pid is for the message only
+            lock_path.write_text(f"pid {os.getpid()}")
         yield
     finally:
-        os.close(fd)
+        lock.release()
+
+
+def _lock_holder(lock_path: Path) -> str:
+    try:
+        return lock_path.read_text(errors="replace")[:64].strip()
+    except OSError:
+        return ""
 
 
 #: The one place survey files are written (through :class:`_GuardedFile`); tests replace it to
