@@ -67,7 +67,7 @@ def read_attrs(path):
     out = {}
     with h5py.File(path, "r") as f:
         for name, obj in [("/", f), *_objects(f)]:
-            out[name] = {k: _plain(v) for k, v in obj.attrs.items() if k not in TIMESTAMPS}
+            out[name] = {k: _plain(v, f) for k, v in obj.attrs.items() if k not in TIMESTAMPS}
     return out
 
 
@@ -77,7 +77,15 @@ def _objects(f):
     return found
 
 
-def _plain(v):
+def _plain(v, f):
+    """``v`` as plain Python; object references (the dimension scales' ``DIMENSION_LIST`` and
+    ``REFERENCE_LIST``) as the names of the objects they point at, which two files can share."""
+    if isinstance(v, h5py.Reference):
+        return f[v].name if v else None
+    if isinstance(v, np.ndarray) and (v.dtype == object or v.dtype.names):
+        return [_plain(x, f) for x in v.tolist()]
+    if isinstance(v, list | tuple):
+        return [_plain(x, f) for x in v]
     return v.tolist() if isinstance(v, np.ndarray) else v
 
 

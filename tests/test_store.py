@@ -74,7 +74,7 @@ def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
     path, _ = reference
     spec = SurveySpec.from_dict(SPEC)
     with h5py.File(path, "r") as f:
-        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 3
+        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 4
         assert json.loads(f.attrs["survey"]) == spec.to_dict()
         for key in ("jaxmoto_version", "created", "finished", "model", "parameter_names", "n_chunks"):
             assert key in f.attrs
@@ -125,14 +125,16 @@ def test_per_design_shapes_in_the_store_docstring_match_the_file(reference):
             assert f[name].shape[1:] == want, name
 
 
-def test_open_survey_returns_arrays_and_an_xarray_dataset(reference):
+def test_open_survey_returns_arrays_and_an_xarray_datatree(reference):
     path, raw = reference
     r = open_survey(path)
     np.testing.assert_array_equal(r.points["class"]["free"], raw["points/class/free"])
     assert r.complete.all() and r.survey["name"] == "crash"
-    ds = open_survey(path, xarray=True)
-    assert ds["class_free"].dims == ("design", "speed")
-    assert ds.sizes["design"] == 30 and ds.sizes["speed"] == 8
+    with open_survey(path, xarray=True) as tree:
+        assert tree["points/class/free"].dims == ("design", "speed")
+        assert tree["points/class"].sizes == {"design": 30, "speed": 8}
+        np.testing.assert_array_equal(tree["points/class/free"].values, raw["points/class/free"])
+    assert r.to_xarray()["points/class/free"].dims == ("design", "speed")
 
 
 def test_a_second_writer_gets_a_clear_error(tmp_path):

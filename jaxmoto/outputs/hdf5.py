@@ -12,6 +12,13 @@ class codes).  When the last chunk is done the file is rewritten chunked and gzi
 :class:`filelock.FileLock` on ``<file>.lock`` -- ``flock`` on Unix -- released by the OS if the
 writer dies).
 
+netCDF-4.  Both the staged and the finished file are netCDF-4 files (schema 4): every
+:func:`~jaxmoto.outputs.schema.dimensions` entry is an HDF5 dimension scale named after it, with a
+``_Netcdf4Dimid``, attached to the axes it labels when the dataset is created -- so writing chunks
+still changes no metadata.  The finished file is rebuilt from the schema, scales first, and its
+datasets are attached to its own scales (references in ``DIMENSION_LIST`` point into the file
+that holds them, so they are never copied from the staged file).
+
 A write that fails (a full disk, a quota, an I/O error) is kept from HDF5 by :class:`_GuardedFile`
 (see :mod:`jaxmoto.outputs.space`).
 """
@@ -35,7 +42,18 @@ import h5py
 import numpy as np
 from h5py import h5d, h5p
 
-from .schema import SCHEMA_VERSION, DatasetSpec, _chunk_shape, _fill, invalid_counts, layout
+from .schema import (
+    SCHEMA_VERSION,
+    DatasetSpec,
+    _chunk_shape,
+    _fill,
+    cf_attributes,
+    dimensions,
+    global_attributes,
+    invalid_counts,
+    layout,
+    side_datasets,
+)
 from .space import SurveyWriteError
 
 __all__ = ["SurveyFileLocked", "SurveyWriter", "writer_lock"]
@@ -50,10 +68,68 @@ def _now() -> str:
 
 
 def _set_meta(ds, d: DatasetSpec):
-    ds.attrs["units"] = d.units
-    ds.attrs["meaning"] = d.meaning
-    if d.codes is not None:
-        ds.attrs["codes"] = json.dumps({str(k): v for k, v in d.codes.items()})
+    for k, v in cf_attributes(d).items():
+        ds.attrs[k] = v
+
+
+#: The ``NAME`` of a netCDF-4 dimension scale that is not also a variable (netCDF-C's and
+#: h5netcdf's marker; the size follows, ``%10d``).
+NOT_A_VARIABLE = "This is a netCDF dimension but not a netCDF variable."
+
+
+def _alloc_early():
+    dcpl = h5p.create(h5p.DATASET_CREATE)
+    dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)  # no metadata changes while writing
+    return dcpl
+
+
+def _write_layout(f, io: _GuardedFile, spec, model: LinearModel, datasets: list[DatasetSpec], src=None):
+    """Create every dimension scale and dataset of a survey file in ``f``, each with its
+    attributes and its axes attached to the scales of ``f``.  ``src`` None: the staged layout
+    (contiguous, all space allocated now, fill values); else the finished copy of the staged
+    file ``src``: chunked, gzip-compressed, the data copied survey chunk by survey chunk."""
+    scales = {}
+    side = {d.path: d for d in side_datasets(spec)}
+    for dimid, dim in enumerate(dimensions(spec, model)):
+        if dim.path is None:  # no data, so no storage: h5netcdf's and netCDF-C's own layout
+            scale = f.create_dataset(dim.name, shape=(dim.size,), dtype=">f4")
+            scale.make_scale(f"{NOT_A_VARIABLE}{dim.size:10d}")
+        else:  # a coordinate variable: points/speed
+            d = side[dim.path]
+            data = spec.speed_grid() if src is None else src[d.path][()]
+            scale = f.create_dataset(d.path, data=np.asarray(data, dtype=d.dtype))
+            _set_meta(scale, d)
+            scale.make_scale(dim.name)
+        scale.attrs["_Netcdf4Dimid"] = np.int32(dimid)
+        scales[dim.name] = scale
+        io.check()
+
+    def attach(ds, d: DatasetSpec):
+        _set_meta(ds, d)
+        for axis, name in enumerate(d.dims):
+            ds.dims[axis].attach_scale(scales[name])
+        io.check()  # the disk is full: stop allocating
+
+    for d in side.values():
+        if d.path not in f:  # the chunk record: small, contiguous
+            if src is None:
+                ds = f.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d), dcpl=_alloc_early())
+            else:
+                ds = f.create_dataset(d.path, data=src[d.path][()].astype(d.dtype), fillvalue=_fill(d))
+            attach(ds, d)
+    rows = spec.chunk
+    for d in datasets:
+        if src is None:
+            ds = f.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d), dcpl=_alloc_early())
+        else:
+            ds = f.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d),
+                                  chunks=_chunk_shape(d.shape, np.dtype(d.dtype).itemsize, rows),
+                                  compression="gzip", compression_opts=4, shuffle=True)  # fmt: skip
+            s = src[d.path]
+            for lo in range(0, d.shape[0], rows):
+                ds[lo : lo + rows] = s[lo : lo + rows]
+                io.check()
+        attach(ds, d)
 
 
 @contextlib.contextmanager
@@ -219,6 +295,7 @@ class SurveyWriter:
             "n_speeds": spec.speeds.count,
             "chunk_size": spec.chunk,
             "n_chunks": spec.n_chunks,
+            **global_attributes(spec, model),
         }
         self.base_results = base_results
         self.already_complete = False
@@ -248,21 +325,7 @@ class SurveyWriter:
                     f.attrs["base_results"] = json.dumps(base)
                 f.attrs["created"] = _now()
                 f.attrs["stage"] = "running"
-                for d in self.datasets:
-                    dcpl = h5p.create(h5p.DATASET_CREATE)
-                    dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)  # no metadata changes while writing
-                    ds = f.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d), dcpl=dcpl)
-                    _set_meta(ds, d)
-                    io.check()  # the disk is full: stop allocating
-                sp = f.create_dataset("points/speed", data=self.spec.speed_grid())
-                sp.attrs["units"], sp.attrs["meaning"] = "m/s", "forward speed of each point column"
-                for name, dtype in (("complete", "u1"), ("seconds", "f8")):
-                    dcpl = h5p.create(h5p.DATASET_CREATE)
-                    dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)
-                    f.create_dataset(f"chunks/{name}", shape=(self.spec.n_chunks,), dtype=dtype, dcpl=dcpl,
-                                     fillvalue=0)  # fmt: skip
-                f["chunks/complete"].attrs["meaning"] = "1 once the chunk's rows are written and flushed"
-                f["chunks/seconds"].attrs["units"] = "s"
+                _write_layout(f, io, self.spec, self.model, self.datasets)
             io.close()
             io.check()
             os.replace(tmp, self.path)  # the file appears only once its layout is complete
@@ -345,28 +408,18 @@ class SurveyWriter:
         if self.already_complete:
             return
         tmp = Path(str(self.path) + ".finalizing")
-        rows_per_chunk = self.spec.chunk
         io = None
         try:
             io = _GuardedFile(tmp, "w")
             with h5py.File(self.path, "r") as src, h5py.File(io, "w") as dst:
                 for k, v in src.attrs.items():
                     dst.attrs[k] = v
+                for k in ("schema_version", *global_attributes(self.spec, self.model)):
+                    dst.attrs[k] = self.attrs[k]  # a file staged by an older jaxmoto is rebuilt to this schema
                 dst.attrs["stage"] = "complete"
                 dst.attrs["finished"] = _now()
                 dst.attrs["invalid_designs"] = json.dumps(invalid_counts(src["designs/valid"][()]))
-                for d in self.datasets:
-                    s = src[d.path]
-                    ds = dst.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d),
-                                            chunks=_chunk_shape(d.shape, s.dtype.itemsize, rows_per_chunk),
-                                            compression="gzip", compression_opts=4, shuffle=True)  # fmt: skip
-                    for lo in range(0, d.shape[0], rows_per_chunk):
-                        ds[lo : lo + rows_per_chunk] = s[lo : lo + rows_per_chunk]
-                        io.check()
-                    for k, v in s.attrs.items():
-                        ds.attrs[k] = v
-                for name in ("points/speed", "chunks/complete", "chunks/seconds"):
-                    src.copy(src[name], dst, name=name)
+                _write_layout(dst, io, self.spec, self.model, self.datasets, src=src)
             io.sync()  # the copy is on disk before it replaces the staged file
             io.close()
             io.check()

@@ -1,4 +1,5 @@
-"""Reading survey files back: NumPy arrays (:func:`open_survey`) or plain h5py."""
+"""Reading survey files back: NumPy arrays (:func:`open_survey`), a lazy :class:`xarray.DataTree`
+(``open_survey(path, xarray=True)``: the file is netCDF-4 from schema 4 on), or plain h5py."""
 
 from __future__ import annotations
 
@@ -10,9 +11,12 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .schema import SCHEMA_VERSION
+from .schema import NETCDF_MIN_SCHEMA, SCHEMA_VERSION, dims_of
 
-__all__ = ["NotASurveyFile", "SurveyResult", "file_stage", "open_survey"]
+__all__ = ["NotANetCDFSurvey", "NotASurveyFile", "SurveyResult", "file_stage", "open_survey"]
+
+#: HDF5 attributes that carry the netCDF-4 dimension-scale bookkeeping, not a variable's metadata.
+_SCALE_ATTRS = frozenset({"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcdf4Dimid", "_Netcdf4Coordinates"})
 
 
 def file_stage(path) -> str | None:
@@ -27,6 +31,10 @@ def file_stage(path) -> str | None:
 
 class NotASurveyFile(ValueError):
     """A file that is not a (readable) jaxmoto survey file."""
+
+
+class NotANetCDFSurvey(ValueError):
+    """A survey file written before schema 4, which is not a netCDF-4 file (no named dimensions)."""
 
 
 @contextlib.contextmanager
@@ -58,6 +66,7 @@ class SurveyResult:
     designs: dict  #: parameter -> (D,), plus "valid", "critical_speed" {...}, "strategy_case", ...
     points: dict  #: "speed" (S,), "class" {control: (D, S)}, "max_real", "eigenvalues", "gains"
     complete: np.ndarray  #: (C,) bool, chunk completion record
+    variable_attrs: dict = dataclasses.field(default_factory=dict)  #: dataset path -> its attributes
 
     @property
     def survey(self) -> dict:
@@ -65,56 +74,98 @@ class SurveyResult:
         return json.loads(self.attrs["survey"])
 
     def to_xarray(self):
-        """The per-point and per-design arrays as an :class:`xarray.Dataset` (needs xarray)."""
-        try:
-            import xarray as xr
-        except ImportError as exc:
-            raise ImportError("SurveyResult.to_xarray needs xarray: pip install xarray") from exc
-        speed = self.points["speed"]
-        data = {}
-        for name in self.attrs["parameter_names"]:
-            data[name] = ("design", self.designs[name])
-        data["valid"] = ("design", self.designs["valid"])
-        for k, v in self.designs.get("critical_speed", {}).items():
-            data[f"critical_speed_{k}"] = ("design", v)
-        if "strategy_case" in self.designs:
-            data["strategy_case"] = ("design", self.designs["strategy_case"])
-        for group in ("class", "max_real"):
-            for c, v in self.points.get(group, {}).items():
-                data[f"{group}_{c}"] = (("design", "speed"), v)
-        for c, v in self.points.get("eigenvalues", {}).items():
-            data[f"eigenvalues_{c}"] = (("design", "speed", f"mode_{c}"), v)
-        ds = xr.Dataset(data, coords={"speed": speed, "design": np.arange(len(self.designs["valid"]))})
-        ds.attrs.update({k: v for k, v in self.attrs.items() if isinstance(v, (str, int, float))})
-        return ds
+        """These arrays as an in-memory :class:`xarray.DataTree` laid out as the file: a node per
+        group (``designs``, ``designs/critical_speed``, ``points/class``, ...), a variable per
+        dataset with the file's named dimensions (``design``, ``speed``, ``boundary``,
+        ``interval``, ``interval_end``, ``mode_<control>``, ``chunk``) and attributes, ``speed`` a
+        coordinate of ``points``; the chunk record is ``chunks/complete``.  The same tree as
+        ``open_survey(path, xarray=True)``, which reads the file lazily instead (schema >= 4);
+        this one also works for older files."""
+        xr = _import_xarray()
+        nodes: dict[str, dict] = {}
+
+        def add(prefix, group):
+            for k, v in group.items():
+                path = f"{prefix}/{k}"
+                if isinstance(v, dict):
+                    add(path, v)
+                    continue
+                attrs = self.variable_attrs.get(path, {})
+                nodes.setdefault(prefix, {})[k] = xr.Variable(dims_of(path, np.ndim(v)), v, attrs)
+
+        add("designs", self.designs)
+        add("points", self.points)
+        nodes["chunks"] = {"complete": xr.Variable(("chunk",), self.complete.astype(np.uint8),
+                                                   self.variable_attrs.get("chunks/complete", {}))}  # fmt: skip
+        speed = nodes["points"].pop("speed")
+        tree = {"/": xr.Dataset(attrs=self.attrs)}
+        for path, variables in nodes.items():
+            coords = {"speed": speed} if path == "points" else None
+            tree[path] = xr.Dataset(variables, coords=coords)
+        return xr.DataTree.from_dict(tree)
 
 
-def _read_group(g) -> dict:
+def _import_xarray():
+    try:
+        import xarray
+    except ImportError as exc:  # a dependency of jaxmoto (pip install .), so a broken install
+        raise ImportError("the xarray view of a survey needs xarray and h5netcdf: pip install xarray h5netcdf") from exc
+    return xarray
+
+
+def _read_group(g, attrs: dict) -> dict:
+    """``g``'s datasets as NumPy arrays (nested dicts per group); their attributes into ``attrs``."""
     out = {}
     for k, v in g.items():
-        out[k] = _read_group(v) if isinstance(v, h5py.Group) else v[()]
+        if isinstance(v, h5py.Group):
+            out[k] = _read_group(v, attrs)
+            continue
+        out[k] = v[()]
+        attrs[v.name.lstrip("/")] = {a: _attr(x) for a, x in v.attrs.items() if a not in _SCALE_ATTRS}
     return out
 
 
+def _attr(v):
+    return v.decode() if isinstance(v, bytes) else v
+
+
 def open_survey(path, *, xarray: bool = False):
-    """Read a survey file into NumPy arrays.
+    """Read a survey file into NumPy arrays, or open it as a lazy :class:`xarray.DataTree`.
 
     Parameters
     ----------
     path : str or Path
         An HDF5 file written by ``python -m jaxmoto survey``.
     xarray : bool
-        Return an :class:`xarray.Dataset` instead (requires xarray).
+        Return ``xarray.open_datatree(path, engine="h5netcdf")`` instead: every array, lazily
+        (nothing is read until used), with named dimensions and its attributes; the file stays
+        open until the tree is closed (``with open_survey(p, xarray=True) as tree: ...``).  Needs
+        a file of schema version >= 4 (:class:`NotANetCDFSurvey` otherwise: read older files with
+        ``open_survey(path).to_xarray()``, in memory).
 
     Returns
     -------
-    SurveyResult (or xarray.Dataset).  Plain h5py reads the same file; see the layout in
-    :mod:`jaxmoto.outputs.hdf5`.  Rows of chunks not marked complete hold fill values.
+    SurveyResult (or xarray.DataTree).  Plain h5py, h5netcdf or netCDF4 read the same file; see
+    the layout in :mod:`jaxmoto.outputs.schema`.  Rows of chunks not marked complete hold fill values.
     """
     path = Path(path)
     with _open_survey_file(path) as f:
         attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
-        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}
-        res = SurveyResult(path, attrs, _read_group(f["designs"]), _read_group(f["points"]),
-                           f["chunks/complete"][:].astype(bool))  # fmt: skip
-    return res.to_xarray() if xarray else res
+        attrs = {k: _attr(v) for k, v in attrs.items()}
+        if xarray:
+            version = int(attrs["schema_version"])
+            if version < NETCDF_MIN_SCHEMA:
+                raise NotANetCDFSurvey(
+                    f"{path} has schema version {version}; open_survey(path, xarray=True) needs schema >= "
+                    f"{NETCDF_MIN_SCHEMA} (a netCDF-4 file with named dimensions): use "
+                    "open_survey(path).to_xarray() (in memory), or run the survey again with this jaxmoto"
+                )
+        else:
+            var_attrs: dict = {}
+            designs, points = _read_group(f["designs"], var_attrs), _read_group(f["points"], var_attrs)
+            var_attrs["chunks/complete"] = {a: _attr(x) for a, x in f["chunks/complete"].attrs.items()
+                                            if a not in _SCALE_ATTRS}  # fmt: skip
+            res = SurveyResult(path, attrs, designs, points, f["chunks/complete"][:].astype(bool), var_attrs)
+    if xarray:
+        return _import_xarray().open_datatree(path, engine="h5netcdf")
+    return res

@@ -1,8 +1,9 @@
 """The survey file's schema: the one owner of dataset names, code tables and limits.
 
-Layout (``D`` designs, ``S`` speeds, ``n`` states; every dataset carries ``units`` and
-``meaning`` attributes, every code dataset a ``codes`` attribute, a JSON object mapping codes to
-names)::
+Layout (``D`` designs, ``S`` speeds, ``n`` states, ``C`` chunks; every dataset carries ``units``
+(UDUNITS strings), ``meaning`` and the same text as CF ``long_name``; every code dataset a ``codes``
+attribute, a JSON object mapping codes to names, and CF ``flag_values``/``flag_meanings``, the
+names as words: ``not computed`` -> ``not_computed``)::
 
     /                                  attrs: jaxmoto_version, schema_version, created (ISO 8601 UTC),
                                               finished, stage ("running" | "complete"), model,
@@ -14,9 +15,12 @@ names)::
                                               base_results (JSON: its valid code, critical_speed,
                                               stable_intervals, strategy_case on this speed grid),
                                               invalid_designs (JSON: Validity name -> count; set
-                                              when complete)
+                                              when complete); CF: Conventions ("CF-1.10"), title,
+                                              source, references
+    /design, /interval, /interval_end, /boundary, /mode_<ctrl>, /chunk
+                                       netCDF dimensions without data (see below)
     /designs/<parameter>               (D,)      float64  every parameter, fixed ones included
-    /designs/valid                     (D,)      int8     jaxmoto.Validity code, 0 = valid
+    /designs/valid                     (D,)      int8     jaxmoto.Validity code, 0 = valid, -1 not computed
     /designs/critical_speed/<name>     (D,)      float64  m/s, NaN = none in the speed range
                                                           Yeh & Chen: fixed, free_divergence,
                                                           free_oscillatory; Whipple: weave, capsize
@@ -26,14 +30,25 @@ names)::
     /designs/boundaries/<ctrl>/kind    (D, 8)    int8     1 divergence, 2 oscillatory, 0 none
     /designs/boundaries/<ctrl>/direction (D, 8)  int8     +1 destabilising with speed, -1, 0
     /designs/boundaries/<ctrl>/count   (D,)      int16    boundaries seen on the grid (> 8: truncated)
-    /points/speed                      (S,)      float64  m/s
+    /points/speed                      (S,)      float64  m/s; the coordinate variable of dimension speed
     /points/class/<ctrl>               (D, S)    int8     0 stable, 1 divergent, 2 oscillatory,
-                                                          3 both, -1 invalid point
+                                                          3 both, -1 invalid point, -2 not computed
     /points/max_real/<ctrl>            (D, S)    float64  1/s, largest real part (if stored)
     /points/eigenvalues/<ctrl>         (D, S, n) complex128 1/s, sorted by decreasing real part
     /points/gains/<ctrl>/<input>/<output> (D, S) float64  steady-state gain per unit input
     /chunks/complete                   (C,)      uint8    1 once chunk k's rows are written
     /chunks/seconds                    (C,)      float64  wall time of each chunk's computation
+
+netCDF-4 (schema >= 4).  The file is a netCDF-4 file: each axis of each dataset is attached to an
+HDF5 dimension scale named after its dimension (:func:`dimensions`, :func:`dims_of`) --
+``design`` (D), ``speed`` (S), ``interval`` (5), ``interval_end`` (2: low, high), ``boundary``
+(8), ``mode_<ctrl>`` (n, if eigenvalues are stored), ``chunk`` (C).  ``speed``'s scale is
+``/points/speed``; the others are netCDF's "dimension but not a variable" datasets at the root
+(float32, never written, so no storage; their ``NAME`` says so), where every group sees them.
+Every scale has a ``_Netcdf4Dimid``.  Complex eigenvalues are HDF5's compound ``{r, i}`` (h5py's,
+which h5netcdf reads as complex128 and netCDF4-python with ``auto_complex=True``).  So
+``xarray.open_datatree(path, engine="h5netcdf")`` opens the whole file lazily: a node per group,
+a variable per dataset with named dimensions, ``speed`` a coordinate of ``/points``.
 
 Chunk ``k`` holds designs ``[k * chunk_size, (k + 1) * chunk_size)``.
 """
@@ -46,6 +61,8 @@ if TYPE_CHECKING:
     from ..core.protocol import LinearModel
 
 import dataclasses
+import json
+import re
 
 import numpy as np
 
@@ -54,25 +71,46 @@ from ..core.validity import Validity
 from ..yeh_chen.closed_forms import StrategyCase
 
 __all__ = [
+    "CHUNK_CODES",
     "CLASS_CODES",
     "CLASS_UNSET",
     "DIRECTION_CODES",
     "KIND_CODES",
     "MAX_BOUNDARIES",
     "MAX_INTERVALS",
+    "NETCDF_MIN_SCHEMA",
     "SCHEMA_VERSION",
     "STRATEGY_CODES",
     "VALIDITY_CODES",
     "DatasetSpec",
+    "Dimension",
+    "cf_attributes",
+    "dimensions",
+    "dims_of",
+    "flag_meanings",
+    "global_attributes",
     "invalid_counts",
     "layout",
+    "side_datasets",
 ]
 
 
 #: Version of the file layout.  2 added the root attributes ``base_design``, ``base_results`` and
 #: ``invalid_designs``; 3 widened boundaries to 8 slots and stable intervals to 5 (one
-#: ``MAX_BOUNDARIES`` for surveys and the single-point API).  Files of versions 1 and 2 still open.
-SCHEMA_VERSION = 3
+#: ``MAX_BOUNDARIES`` for surveys and the single-point API); 4 made the file a valid netCDF-4 file
+#: with CF attributes (dimension scales attached to every dataset, ``long_name`` and CF ``units``
+#: on every variable, ``flag_values``/``flag_meanings`` on every code dataset, the root attributes
+#: ``Conventions``, ``title``, ``source``, ``references``; gain units of compound inputs in
+#: parentheses: ``rad/(N m)``), so that ``xarray.open_datatree(path, engine="h5netcdf")`` opens it.
+#: The datasets, their shapes, types and values are those of version 3.  Files of versions 1-3
+#: still open with :func:`jaxmoto.open_survey` (NumPy); the xarray view needs version 4.
+SCHEMA_VERSION = 4
+
+#: The first schema version that is a netCDF-4 file (``open_survey(path, xarray=True)``).
+NETCDF_MIN_SCHEMA = 4
+
+#: The CF conventions the file follows.
+CONVENTIONS = "CF-1.10"
 
 
 #: Fill value of class codes not yet computed.
@@ -94,6 +132,31 @@ KIND_CODES = {int(c): c.name.lower() for c in BoundaryKind}
 DIRECTION_CODES = {1: "destabilising", -1: "stabilising", 0: "none"}
 
 
+CHUNK_CODES = {0: "pending", 1: "complete"}
+
+
+def flag_meanings(codes: dict) -> str:
+    """CF ``flag_meanings``: the names of ``codes`` in code order, blank-separated words
+    (``"not computed"`` -> ``"not_computed"``)."""
+    return " ".join(re.sub(r"[^A-Za-z0-9_.+-]+", "_", str(codes[k]).strip()) for k in sorted(codes))
+
+
+@dataclasses.dataclass(frozen=True)
+class Dimension:
+    """A netCDF dimension: an HDF5 dimension scale named after it.  ``path`` is its coordinate
+    variable (``points/speed``); without one it is a netCDF "dimension but not a variable" at the
+    root, ``/<name>``, which holds no data (no storage is allocated)."""
+
+    name: str
+    size: int
+    meaning: str
+    path: str | None = None
+
+    @property
+    def h5path(self) -> str:
+        return self.path or self.name
+
+
 @dataclasses.dataclass(frozen=True)
 class DatasetSpec:
     path: str
@@ -103,48 +166,133 @@ class DatasetSpec:
     units: str
     meaning: str
     codes: dict | None = None
+    dims: tuple[str, ...] = ()  #: netCDF dimension names, one per axis (see :func:`dimensions`)
+
+
+def _per_unit(units: str) -> str:
+    """``units`` as a UDUNITS divisor: ``N m`` -> ``(N m)`` (``rad/N m`` would mean ``(rad/N) m``)."""
+    return f"({units})" if " " in units.strip() else units
 
 
 def layout(spec, model: LinearModel) -> list[DatasetSpec]:
-    """Every dataset of a survey file, in creation order."""
+    """Every dataset of a survey file written chunk by chunk, in creation order (the coordinate
+    ``points/speed`` and the ``chunks/`` record are :func:`side_datasets`)."""
     D, S = spec.n_designs, spec.speeds.count
-    out = [DatasetSpec(f"designs/{i.name}", (D,), "f8", np.nan, i.unit, i.meaning) for i in model.parameter_info]
-    out.append(DatasetSpec("designs/valid", (D,), "i1", -1, "1", "validity code, 0 = valid", VALIDITY_CODES))
+    d1, d2 = ("design",), ("design", "speed")
+    out = [DatasetSpec(f"designs/{i.name}", (D,), "f8", np.nan, i.unit, i.meaning, dims=d1)
+           for i in model.parameter_info]  # fmt: skip
+    valid_codes = VALIDITY_CODES | {-1: "not computed"}  # -1: the fill value, rows of chunks still to come
+    out.append(DatasetSpec("designs/valid", (D,), "i1", -1, "1", "validity code, 0 = valid", valid_codes, d1))
     for name in model.critical_speed_names:
-        out.append(DatasetSpec(f"designs/critical_speed/{name}", (D,), "f8", np.nan, "m/s",
-                               model.critical_speed_docs[name] + "; NaN = none in the speed range"))  # fmt: skip
+        doc = model.critical_speed_docs[name] + "; NaN = none in the speed range"
+        out.append(DatasetSpec(f"designs/critical_speed/{name}", (D,), "f8", np.nan, "m/s", doc, dims=d1))
     if model.has_strategy:
         out.append(DatasetSpec("designs/strategy_case", (D,), "i1", -1, "1",
-                               "steering strategy case of section 4.5", STRATEGY_CODES))  # fmt: skip
+                               "steering strategy case of section 4.5", STRATEGY_CODES, d1))  # fmt: skip
+    db = ("design", "boundary")
     for c in model.controls:
         out += [
             DatasetSpec(f"designs/stable_intervals/{c}", (D, MAX_INTERVALS, 2), "f8", np.nan, "m/s",
-                        f"stable speed intervals [low, high] of {c} control, NaN-padded"),
+                        f"stable speed intervals [low, high] of {c} control, NaN-padded",
+                        dims=("design", "interval", "interval_end")),
             DatasetSpec(f"designs/boundaries/{c}/speed", (D, MAX_BOUNDARIES), "f8", np.nan, "m/s",
-                        f"stability boundaries of {c} control in increasing speed, NaN-padded"),
+                        f"stability boundaries of {c} control in increasing speed, NaN-padded", dims=db),
             DatasetSpec(f"designs/boundaries/{c}/kind", (D, MAX_BOUNDARIES), "i1", 0, "1",
-                        "what crosses the imaginary axis", KIND_CODES),
+                        "what crosses the imaginary axis", KIND_CODES, db),
             DatasetSpec(f"designs/boundaries/{c}/direction", (D, MAX_BOUNDARIES), "i1", 0, "1",
-                        "+1 destabilising with increasing speed, -1 stabilising", DIRECTION_CODES),
+                        "+1 destabilising with increasing speed, -1 stabilising", DIRECTION_CODES, db),
             DatasetSpec(f"designs/boundaries/{c}/count", (D,), "i2", -1, "1",
-                        f"boundaries found on the speed grid (more than {MAX_BOUNDARIES}: truncated)"),
+                        f"boundaries found on the speed grid (more than {MAX_BOUNDARIES}: truncated)", dims=d1),
             DatasetSpec(f"points/class/{c}", (D, S), "i1", CLASS_UNSET, "1",
-                        f"stability class of {c} control", CLASS_CODES),
+                        f"stability class of {c} control", CLASS_CODES, d2),
         ]  # fmt: skip
         if spec.store.max_real or spec.store.eigenvalues:
             out.append(DatasetSpec(f"points/max_real/{c}", (D, S), "f8", np.nan, "1/s",
-                                   f"largest real part of the eigenvalues of {c} control"))  # fmt: skip
+                                   f"largest real part of the eigenvalues of {c} control", dims=d2))  # fmt: skip
         if spec.store.eigenvalues:
             n = model.n_states(c)
             out.append(DatasetSpec(f"points/eigenvalues/{c}", (D, S, n), "c16", np.nan, "1/s",
-                                   f"eigenvalues of {c} control, sorted by decreasing real part"))  # fmt: skip
+                                   f"eigenvalues of {c} control, sorted by decreasing real part",
+                                   dims=(*d2, f"mode_{c}")))  # fmt: skip
         if spec.store.gains:
+            gain_units = model.extras["gain_units"]
             for inp, outputs in model.gains[c].items():
                 for o in outputs:
-                    units = f"{model.extras['gain_units']['outputs'][o]}/{model.extras['gain_units']['inputs'][inp]}"
+                    units = f"{gain_units['outputs'][o]}/{_per_unit(gain_units['inputs'][inp])}"
                     out.append(DatasetSpec(f"points/gains/{c}/{inp}/{o}", (D, S), "f8", np.nan, units,
-                                           f"steady-state {o} per unit {inp}, {c} control"))  # fmt: skip
+                                           f"steady-state {o} per unit {inp}, {c} control", dims=d2))  # fmt: skip
     return out
+
+
+def side_datasets(spec) -> list[DatasetSpec]:
+    """The datasets besides :func:`layout`: the speed coordinate (written at creation) and the
+    chunk completion record (written once per chunk, after its rows)."""
+    C = spec.n_chunks
+    return [
+        DatasetSpec("points/speed", (spec.speeds.count,), "f8", np.nan, "m/s", "forward speed of each point column",
+                    dims=("speed",)),
+        DatasetSpec("chunks/complete", (C,), "u1", 0, "1", "1 once the chunk's rows are written and flushed",
+                    CHUNK_CODES, ("chunk",)),
+        DatasetSpec("chunks/seconds", (C,), "f8", 0, "s", "wall time of the chunk's computation", dims=("chunk",)),
+    ]  # fmt: skip
+
+
+def dimensions(spec, model: LinearModel) -> list[Dimension]:
+    """The netCDF dimensions of a survey file, in ``_Netcdf4Dimid`` order.  Each is an HDF5
+    dimension scale named after it, attached to every axis it labels (netCDF-4's own layout): a
+    dimension visible from a group is one in that group or above, so all but ``speed`` (whose
+    coordinate variable is ``points/speed``) live at the root."""
+    out = [
+        Dimension("design", spec.n_designs, "design index: row of every designs/ and points/ dataset"),
+        Dimension("speed", spec.speeds.count, "forward speed", "points/speed"),
+        Dimension("interval", MAX_INTERVALS, "stable speed interval slot, NaN-padded"),
+        Dimension("interval_end", 2, "end of a stable speed interval: 0 low, 1 high"),
+        Dimension("boundary", MAX_BOUNDARIES, "stability boundary slot, in increasing speed, NaN-padded"),
+    ]
+    if spec.store.eigenvalues:
+        out += [Dimension(f"mode_{c}", model.n_states(c), f"eigenvalue of {c} control, by decreasing real part")
+                for c in model.controls]  # fmt: skip
+    out.append(Dimension("chunk", spec.n_chunks, "survey chunk (rows [k * chunk_size, (k + 1) * chunk_size))"))
+    return out
+
+
+def dims_of(path: str, ndim: int) -> tuple[str, ...]:
+    """The netCDF dimension names of dataset ``path`` (with ``ndim`` axes) -- those
+    :func:`layout` and :func:`side_datasets` give it, for files of any schema version."""
+    parts = path.strip("/").split("/")
+    if parts[0] == "chunks":
+        return ("chunk",)
+    if path.strip("/") == "points/speed":
+        return ("speed",)
+    if parts[0] == "points":
+        return ("design", "speed", f"mode_{parts[-1]}")[:ndim]
+    if parts[1:2] == ["stable_intervals"]:
+        return ("design", "interval", "interval_end")
+    return ("design", "boundary")[:ndim]
+
+
+def cf_attributes(d: DatasetSpec) -> dict:
+    """A dataset's attributes: ``units`` and ``meaning`` (jaxmoto's contract), CF ``long_name``,
+    and for a code dataset ``codes`` (JSON: code -> name) with CF ``flag_values``/``flag_meanings``."""
+    out = {"units": d.units, "long_name": d.meaning, "meaning": d.meaning}
+    if d.codes is not None:
+        out["codes"] = json.dumps({str(k): v for k, v in d.codes.items()})
+        out["flag_values"] = np.array(sorted(d.codes), dtype=d.dtype)
+        out["flag_meanings"] = flag_meanings(d.codes)
+    return out
+
+
+def global_attributes(spec, model: LinearModel) -> dict:
+    """CF root attributes (besides jaxmoto's own)."""
+    from .. import __version__
+
+    return {
+        "Conventions": CONVENTIONS,
+        "title": f"jaxmoto survey {spec.name!r}: stability of {spec.n_designs} designs of the {model.name} "
+        f"model at {spec.speeds.count} speeds",
+        "source": f"jaxmoto {__version__} (linear {model.name} model)",
+        "references": model.reference,
+    }
 
 
 def _fill(d: DatasetSpec):
