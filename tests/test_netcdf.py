@@ -210,3 +210,14 @@ def test_netcdf_c_opens_it(finished):
         np.testing.assert_array_equal(ev[:], open_survey(finished).points["eigenvalues"]["free"])
         cls = nc["points/class"].variables["free"]
         assert cls.flag_meanings.split()[0] == "not_computed" and cls.units == "1"
+
+
+def test_a_whipple_survey_is_netcdf_too(tmp_path):
+    speeds = {"start": 0.5, "stop": 10.0, "count": 20}
+    spec = SurveySpec.from_dict(
+        {"name": "whipple", "model": "whipple_meijaard_2007", "speeds": speeds, "store": {"eigenvalues": True}}
+    )
+    path = run_survey(spec, tmp_path / "w.h5", progress=False)
+    _, dims = check_netcdf_view(path)
+    assert dims["points/eigenvalues/free"] == ("design", "speed", "mode_free")
+    assert dims["designs/critical_speed/weave"] == ("design",) and "designs/strategy_case" not in dims
