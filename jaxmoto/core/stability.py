@@ -29,6 +29,7 @@ grid spacing are not resolved.
 from __future__ import annotations
 
 import enum
+import functools
 import itertools
 import math
 from typing import NamedTuple
@@ -166,6 +167,14 @@ def intervals_from_grid(grid, n_grid, speed, max_intervals):
     return jnp.where(stable[order][:, None], jnp.stack([lo[order], hi[order]], axis=1), jnp.nan)
 
 
+def _boundary_function(Q, U, odd):
+    """The smooth function whose zero is a boundary: det A (the constant coefficient ``c[-1]``)
+    for an odd change of the Routh count, the Hurwitz determinant Delta_(n-1) for an even one."""
+    deg = Q.shape[0] - 1
+    c = charpoly_at_speed(Q, U)
+    return jnp.where(odd, c[-1], hurwitz_determinant(c, deg - 1))
+
+
 def boundaries_from_poly(Q, grid, *, n_grid=None, max_boundaries=MAX_BOUNDARIES, n_iter=N_REFINE):
     """Stability boundaries from a characteristic polynomial in closed form in speed.
 
@@ -179,9 +188,18 @@ def boundaries_from_poly(Q, grid, *, n_grid=None, max_boundaries=MAX_BOUNDARIES,
     on the count is used instead.  Returns ``(speed, kind, direction)`` arrays of length
     ``max_boundaries``: speed in m/s (NaN where unused), :class:`BoundaryKind` codes and +1
     (destabilising with increasing speed) / -1 / 0.
-    """
-    deg = Q.shape[0] - 1
 
+    Derivatives: the speeds are differentiable in ``Q`` (so, through
+    :meth:`jaxmoto.LinearModel.charpoly_in_speed`, in the parameters) by the implicit-function
+    theorem, never through the iterations: a boundary ``U*`` is a root of ``f(Q, U) = 0`` (the
+    function above), so ``dU* = -(df/dQ . dQ) / (df/dU)`` at ``U*`` (:func:`_refine`, a
+    ``jax.custom_jvp``; the values are those of the plain iteration, bit for bit).  The tangent
+    is NaN in forward mode (``jax.jvp``, ``jax.jacfwd``) where a slot is unused, where the
+    count-bisection fallback gave the speed (no smooth root there) or where ``df/dU = 0`` (a
+    double root); in reverse mode (``jax.grad``, ``jax.vjp``) those slots contribute nothing,
+    so that a gradient of the boundaries that exist is not poisoned by the empty slots.  Works
+    under ``vmap`` and adds no LAPACK call.
+    """
     count = jax.vmap(lambda U: routh_count(charpoly_at_speed(Q, U)))
     n = count(grid) if n_grid is None else n_grid
     idx = jnp.nonzero(n[1:] != n[:-1], size=max_boundaries, fill_value=-1)[0]
@@ -189,18 +207,33 @@ def boundaries_from_poly(Q, grid, *, n_grid=None, max_boundaries=MAX_BOUNDARIES,
     safe = jnp.where(used, idx, 0)
     jump = n[safe + 1] - n[safe]
     odd = jump % 2 != 0
+    speed = _refine(Q, grid[safe], grid[safe + 1], odd, n[safe], used, n_iter)
+    kind = jnp.where(odd, BoundaryKind.DIVERGENCE, BoundaryKind.OSCILLATORY)
+    kind = jnp.where(used, kind, BoundaryKind.NONE).astype(jnp.int8)
+    direction = jnp.where(used, jnp.sign(jump), 0).astype(jnp.int8)
+    return speed, kind, direction
 
-    def f_one(U, is_odd):
-        c = charpoly_at_speed(Q, U)
-        return jnp.where(is_odd, c[-1], hurwitz_determinant(c, deg - 1))
+
+def _regula_falsi_ok(Q, a, b, odd):
+    """Whether the smooth function changes sign across each bracket (the regula falsi route)."""
+    f = jax.vmap(_boundary_function, in_axes=(None, 0, 0))
+    return f(Q, a, odd) * f(Q, b, odd) < 0
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(6,))
+def _refine(Q, a, b, odd, n_lo, used, n_iter):
+    """Boundary speeds (m/s, NaN where unused) in the brackets ``[a, b]``: Illinois regula falsi
+    on :func:`_boundary_function` where it changes sign across the bracket, else bisection on
+    the Routh count (``n_lo``: the count at ``a``).  Differentiated implicitly (see
+    :func:`_refine_jvp`)."""
+    count = jax.vmap(lambda U: routh_count(charpoly_at_speed(Q, U)))
 
     def f(U):
-        return jax.vmap(f_one)(U, odd)
+        return jax.vmap(_boundary_function, in_axes=(None, 0, 0))(Q, U, odd)
 
-    a, b = grid[safe], grid[safe + 1]
     fa, fb = f(a), f(b)
     ok = fa * fb < 0
-    lo, hi, n_lo = a, b, n[safe]
+    lo, hi = a, b
 
     def step(i, state):
         a, fa, b, fb, best, fbest, lo, hi = state
@@ -226,11 +259,34 @@ def boundaries_from_poly(Q, grid, *, n_grid=None, max_boundaries=MAX_BOUNDARIES,
     state = (a, fa, b, fb, first_best, jnp.minimum(jnp.abs(fa), jnp.abs(fb)), lo, hi)
     _, _, _, _, best, _, lo, hi = jax.lax.fori_loop(0, n_iter, step, state)
     speed = jnp.where(ok, best, 0.5 * (lo + hi))
-    kind = jnp.where(odd, BoundaryKind.DIVERGENCE, BoundaryKind.OSCILLATORY)
-    speed = jnp.where(used, speed, jnp.nan)
-    kind = jnp.where(used, kind, BoundaryKind.NONE).astype(jnp.int8)
-    direction = jnp.where(used, jnp.sign(jump), 0).astype(jnp.int8)
-    return speed, kind, direction
+    return jnp.where(used, speed, jnp.nan)
+
+
+@_refine.defjvp
+def _refine_jvp(n_iter, primals, tangents):
+    """Implicit-function theorem at the root: ``dU* = -(df/dQ . dQ) / (df/dU)``.
+
+    The iterations are not differentiated: the primal is :func:`_refine` itself (so higher
+    derivatives go through this rule again) and only ``f`` is differentiated, at ``U*``: its
+    directional derivative in ``Q`` by ``jax.jvp`` and its slope in ``U`` by ``jax.jvp`` with a
+    unit tangent.  The brackets, kinds and counts carry no derivative (a root does not move with
+    its bracket).  Slots without a smooth root get NaN by a select, not a product, so that in
+    reverse mode their zero cotangents stay zero.
+    """
+    Q, a, b, odd, n_lo, used = primals
+    dQ = tangents[0]
+    U = _refine(Q, a, b, odd, n_lo, used, n_iter)
+    valid = used & _regula_falsi_ok(Q, a, b, odd)
+    U_safe = jax.lax.stop_gradient(jnp.where(valid, U, a))  # finite everywhere: no NaN in the linear map
+
+    def f(Q, U):
+        return jax.vmap(_boundary_function, in_axes=(None, 0, 0))(Q, U, odd)
+
+    df_dU = jax.jvp(lambda U: f(Q, U), (U_safe,), (jnp.ones_like(U_safe),))[1]
+    valid = valid & (df_dU != 0)
+    scale = jnp.where(valid, -1.0 / jnp.where(valid, df_dU, 1.0), 0.0)
+    df = jax.jvp(lambda Q: f(Q, U_safe), (Q,), (dQ,))[1]
+    return U, jnp.where(valid, df * scale, jnp.nan)
 
 
 def boundaries_to_list(speed, kind, direction) -> list[Boundary]:
