@@ -12,6 +12,28 @@ on a grid of ``step`` m/s and refined by regula falsi (:func:`jaxmoto.core.stabi
 Eigenvalues come from LAPACK (``jnp.linalg.eigvals``) in their own small jitted programs, never
 inside a loop (see :mod:`jaxmoto.core.linalg`); classes follow the tolerances of
 :mod:`jaxmoto.core.stability`.
+
+Derivatives.  Everything that returns floats is differentiable in the parameters with JAX
+(``jax.grad``, ``jax.jacfwd``, ``jax.vmap`` of either), for every model:
+
+* :func:`state_matrix` directly, and :func:`eigenvalues` by ``jnp.linalg.eig``'s JVP
+  (``d lambda_i = w_i^H dA v_i / (w_i^H v_i)``), which holds for *distinct* eigenvalues only: at
+  a repeated eigenvalue (a real pair about to turn complex, say) there is no derivative and the
+  result is inf or NaN.  LAPACK's eigenvalue routine has no GPU derivative either.
+* :func:`stability_boundaries`, :func:`stable_intervals` and :func:`critical_speeds` by the
+  implicit-function theorem at each boundary (:func:`jaxmoto.core.stability.boundaries_from_poly`),
+  never through the refinement iterations.  Under a transformation (any parameter is a tracer:
+  :func:`jaxmoto._checks.is_traced`) these functions skip the host-side validity check and
+  conversion to Python floats and return JAX arrays instead: ``stability_boundaries`` the
+  ``(speed, kind, direction)`` arrays of :func:`~jaxmoto.core.stability.boundaries_from_poly`
+  (length ``MAX_BOUNDARIES``, NaN speed in unused slots), ``stable_intervals`` a
+  ``(MAX_INTERVALS, 2)`` array of ``(low, high)`` rows, stable ones first in increasing speed,
+  NaN-padded (classified by the Routh count on the grid, as surveys do), and
+  ``critical_speeds`` a dict of scalar arrays.  Where a boundary does not exist the value is NaN
+  and so is its derivative: for a critical speed in forward and reverse mode; for the slots of
+  the arrays in forward mode (in reverse mode an empty slot contributes 0, so that the gradient
+  of an existing boundary is never poisoned by the empty ones).  An interval end at an end of
+  ``speed_range`` has derivative 0.  Check validity with ``model.validity`` under transformations.
 """
 
 from __future__ import annotations
@@ -22,9 +44,11 @@ import jax
 import jax.numpy as jnp
 
 from .._checks import as_float64, is_traced, require_one_design
+from .polynomial import charpoly_at_speed, routh_count
 from .protocol import LinearModel, speed_ok
 from .stability import (
     GRID_STEP,
+    MAX_INTERVALS,
     SPEED_RANGE,
     Boundary,
     StabilityClass,
@@ -33,6 +57,7 @@ from .stability import (
     class_from_counts,
     counts_from_eigenvalues,
     intervals_between,
+    intervals_from_grid,
     sorted_eigenvalues,
     speed_grid,
 )
@@ -62,6 +87,13 @@ def _boundaries(p, grid, model, control):
     return boundaries_from_poly(model.charpoly_in_speed(p, control), grid)
 
 
+def _intervals(p, grid, model, control):
+    Q = model.charpoly_in_speed(p, control)
+    n = jax.vmap(lambda U: routh_count(charpoly_at_speed(Q, U)))(grid)
+    speed = boundaries_from_poly(Q, grid, n_grid=n)[0]
+    return intervals_from_grid(grid, n, speed, MAX_INTERVALS)
+
+
 def _design_speeds(p, grid, model):
     controls = {}
     for c in model.controls:
@@ -75,7 +107,37 @@ _state_jit = jax.jit(_state, static_argnames=("model", "control"))
 _eig_jit = jax.jit(_eig, static_argnames=("model", "control"))
 _classify_jit = jax.jit(_classify, static_argnames=("model", "control"))
 _boundaries_jit = jax.jit(_boundaries, static_argnames=("model", "control"))
+_intervals_jit = jax.jit(_intervals, static_argnames=("model", "control"))
 _design_speeds_jit = jax.jit(_design_speeds, static_argnames="model")
+
+
+def _is_traced(model, p) -> bool:
+    """Whether any parameter of ``p`` is a tracer (under grad, jvp, vmap or jit)."""
+    return any(is_traced(x) for x in model.as_dict(p).values())
+
+
+@jax.custom_jvp
+def _nan_tangent_where_nan(x):
+    """``x`` unchanged; its forward-mode tangent is NaN where ``x`` is NaN (an empty slot), by a
+    select, so that in reverse mode those entries still contribute 0."""
+    return x
+
+
+@_nan_tangent_where_nan.defjvp
+def _nan_tangent_where_nan_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    return x, jnp.where(jnp.isnan(x), jnp.nan, dx)
+
+
+def _nan_with_nan_derivative(model, p, x):
+    """``x`` plus ``c * (sum of the parameters)`` with ``c = 0`` where ``x`` is finite (the value
+    and derivative unchanged, bit for bit) and NaN where it is NaN: so the derivative of a
+    quantity that does not exist is NaN in reverse mode too (a plain ``where(..., nan)`` has
+    derivative 0).  A product, not a select: a select would send the zero cotangent of its
+    unused branch through the NaN."""
+    anchor = sum(jnp.sum(v) for v in model.as_dict(p).values())
+    c = jnp.where(jnp.isnan(jax.lax.stop_gradient(x)), jnp.nan, 0.0)
+    return x + c * anchor
 
 
 def _control(model: LinearModel, control):
@@ -221,10 +283,13 @@ def stability_boundaries(model: LinearModel, p, control=None, speed_range=SPEED_
 
     Returns
     -------
-    list of :class:`jaxmoto.Boundary`, in increasing speed.
+    list of :class:`jaxmoto.Boundary`, in increasing speed; under a JAX transformation the
+    arrays ``(speed, kind, direction)`` instead (module docstring: Derivatives).
     """
     p, _, control = checked(model, p, None, control)
     grid = jnp.asarray(speed_grid(speed_range, step))
+    if _is_traced(model, p):
+        return _boundaries_jit(p, grid, model=model, control=control)
     return boundaries_to_list(*_boundaries_jit(p, grid, model=model, control=control))
 
 
@@ -243,9 +308,16 @@ def stable_intervals(model: LinearModel, p, control=None, speed_range=SPEED_RANG
         Speeds searched, m/s; an interval touching an end of the range is cut there.
     step : float
         Bracketing grid spacing, m/s.
+
+    Returns
+    -------
+    list of (float, float); under a JAX transformation a ``(MAX_INTERVALS, 2)`` array, NaN-padded
+    (module docstring: Derivatives).
     """
     p, _, control = checked(model, p, None, control)
     grid = speed_grid(speed_range, step)
+    if _is_traced(model, p):
+        return _nan_tangent_where_nan(_intervals_jit(p, jnp.asarray(grid), model=model, control=control))
     bounds = boundaries_to_list(*_boundaries_jit(p, jnp.asarray(grid), model=model, control=control))
 
     def stable(U):
@@ -270,8 +342,15 @@ def critical_speeds(model: LinearModel, p, speed_range=SPEED_RANGE, *, step: flo
         Speeds searched, m/s.
     step : float
         Bracketing grid spacing, m/s.
+
+    Returns
+    -------
+    dict name -> float; under a JAX transformation name -> scalar array, whose derivative is NaN
+    where the speed is (module docstring: Derivatives).
     """
     p, _, _ = checked(model, p, need_control=False)
     grid = jnp.asarray(speed_grid(speed_range, step))
     out = _design_speeds_jit(p, grid, model=model)
+    if _is_traced(model, p):
+        return {k: _nan_with_nan_derivative(model, p, out[k]) for k in model.critical_speed_names}
     return {k: (float(out[k]) if math.isfinite(float(out[k])) else math.nan) for k in model.critical_speed_names}
