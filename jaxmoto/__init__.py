@@ -8,6 +8,7 @@ Enable float64 first: ``jax.config.update("jax_enable_x64", True)``.
 
 from ._checks import configure_jax
 from .core import Boundary, CriticalSpeed, LinearModel, ParamInfo, StabilityClass, Validity
+from .core.sensitivity import elasticities
 from .yeh_chen import (
     CONTROLS,
     INPUTS,
@@ -108,6 +109,7 @@ __all__ = [
     "curvature_coefficients",
     "eigenvalue_sweep",
     "eigenvalues",
+    "elasticities",
     "equations_of_motion",
     "fixed_control_terms",
     "free_control_terms",

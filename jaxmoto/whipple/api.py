@@ -1,5 +1,13 @@
 """Single-point API of the Whipple benchmark: matrices, eigenvalues, classes, boundaries,
-stable intervals and the weave and capsize speeds (generic machinery of :mod:`jaxmoto.core.analysis`)."""
+stable intervals and the weave and capsize speeds (generic machinery of :mod:`jaxmoto.core.analysis`).
+
+Derivatives: :func:`state_matrix`, :func:`eigenvalues` (distinct eigenvalues only),
+:func:`stability_boundaries`, :func:`stable_intervals` and :func:`critical_speeds` are
+differentiable in the parameters with JAX (``jax.grad``, ``jax.jacfwd``, under ``jax.vmap``); the
+weave and capsize speeds by the implicit-function theorem at the boundary.  Under a
+transformation they return JAX arrays (NaN where a speed does not exist, with NaN derivative);
+see :mod:`jaxmoto.core.analysis` (Derivatives) and :func:`jaxmoto.elasticities`.
+"""
 
 from __future__ import annotations
 
@@ -239,6 +247,8 @@ def critical_speeds(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = 
 
     Returns
     -------
-    dict with float values for keys ``"weave"`` and ``"capsize"``.
+    dict with float values for keys ``"weave"`` and ``"capsize"``; under ``jax.grad``,
+    ``jax.jacfwd`` or ``jax.vmap`` scalar JAX arrays (differentiable; NaN with NaN derivative
+    where a speed does not exist).
     """
     return analysis.critical_speeds(WHIPPLE, _as_float64_params(p), speed_range, step=step)

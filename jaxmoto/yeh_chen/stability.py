@@ -4,6 +4,13 @@ boundaries, stable intervals, the paper's critical speeds and the strategy case.
 Boundaries, intervals and critical speeds are the generic ones of :mod:`jaxmoto.core.analysis`
 for :data:`jaxmoto.yeh_chen.model.YEH_CHEN` (the closed forms U_c and U_c' are its extras); see
 :mod:`jaxmoto.core.stability` for the classes, tolerances and refinement.
+
+Derivatives: :func:`eigenvalues` (distinct eigenvalues only), :func:`stability_boundaries`,
+:func:`stable_intervals` and :func:`critical_speeds` are differentiable in the parameters with
+JAX (``jax.grad``, ``jax.jacfwd``, under ``jax.vmap``): U_c and U_c' as closed forms, U_c'' and
+the other boundaries by the implicit-function theorem; under a transformation they return JAX
+arrays (NaN where a speed does not exist, with NaN derivative); see
+:mod:`jaxmoto.core.analysis` (Derivatives) and :func:`jaxmoto.elasticities`.
 """
 
 from __future__ import annotations
@@ -168,6 +175,11 @@ def critical_speeds(p: Params, speed_range=SPEED_RANGE, *, step: float = GRID_ST
         Speeds searched, m/s (default 0.5-60).
     step : float
         Bracketing grid spacing for U_c'', m/s.
+
+    Returns
+    -------
+    dict of floats; under ``jax.grad``/``jax.jacfwd``/``jax.vmap`` a dict of scalar JAX arrays
+    (differentiable; NaN with NaN derivative where a speed does not exist).
     """
     return analysis.critical_speeds(YEH_CHEN, as_float64_params(p), speed_range, step=step)
 
