@@ -211,6 +211,7 @@ def _survey(args) -> int:
     except SurveyInterrupted as exc:
         print(f"{exc}; continue with: {_resume_command(args, out)}", file=sys.stderr)
         return exc.exit_status
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the survey is complete: nothing left to stop
     if was_complete:
         print(f"{out} is already complete ({spec.n_points:,} points: {spec.n_designs:,} designs x "
               f"{spec.speeds.count} speeds); nothing to do", file=sys.stderr)  # fmt: skip

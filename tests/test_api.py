@@ -58,3 +58,20 @@ def test_unknown_keywords_are_rejected():
         jaxmoto.weir_125cc(Rake=0.5)
     with pytest.raises(TypeError):
         jaxmoto.whipple.meijaard_2007(wheelbase=1.0)
+
+
+def test_the_old_run_survey_keywords_and_module_paths_still_work_with_a_deprecation_warning(tmp_path):
+    import importlib
+    import sys
+
+    from jaxmoto.executors import LocalExecutor
+    from jaxmoto.survey.run import _executor
+
+    with pytest.warns(DeprecationWarning, match="LocalExecutor"):
+        ex = _executor(None, 2, None)
+    assert isinstance(ex, LocalExecutor) and ex.workers == 2
+    for name in ("jaxmoto.store", "jaxmoto.distributed"):
+        sys.modules.pop(name, None)
+        with pytest.warns(DeprecationWarning, match="moved to"):
+            importlib.import_module(name)
+    assert sys.modules["jaxmoto.store"].open_survey is jaxmoto.open_survey

@@ -64,9 +64,22 @@ def test_a_damaged_file_is_traced_again_and_replaced(tmp_path, monkeypatch):
     assert np.array_equal(np.asarray(out[1]["valid"]), np.asarray(exported._kernel_jit(*args, **kw)[1]["valid"]))
 
 
-def test_a_different_model_source_or_shape_gets_its_own_file(tmp_path, monkeypatch):
+def test_another_shape_gets_its_own_file(tmp_path, monkeypatch):
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
     for count in (12, 13):
         spec = SurveySpec.from_dict({**SPEC, "speeds": {**SPEC["speeds"], "count": count}})
         exported.call_chunk_kernel(*_args(spec)[0], **_args(spec)[1])
     assert len(list(tmp_path.glob("chunk-*.jaxexport"))) == 2
+
+
+def test_the_key_changes_with_the_package_source_and_the_models_modules(monkeypatch):
+    spec = SurveySpec.from_dict(SPEC)
+    args, kw = _args(spec)
+    key = exported._key(args, kw["model"], kw["consistent_fields"], kw["opts"])
+    monkeypatch.setattr(exported, "_package_source_hash", lambda: "an edited checkout")
+    assert exported._key(args, kw["model"], kw["consistent_fields"], kw["opts"]) != key
+    monkeypatch.undo()
+    # Yeh & Chen's extras live in modules other than its descriptor's: all are hashed.
+    model = kw["model"]
+    modules = {f.__module__ for f in [model.descriptor, *model.extras.values()] if callable(f)}
+    assert {"jaxmoto.yeh_chen.equations", "jaxmoto.yeh_chen.model", "jaxmoto.yeh_chen.steady"} <= modules

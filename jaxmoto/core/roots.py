@@ -39,8 +39,9 @@ Method
   exactly 0; the two members of a complex pair come out exact conjugates.  No threshold is
   involved.  Two nearly equal real roots whose imaginary noise exceeds their separation become
   a conjugate pair with an imaginary part of that noise size: within the bound below.
-* Sort like :func:`jaxmoto.survey.host_eigenvalues`: decreasing real part, then decreasing
-  imaginary part (an odd-even transposition network on scalars, so it fuses).
+* Sort like :func:`jaxmoto.survey.kernel.host_eigenvalues`: decreasing real part, then
+  decreasing imaginary part (by rank: each root's position is the number of roots before it in
+  that order, which XLA fuses; a compare-exchange network duplicated work).
 
 The recurrences are written on Python lists of scalars (one entry per root, real and imaginary
 parts separately), as in :mod:`jaxmoto.core.polynomial`: under ``vmap`` XLA fuses each one into a single

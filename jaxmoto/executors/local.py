@@ -49,6 +49,8 @@ class LocalExecutor:
         workers = min(self.workers, len(pending))  # no point spawning idle processes
         if workers <= 1:
             for k in pending:
+                if stop.is_set():  # e.g. Ctrl-C while the kernel compiled: do not start a chunk
+                    return
                 rows, seconds = kernel.compute_chunk(spec, k)  # looked up here: tests wrap it
                 yield k, rows, seconds
                 if stop.is_set():

@@ -7,9 +7,11 @@ fixed cost.  The traced program is exported (StableHLO, with its pytree structur
 serialised next to the compilation cache, and on the next run deserialised and called: no
 tracing, and the compilation cache then supplies the executable.
 
-The file name is a hash of everything the traced program depends on: jaxmoto's and JAX's
-versions, the backend, the model (its import path and the source of the module that defines
-its descriptor), the static options and the shapes and dtypes of the arguments.  A file that
+The file name is a hash of what the traced program depends on: JAX's version and the backend,
+the source of every module of the jaxmoto package (so that a changed checkout, an editable
+install or a branch switch never reuses a program of other code), the model (its import path
+and the source of every module that defines one of its callables: descriptor, parameter
+conversions, extras), the static options and the shapes and dtypes of the arguments.  A file that
 cannot be read is ignored and rewritten.  Without a compilation cache
 (``jax_compilation_cache_dir`` unset, or ``configure_jax("off")``) nothing is kept and the
 kernel is traced as usual.
@@ -22,6 +24,7 @@ import hashlib
 import inspect
 import os
 import sys
+import threading
 from pathlib import Path
 
 import jax
@@ -47,23 +50,37 @@ def _folder() -> Path | None:
     return None if not base else Path(base) / "jaxmoto-exported"
 
 
+@functools.lru_cache(maxsize=1)
+def _package_source_hash() -> str:
+    """Hash of every ``.py`` file of the installed jaxmoto package (read once per process)."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
 @functools.lru_cache(maxsize=32)
 def _model_source_hash(model) -> str:
     from .registry import model_path
 
-    module = sys.modules.get(getattr(model.descriptor, "__module__", ""), None)
-    try:
-        source = inspect.getsource(module) if module is not None else ""
-    except (OSError, TypeError):
-        source = repr(model)  # no source to hash: then only this process's identity is safe
-    return hashlib.sha256((model_path(model) + "\n" + source).encode()).hexdigest()
+    callables = [model.descriptor, model.to_params, model.from_params, *model.extras.values()]
+    modules = sorted({getattr(f, "__module__", None) or "" for f in callables if callable(f)})
+    h = hashlib.sha256(model_path(model).encode())
+    for name in modules:
+        module = sys.modules.get(name)
+        try:
+            h.update(name.encode() + b"\0" + inspect.getsource(module).encode() if module is not None else b"")
+        except (OSError, TypeError):
+            h.update(repr(model).encode())  # no source to hash: then only this process's identity is safe
+    return h.hexdigest()
 
 
 def _key(args, model, consistent_fields, opts) -> str:
     from .. import __version__
 
     shapes = jax.tree_util.tree_map(lambda x: (tuple(x.shape), str(x.dtype)), args)
-    parts = [__version__, jax.__version__, jax.default_backend(), _model_source_hash(model),
+    parts = [__version__, jax.__version__, jax.default_backend(), _package_source_hash(), _model_source_hash(model),
              repr(consistent_fields), repr(opts), repr(jax.tree_util.tree_structure(args)), repr(shapes)]  # fmt: skip
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:32]
 
@@ -95,7 +112,7 @@ def call_chunk_kernel(varied: dict, base: dict, speeds, bracket, *, model, consi
         exported = export.export(_kernel_jit)(*args, **kw)
         try:
             folder.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp = path.with_suffix(f".{os.getpid()}-{threading.get_ident()}.tmp")  # threads share a pid
             tmp.write_bytes(exported.serialize())
             os.replace(tmp, path)  # atomic: a concurrent reader never sees half a file
         except (OSError, ImportError):

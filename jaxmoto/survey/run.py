@@ -60,6 +60,8 @@ def run_survey(
     stream=None,
     on_chunk: Callable | None = None,
     force: bool = False,
+    workers: int | None = None,
+    scheduler: str | None = None,
 ) -> Path:
     """Run (or resume) a survey into an HDF5 file; returns its path.
 
@@ -87,6 +89,9 @@ def run_survey(
         A rerun stream that receives every chunk.
     on_chunk : callable, optional
         ``on_chunk(k)`` after each chunk is written (used by tests to interrupt).
+    workers, scheduler : optional
+        Deprecated (the keywords of earlier versions, with ``executor="local"`` or ``"dask"``):
+        they build ``LocalExecutor(workers)`` or ``DaskExecutor(workers, scheduler)`` and warn.
     force : bool
         Skip the free-space check (:func:`jaxmoto.outputs.space.check_space`), for filesystems whose
         free-space figure is not reliable (network, quota-managed or compressing filesystems).
@@ -108,12 +113,11 @@ def run_survey(
         If writing fails (disk full, quota, I/O error); it says which chunks are saved, and
         ``resume=True`` continues once there is space.
     """
-    from ..executors import LocalExecutor
     from ..outputs.hdf5 import SurveyWriter, writer_lock
     from ..outputs.space import check_space
 
     require_x64()
-    executor = LocalExecutor() if executor is None else executor
+    executor = _executor(executor, workers, scheduler)
     if not callable(getattr(executor, "chunks", None)):
         raise TypeError(f"executor must be an executor object (jaxmoto.executors.LocalExecutor or DaskExecutor), "
                         f"got {executor!r}")  # fmt: skip
@@ -174,6 +178,26 @@ def run_survey(
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return out
+
+
+def _executor(executor, workers, scheduler):
+    """The executor object, building one (with a DeprecationWarning) from the old keywords."""
+    from ..executors import LocalExecutor
+
+    if workers is None and scheduler is None and not isinstance(executor, str):
+        return LocalExecutor() if executor is None else executor
+    import warnings
+
+    warnings.warn("run_survey(workers=..., scheduler=..., executor='local'|'dask') is deprecated; pass "
+                  "executor=jaxmoto.LocalExecutor(workers) or jaxmoto.DaskExecutor(workers, scheduler)",
+                  DeprecationWarning, stacklevel=3)  # fmt: skip
+    if executor in (None, "local") and scheduler is None:
+        return LocalExecutor(workers or 1)
+    if executor == "dask":
+        from ..executors.dask import DaskExecutor
+
+        return DaskExecutor(workers or 1, scheduler)
+    raise ValueError(f"executor must be 'local' or 'dask' with the deprecated keywords, got {executor!r}")
 
 
 def _stored_chunk(out: Path, spec: SurveySpec) -> int:

@@ -60,7 +60,7 @@ def eigenvalues_kernel(p: WhippleParams, v):
 
 
 def classify_kernel(p: WhippleParams, v):
-    """:class:`~jaxmoto.core.stability.StabilityClass` code (int8) with jaxmoto.stability's tolerances."""
+    """:class:`~jaxmoto.core.stability.StabilityClass` code (int8) with jaxmoto.core.stability's tolerances."""
     return class_from_counts(*counts_from_eigenvalues(eigenvalues_kernel(p, v)))
 
 

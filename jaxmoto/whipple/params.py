@@ -34,7 +34,7 @@ INPUTS = ("T_phi", "T_delta")
 
 
 #: Default speed range (m/s) for critical speeds, boundaries and intervals (the paper's Fig. 3
-#: spans 0-10 m/s; the low end is kept off zero like :data:`jaxmoto.stability.SPEED_RANGE`).
+#: spans 0-10 m/s; the low end is kept off zero like :data:`jaxmoto.core.stability.SPEED_RANGE`).
 SPEED_RANGE = (0.5, 10.0)
 
 
