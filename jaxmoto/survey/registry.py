@@ -53,12 +53,12 @@ def _import_model(path: str) -> LinearModel:
     try:
         obj = importlib.import_module(module)
     except ImportError as exc:
-        raise ValueError(f"model {path!r}: cannot import {module!r} ({exc}); is it on sys.path?") from None
+        raise ValueError(f"{path!r}: cannot import {module!r} ({exc}); is it on sys.path?") from None
     for part in attr.split("."):
         try:
             obj = getattr(obj, part)
         except AttributeError:
-            raise ValueError(f"model {path!r}: {module!r} has no attribute {attr!r}") from None
+            raise ValueError(f"{path!r}: {module!r} has no attribute {attr!r}") from None
     if not isinstance(obj, LinearModel):
-        raise ValueError(f"model {path!r} is a {type(obj).__name__}, not a jaxmoto.LinearModel")
+        raise ValueError(f"{path!r} is a {type(obj).__name__}, not a jaxmoto.LinearModel")
     return obj
