@@ -39,6 +39,14 @@ SPEEDS = 200
 REPEATS = 3
 
 
+#: The benchmark's design space (9 parameters around Table 1), shared with end_to_end.py.
+DESIGN_SPACE = {
+    "eps": {"min": 0.30, "max": 0.65}, "t": {"min": 0.04, "max": 0.12}, "m1": {"min": 15.0, "max": 30.0},
+    "k": {"min": 0.60, "max": 0.85}, "h1": {"min": 0.45, "max": 0.70}, "Ca1": {"min": 8000.0, "max": 14000.0},
+    "Ca2": {"min": 9000.0, "max": 16000.0}, "Cg1": {"min": 400.0, "max": 900.0}, "Cg2": {"min": 700.0, "max": 1400.0},
+}  # fmt: skip
+
+
 def bench_spec(points: int, *, eigenvalues: bool = False, chunk: int | None = None):
     """The benchmark survey: ``points // 200`` Sobol designs x 200 speeds."""
     from jaxmoto.survey.spec import SurveySpec
@@ -55,12 +63,7 @@ def bench_spec(points: int, *, eigenvalues: bool = False, chunk: int | None = No
         "overrides": {"B": 1.0},
         "speeds": {"start": 1.0, "stop": 40.0, "count": SPEEDS},
         "sampling": {"method": "sobol", "count": designs, "seed": 2026},
-        "parameters": {
-            "eps": {"min": 0.30, "max": 0.65}, "t": {"min": 0.04, "max": 0.12}, "m1": {"min": 15.0, "max": 30.0},
-            "k": {"min": 0.60, "max": 0.85}, "h1": {"min": 0.45, "max": 0.70}, "Ca1": {"min": 8000.0, "max": 14000.0},
-            "Ca2": {"min": 9000.0, "max": 16000.0}, "Cg1": {"min": 400.0, "max": 900.0},
-            "Cg2": {"min": 700.0, "max": 1400.0},
-        },
+        "parameters": DESIGN_SPACE,
         "store": {"eigenvalues": eigenvalues},
     })  # fmt: skip
 

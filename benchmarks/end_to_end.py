@@ -37,7 +37,9 @@ BASELINE_FRACTION = {"small": 1, "eigen": 1, "big": 32}
 
 
 def spec_dict(designs: int, eigenvalues: bool) -> dict:
-    """The benchmark survey (the same design space as :func:`benchmarks.bench.bench_spec`)."""
+    """The benchmark survey (the design space of :func:`benchmarks.bench.bench_spec`)."""
+    from benchmarks.bench import DESIGN_SPACE
+
     return {
         "name": "e2e",
         "model": "yeh_chen_1990",
@@ -46,12 +48,7 @@ def spec_dict(designs: int, eigenvalues: bool) -> dict:
         "overrides": {"B": 1.0},
         "speeds": {"start": 1.0, "stop": 40.0, "count": SPEEDS},
         "sampling": {"method": "sobol", "count": designs, "seed": 2026},
-        "parameters": {
-            "eps": {"min": 0.30, "max": 0.65}, "t": {"min": 0.04, "max": 0.12}, "m1": {"min": 15.0, "max": 30.0},
-            "k": {"min": 0.60, "max": 0.85}, "h1": {"min": 0.45, "max": 0.70}, "Ca1": {"min": 8000.0, "max": 14000.0},
-            "Ca2": {"min": 9000.0, "max": 16000.0}, "Cg1": {"min": 400.0, "max": 900.0},
-            "Cg2": {"min": 700.0, "max": 1400.0},
-        },
+        "parameters": DESIGN_SPACE,
         "store": {"eigenvalues": eigenvalues},
     }  # fmt: skip
 
