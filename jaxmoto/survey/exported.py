@@ -14,7 +14,8 @@ and the source of every module that defines one of its callables: descriptor, pa
 conversions, extras), the static options and the shapes and dtypes of the arguments.  A file that
 cannot be read is ignored and rewritten.  Without a compilation cache
 (``jax_compilation_cache_dir`` unset, or ``configure_jax("off")``) nothing is kept and the
-kernel is traced as usual.
+kernel is traced as usual.  It is opt-in for now: set ``JAXMOTO_EXPORTED_KERNEL=1`` (see
+:data:`ENV` for why).
 """
 
 from __future__ import annotations
@@ -45,9 +46,17 @@ def _kernel(varied, base, speeds, bracket, *, model, consistent_fields, opts):
 _kernel_jit = jax.jit(_kernel, static_argnames=("model", "consistent_fields", "opts"))
 
 
+#: Opt-in (``JAXMOTO_EXPORTED_KERNEL=1``): once, in a long test session, JAX's persistent
+#: compilation cache aborted the process (SIGABRT in ``put_executable_and_time``) while writing the
+#: executable compiled from a deserialised program; until that is understood the default traces.
+ENV = "JAXMOTO_EXPORTED_KERNEL"
+
+
 def _folder() -> Path | None:
     base = jax.config.jax_compilation_cache_dir
-    return None if not base else Path(base) / "jaxmoto-exported"
+    if os.environ.get(ENV) != "1" or not base:
+        return None
+    return Path(base) / "jaxmoto-exported"
 
 
 @functools.lru_cache(maxsize=1)
