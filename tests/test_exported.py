@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmoto.survey import exported
+from jaxmoto.survey import exported, kernel
 from jaxmoto.survey.kernel import _opts
 from jaxmoto.survey.sampling import design_values
 from jaxmoto.survey.spec import SurveySpec
@@ -35,12 +35,12 @@ def test_the_exported_kernel_gives_the_traced_kernels_numbers_and_is_reused(tmp_
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
     spec = SurveySpec.from_dict(SPEC)
     args, kw = _args(spec)
-    traced = exported._kernel_jit(*args, **kw)
-    first = exported.call_chunk_kernel(*args, **kw)  # exports and writes the file
+    traced = kernel._dict_kernel_jit(*args, **kw)
+    first = exported.call_exported(kernel._dict_kernel_jit, *args, **kw)  # exports and writes the file
     files = list(tmp_path.glob("chunk-*.jaxexport"))
     assert len(files) == 1
     exported._load.cache_clear()
-    again = exported.call_chunk_kernel(*args, **kw)  # reads it back
+    again = exported.call_exported(kernel._dict_kernel_jit, *args, **kw)  # reads it back
     assert list(tmp_path.glob("chunk-*.jaxexport")) == files
     for got in (first, again):
         leaves_t, tree_t = jax.tree_util.tree_flatten(traced)
@@ -54,21 +54,21 @@ def test_a_damaged_file_is_traced_again_and_replaced(tmp_path, monkeypatch):
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
     spec = SurveySpec.from_dict(SPEC)
     args, kw = _args(spec)
-    exported.call_chunk_kernel(*args, **kw)
+    exported.call_exported(kernel._dict_kernel_jit, *args, **kw)
     (path,) = tmp_path.glob("chunk-*.jaxexport")
     good = path.read_bytes()
     path.write_bytes(b"not a module")
     exported._load.cache_clear()
-    out = exported.call_chunk_kernel(*args, **kw)
+    out = exported.call_exported(kernel._dict_kernel_jit, *args, **kw)
     assert path.read_bytes() == good
-    assert np.array_equal(np.asarray(out[1]["valid"]), np.asarray(exported._kernel_jit(*args, **kw)[1]["valid"]))
+    assert np.array_equal(np.asarray(out[1]["valid"]), np.asarray(kernel._dict_kernel_jit(*args, **kw)[1]["valid"]))
 
 
 def test_another_shape_gets_its_own_file(tmp_path, monkeypatch):
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
     for count in (12, 13):
         spec = SurveySpec.from_dict({**SPEC, "speeds": {**SPEC["speeds"], "count": count}})
-        exported.call_chunk_kernel(*_args(spec)[0], **_args(spec)[1])
+        exported.call_exported(kernel._dict_kernel_jit, *_args(spec)[0], **_args(spec)[1])
     assert len(list(tmp_path.glob("chunk-*.jaxexport"))) == 2
 
 

@@ -14,28 +14,28 @@ def _module_name(path: Path) -> str:
 
 
 def _imports(path: Path) -> set[str]:
-    """jaxmoto modules imported at module level (imports inside functions run later, on use)."""
+    """jaxmoto modules imported anywhere in the file, inside functions too: a deferred import
+    is still a dependency (only ``if TYPE_CHECKING:`` blocks, for annotations, are skipped)."""
     name = _module_name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    tree = ast.parse(path.read_text())
+    skip = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+            for n in ast.walk(node)}  # fmt: skip
     out = set()
-    for node in ast.parse(path.read_text()).body:
-        stmts = [node]
-        if isinstance(node, ast.If | ast.Try):  # e.g. "if TYPE_CHECKING:" only for annotations
-            if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-                continue
-            stmts = node.body
-        for s in stmts:
-            if isinstance(s, ast.Import):
-                out |= {a.name for a in s.names if a.name.startswith("jaxmoto")}
-            elif isinstance(s, ast.ImportFrom):
-                base = s.module or ""
-                if s.level:
-                    anchor = package.split(".")
-                    anchor = anchor[: len(anchor) - (s.level - 1)]
-                    base = ".".join(anchor + ([s.module] if s.module else []))
-                if base.startswith("jaxmoto"):
-                    out.add(base)
-                    out |= {f"{base}.{a.name}" for a in s.names}  # "from . import x" imports a module
+    for s in ast.walk(tree):
+        if id(s) in skip:
+            continue
+        if isinstance(s, ast.Import):
+            out |= {a.name for a in s.names if a.name.startswith("jaxmoto")}
+        elif isinstance(s, ast.ImportFrom):
+            base = s.module or ""
+            if s.level:
+                anchor = package.split(".")
+                anchor = anchor[: len(anchor) - (s.level - 1)]
+                base = ".".join(anchor + ([s.module] if s.module else []))
+            if base.startswith("jaxmoto"):
+                out.add(base)
+                out |= {f"{base}.{a.name}" for a in s.names}  # "from . import x" imports a module
     return out
 
 

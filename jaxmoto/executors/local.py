@@ -8,9 +8,13 @@ import signal
 
 from .._checks import configure_jax
 from ..survey import kernel
-from ..survey.run import STOP_SIGNALS
 
 __all__ = ["LocalExecutor", "pin_to_core", "worker_compute", "worker_init"]
+
+
+#: Signals after which a survey stops once the chunks in flight are written (SIGTERM is what a
+#: cluster scheduler sends before it kills a job); worker processes ignore them.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class LocalExecutor:

@@ -14,7 +14,6 @@ _NAMES = {
     "base_design_results": "kernel",
     "compute_chunk": "kernel",
     "host_eigenvalues": "kernel",
-    "STOP_SIGNALS": "run",
     "SurveyInterrupted": "run",
     "default_output": "run",
     "run_survey": "run",

@@ -30,20 +30,7 @@ from pathlib import Path
 
 import jax
 
-__all__ = ["call_chunk_kernel"]
-
-
-def _kernel(varied, base, speeds, bracket, *, model, consistent_fields, opts):
-    """:func:`jaxmoto.survey.kernel._chunk_kernel` on plain dicts (no custom pytree nodes, so that
-    the exported module needs no pytree registrations to be deserialised)."""
-    from .kernel import _chunk_kernel
-
-    p, out = _chunk_kernel(varied, model.to_params(base), speeds, bracket, model=model,
-                           consistent_fields=consistent_fields, opts=opts)  # fmt: skip
-    return model.as_dict(p), out
-
-
-_kernel_jit = jax.jit(_kernel, static_argnames=("model", "consistent_fields", "opts"))
+__all__ = ["call_exported"]
 
 
 #: Opt-in (``JAXMOTO_EXPORTED_KERNEL=1``): once, in a long test session, JAX's persistent
@@ -104,21 +91,21 @@ def _load(path: Path):
         return None
 
 
-def call_chunk_kernel(varied: dict, base: dict, speeds, bracket, *, model, consistent_fields, opts):
-    """``(parameters {name: (chunk,)}, outputs)`` of one chunk, through the exported kernel when one
-    is cached (see the module docstring); same values as tracing it afresh."""
+def call_exported(jitted, varied: dict, base: dict, speeds, bracket, *, model, consistent_fields, opts):
+    """``jitted(varied, base, speeds, bracket, **static)`` (the chunk kernel on plain dicts), through the
+    exported program when one is cached (see the module docstring); the same values as tracing it."""
     folder = _folder()
     kw = {"model": model, "consistent_fields": consistent_fields, "opts": opts}
     args = (varied, base, speeds, bracket)
     if folder is None:
-        return _kernel_jit(*args, **kw)
+        return jitted(*args, **kw)
     path = folder / f"chunk-{_key(args, model, consistent_fields, opts)}.jaxexport"
     exported = _load(path) if path.exists() else None
     if exported is None:
         from jax import export
 
         _load.cache_clear()
-        exported = export.export(_kernel_jit)(*args, **kw)
+        exported = export.export(jitted)(*args, **kw)
         try:
             folder.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(f".{os.getpid()}-{threading.get_ident()}.tmp")  # threads share a pid

@@ -49,7 +49,7 @@ from ..core.stability import (
     class_from_counts,
     intervals_from_grid,
 )
-from .exported import call_chunk_kernel
+from .exported import call_exported
 from .registry import get_model
 from .sampling import design_values
 
@@ -136,6 +136,17 @@ def _chunk_kernel(varied, base, speeds, bracket, *, model, consistent_fields, op
 _chunk_jit = jax.jit(_chunk_kernel, static_argnames=("model", "consistent_fields", "opts"))
 
 
+def _dict_kernel(varied, base, speeds, bracket, *, model, consistent_fields, opts):
+    """:func:`_chunk_kernel` on plain dicts (no custom pytree nodes, so that
+    the exported module needs no pytree registrations to be deserialised)."""
+    p, out = _chunk_kernel(varied, model.to_params(base), speeds, bracket, model=model,
+                           consistent_fields=consistent_fields, opts=opts)  # fmt: skip
+    return model.as_dict(p), out
+
+
+_dict_kernel_jit = jax.jit(_dict_kernel, static_argnames=("model", "consistent_fields", "opts"))
+
+
 def _opts(spec: SurveySpec):
     eigenvalues = spec.store.eigenvalues or spec.store.max_real
     return (("eigenvalues", eigenvalues), ("gains", spec.store.gains))
@@ -206,8 +217,8 @@ def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalue
         varied = {first: jnp.full(spec.chunk, model.as_dict(base)[first])}
     bracket = spec.bracket_grid()
     bracket = None if bracket is None else jnp.asarray(bracket)
-    p, out = call_chunk_kernel(varied, model.as_dict(base), speeds, bracket, model=model,
-                               consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
+    p, out = call_exported(_dict_kernel_jit, varied, model.as_dict(base), speeds, bracket, model=model,
+                           consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
     valid = np.asarray(out["valid"])[:n]
     rows = {f"designs/{name}": np.asarray(p[name])[:n] for name in model.parameter_names}
     rows["designs/valid"] = valid

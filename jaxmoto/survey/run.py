@@ -15,15 +15,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .._checks import require_x64
+from ..executors.local import STOP_SIGNALS
 from .kernel import base_design_results
 from .spec import SurveySpec
 
 __all__ = ["STOP_SIGNALS", "SurveyInterrupted", "default_output", "run_survey"]
-
-
-#: Signals after which a survey stops once the chunks in flight are written (SIGTERM is what a
-#: cluster scheduler sends before it kills a job).
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class SurveyInterrupted(KeyboardInterrupt):
