@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 
 import jaxmoto
+from jaxmoto.core.analysis import _validity_jit
 from jaxmoto.executors import LocalExecutor
 from jaxmoto.outputs.reader import open_survey
 from jaxmoto.survey.registry import MODELS
 from jaxmoto.survey.run import run_survey
 from jaxmoto.survey.sampling import design_values
-from jaxmoto.survey.spec import Axis, SpecError, Speeds, SurveySpec, _jit_validity
+from jaxmoto.survey.spec import Axis, SpecError, Speeds, SurveySpec
 
 SURVEYS = Path(__file__).resolve().parent.parent / "surveys"
 
@@ -208,7 +209,7 @@ def test_the_compiled_base_design_check_agrees_with_the_eager_rules(name):
              for k, v in model.as_dict(p).items()}  # fmt: skip
     batch[model.parameter_names[0]][5] = np.nan
     eager = np.asarray(model.validity(dataclasses.replace(p, **batch)))
-    compiled = [int(_jit_validity(model)(dataclasses.replace(p, **{k: v[i] for k, v in batch.items()})))
+    compiled = [int(_validity_jit(dataclasses.replace(p, **{k: v[i] for k, v in batch.items()}), model=model))
                 for i in range(n)]  # fmt: skip
     np.testing.assert_array_equal(compiled, eager)
     assert len(set(eager)) >= 3  # valid, a domain code and a combination (or non-finite) code all occur

@@ -41,7 +41,6 @@ what makes ``--resume`` and distributed execution give identical results.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import math
 import tomllib
@@ -51,6 +50,7 @@ import jax
 import numpy as np
 from msgspec import structs
 
+from ..core.analysis import _validity_jit
 from ..core.protocol import LinearModel
 from .registry import get_model, model_path
 from .spec_schema import AxisTable, SpecError, SpecTable, convert
@@ -334,7 +334,9 @@ class SurveySpec:
                 raise SpecError(f"rerun.root_loci: design index {i} outside 0..{self.n_designs - 1}")
         # The base design stands in for invalid designs inside the kernel: it must be valid.
         p = self.base_params()
-        code = int(_jit_validity(model)(jax.tree_util.tree_map(np.float64, p)))
+        # Compiled once per model (core.analysis): run eagerly, each of its few hundred small JAX
+        # operations would be compiled and dispatched on its own, seconds of every start-up.
+        code = int(_validity_jit(jax.tree_util.tree_map(np.float64, p), model=model))
         if code != 0:
             from ..core.validity import Validity
 
@@ -351,15 +353,6 @@ def _check_domain(key: str, info, bounds: dict) -> None:
         if bool(violates(info.constraint, v, xp=np)):
             raise SpecError(f"{key}.{label} = {v:g} is outside the domain of {info.name} ({info.meaning}, "
                             f"{info.unit}): {info.name} {RULES[info.constraint]}")  # fmt: skip
-
-
-@functools.lru_cache(maxsize=16)
-def _jit_validity(model: LinearModel):
-    """``model.validity`` compiled once per model and process.  Called eagerly, each of its few
-    hundred small JAX operations is compiled and dispatched on its own: 1.5-3 s for the first spec
-    a process loads (issue #13), against about 0.4 s for one compiled program.  The rules are the
-    same, and the survey kernel applies them to every design in compiled form anyway."""
-    return jax.jit(model.validity)
 
 
 def _default_base(model):
