@@ -58,6 +58,7 @@ __all__ = [
     "intervals_from_grid",
     "sorted_eigenvalues",
     "speed_grid",
+    "widest_stable_width",
 ]
 
 
@@ -165,6 +166,18 @@ def intervals_from_grid(grid, n_grid, speed, max_intervals):
     stable = (jnp.arange(lo.size) <= nb) & (counts == 0)
     order = jnp.argsort(~stable, stable=True)[:max_intervals]
     return jnp.where(stable[order][:, None], jnp.stack([lo[order], hi[order]], axis=1), jnp.nan)
+
+
+def widest_stable_width(intervals):
+    """Width (m/s) of the widest stable interval of ``intervals`` (``(..., k, 2)`` rows
+    ``[low, high]``, NaN-padded, as :func:`intervals_from_grid` gives); 0 where there is none.
+
+    ``max_k (high_k - low_k)``: differentiable almost everywhere, its derivative that of the
+    widest interval's ends (boundaries: implicit-function theorem; an end at the edge of the
+    speed range: 0).  Where two intervals are equally wide the derivative is that of one of them.
+    """
+    width = intervals[..., 1] - intervals[..., 0]
+    return jnp.max(jnp.where(jnp.isnan(width), 0.0, width), axis=-1)
 
 
 def _boundary_function(Q, U, odd):
