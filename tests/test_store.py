@@ -74,7 +74,7 @@ def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
     path, _ = reference
     spec = SurveySpec.from_dict(SPEC)
     with h5py.File(path, "r") as f:
-        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 4
+        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 5
         assert json.loads(f.attrs["survey"]) == spec.to_dict()
         for key in ("jaxmoto_version", "created", "finished", "model", "parameter_names", "n_chunks"):
             assert key in f.attrs
@@ -95,6 +95,8 @@ def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
             "designs/critical_speed/fixed",
             "designs/critical_speed/free_divergence",
             "designs/critical_speed/free_oscillatory",
+            "designs/stable_width/fixed",
+            "designs/stable_width/free",
             "points/speed",
             "points/class/fixed",
             "points/class/free",
@@ -120,6 +122,8 @@ def test_per_design_shapes_in_the_store_docstring_match_the_file(reference):
     assert len(rows) >= 8
     with h5py.File(path, "r") as f:
         for name, dims in rows:
+            if name.startswith("/designs/gradient/"):  # only with [store] gradients: tests/test_stored_gradients.py
+                continue
             name = name.replace("<ctrl>", "free").replace("<parameter>", "t").replace("<name>", "fixed")
             want = tuple(int(d) for d in dims.split(",") if d.strip())
             assert f[name].shape[1:] == want, name

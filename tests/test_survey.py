@@ -72,6 +72,7 @@ def test_invalid_designs_get_a_code_and_invalid_points_without_crashing(grid_res
         assert np.all(np.isnan(r.points["max_real"][c][bad]))
     assert np.all(r.designs["strategy_case"][bad] == -1)
     assert all(np.all(np.isnan(v[bad])) for v in r.designs["critical_speed"].values())
+    assert all(np.all(np.isnan(v[bad])) for v in r.designs["stable_width"].values())
 
 
 def test_every_point_matches_the_single_point_api(grid_result):
@@ -99,6 +100,9 @@ def test_every_point_matches_the_single_point_api(grid_result):
             got = [tuple(x) for x in r.designs["stable_intervals"][c][i] if np.isfinite(x[0])]
             assert len(got) == len(want)
             np.testing.assert_allclose(got, want, atol=1e-9)
+            # stable_width: the widest of the single-point API's intervals (intervals_between), 0 if none
+            widest = max((b - a for a, b in want), default=0.0)
+            assert r.designs["stable_width"][c][i] == pytest.approx(widest, abs=1e-9), c
         assert r.designs["strategy_case"][i] == int(getattr(jaxmoto.StrategyCase, jaxmoto.strategy_case(p).upper()))
 
 

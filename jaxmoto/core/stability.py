@@ -174,10 +174,15 @@ def widest_stable_width(intervals):
 
     ``max_k (high_k - low_k)``: differentiable almost everywhere, its derivative that of the
     widest interval's ends (boundaries: implicit-function theorem; an end at the edge of the
-    speed range: 0).  Where two intervals are equally wide the derivative is that of one of them.
+    speed range: 0).  Where two intervals are equally wide the derivative is that of the first.
+    The widest interval is picked by ``argmax`` and read by a gather rather than by ``max``, whose
+    derivative multiplies every slot's tangent by an indicator: a NaN tangent of another interval
+    (an end the count-bisection fallback gave, :func:`boundaries_from_poly`) would give NaN * 0.
     """
     width = intervals[..., 1] - intervals[..., 0]
-    return jnp.max(jnp.where(jnp.isnan(width), 0.0, width), axis=-1)
+    width = jnp.where(jnp.isnan(width), 0.0, width)
+    k = jnp.argmax(width, axis=-1)
+    return jnp.take_along_axis(width, k[..., None], axis=-1)[..., 0]
 
 
 def _boundary_function(Q, U, odd):

@@ -13,7 +13,8 @@ names as words: ``not computed`` -> ``not_computed``)::
                                               base_design (JSON: parameter -> value of the base
                                               design, overrides and consistent applied),
                                               base_results (JSON: its valid code, critical_speed,
-                                              stable_intervals, strategy_case on this speed grid),
+                                              stable_intervals, stable_width (schema >= 5),
+                                              strategy_case on this speed grid),
                                               invalid_designs (JSON: Validity name -> count; set
                                               when complete); CF: Conventions ("CF-1.10"), title,
                                               source, references
@@ -26,6 +27,16 @@ names as words: ``not computed`` -> ``not_computed``)::
                                                           free_oscillatory; Whipple: weave, capsize
     /designs/strategy_case             (D,)      int8     Yeh & Chen only; jaxmoto.StrategyCase
     /designs/stable_intervals/<ctrl>   (D, 5, 2) float64  m/s, [low, high] rows, NaN-padded
+    /designs/stable_width/<ctrl>       (D,)      float64  m/s, width of the widest stable interval
+                                                          in the speed range, 0 = none, NaN = invalid
+                                                          or not computed (schema >= 5)
+    /designs/gradient/<quantity>/<param> (D,)    float64  d quantity / d param, "m/s/<param units>"
+                                                          ("m/s/(kg m^2)"), for each [store] gradients
+                                                          quantity ("critical_speed/fixed",
+                                                          "stable_width/free") and each varied
+                                                          parameter; total derivative through the
+                                                          consistent fields; NaN where the quantity
+                                                          is NaN (if stored, schema >= 5)
     /designs/boundaries/<ctrl>/speed   (D, 8)    float64  m/s, NaN-padded, increasing
     /designs/boundaries/<ctrl>/kind    (D, 8)    int8     1 divergence, 2 oscillatory, 0 none
     /designs/boundaries/<ctrl>/direction (D, 8)  int8     +1 destabilising with speed, -1, 0
@@ -79,6 +90,7 @@ __all__ = [
     "MAX_BOUNDARIES",
     "MAX_INTERVALS",
     "NETCDF_MIN_SCHEMA",
+    "QUANTITY_UNITS",
     "SCHEMA_VERSION",
     "STRATEGY_CODES",
     "VALIDITY_CODES",
@@ -89,6 +101,7 @@ __all__ = [
     "dims_of",
     "flag_meanings",
     "global_attributes",
+    "gradient_datasets",
     "invalid_counts",
     "layout",
     "side_datasets",
@@ -102,9 +115,15 @@ __all__ = [
 #: on every variable, ``flag_values``/``flag_meanings`` on every code dataset, the root attributes
 #: ``Conventions``, ``title``, ``source``, ``references``; gain units of compound inputs in
 #: parentheses: ``rad/(N m)``), so that ``xarray.open_datatree(path, engine="h5netcdf")`` opens it.
-#: The datasets, their shapes, types and values are those of version 3.  Files of versions 1-3
-#: still open with :func:`jaxmoto.open_survey` (NumPy); the xarray view needs version 4.
-SCHEMA_VERSION = 4
+#: The datasets, their shapes, types and values are those of version 3.  5 added
+#: ``/designs/stable_width/<control>`` (every survey: the widest stable speed interval's width), the
+#: optional ``/designs/gradient/<quantity>/<parameter>`` (``[store] gradients``: derivatives of
+#: per-design quantities with respect to the varied parameters), the ``stable_width`` entry of the
+#: root attribute ``base_results``, and the optional ``/sensitivity/<quantity>`` group (Sobol
+#: indices written by ``python -m jaxmoto sensitivity``).  Files of versions 1-4 still open with
+#: :func:`jaxmoto.open_survey` (NumPy; without the datasets they predate); the xarray view needs
+#: version 4.
+SCHEMA_VERSION = 5
 
 #: The first schema version that is a netCDF-4 file (``open_survey(path, xarray=True)``).
 NETCDF_MIN_SCHEMA = 4
@@ -189,12 +208,16 @@ def layout(spec, model: LinearModel) -> list[DatasetSpec]:
     if model.has_strategy:
         out.append(DatasetSpec("designs/strategy_case", (D,), "i1", -1, "1",
                                "steering strategy case of section 4.5", STRATEGY_CODES, d1))  # fmt: skip
+    out += gradient_datasets(spec, model)
     db = ("design", "boundary")
     for c in model.controls:
         out += [
             DatasetSpec(f"designs/stable_intervals/{c}", (D, MAX_INTERVALS, 2), "f8", np.nan, "m/s",
                         f"stable speed intervals [low, high] of {c} control, NaN-padded",
                         dims=("design", "interval", "interval_end")),
+            DatasetSpec(f"designs/stable_width/{c}", (D,), "f8", np.nan, QUANTITY_UNITS,
+                        f"width of the widest stable speed interval of {c} control in the speed range; "
+                        "0 = none, NaN = invalid design", dims=d1),
             DatasetSpec(f"designs/boundaries/{c}/speed", (D, MAX_BOUNDARIES), "f8", np.nan, "m/s",
                         f"stability boundaries of {c} control in increasing speed, NaN-padded", dims=db),
             DatasetSpec(f"designs/boundaries/{c}/kind", (D, MAX_BOUNDARIES), "i1", 0, "1",
@@ -222,6 +245,32 @@ def layout(spec, model: LinearModel) -> list[DatasetSpec]:
                     out.append(DatasetSpec(f"points/gains/{c}/{inp}/{o}", (D, S), "f8", np.nan, units,
                                            f"steady-state {o} per unit {inp}, {c} control", dims=d2))  # fmt: skip
     return out
+
+
+#: Units of every per-design quantity (critical speeds, stable widths): all are speeds.
+QUANTITY_UNITS = "m/s"
+
+
+def _per_parameter(units: str) -> str:
+    """UDUNITS of a derivative of a quantity (m/s) per unit of a parameter with ``units``:
+    ``m/s/kg``, ``m/s/(kg m^2)``, ``m/s/(N/rad)`` (a compound divisor in parentheses: ``m/s/N/rad``
+    would divide by rad too); ``m/s`` for a dimensionless parameter (``"1"``)."""
+    units = units.strip()
+    if units == "1":
+        return QUANTITY_UNITS
+    return f"{QUANTITY_UNITS}/" + (f"({units})" if " " in units or "/" in units else units)
+
+
+def gradient_datasets(spec, model: LinearModel) -> list[DatasetSpec]:
+    """``designs/gradient/<quantity>/<parameter>`` for each ``spec.store.gradients`` quantity and
+    each varied parameter (fixed parameters are not varied, so not differentiated)."""
+    D = spec.n_designs
+    infos = {i.name: i for i in model.parameter_info}
+    total = f", total derivative through the consistent fields {', '.join(spec.consistent)}" if spec.consistent else ""
+    return [DatasetSpec(f"designs/gradient/{q}/{n}", (D,), "f8", np.nan, _per_parameter(infos[n].unit),
+                        f"derivative of {q} with respect to {n} ({infos[n].meaning}){total}; NaN where {q} is NaN",
+                        dims=("design",))
+            for q in spec.store.gradients for n in spec.varied]  # fmt: skip
 
 
 def side_datasets(spec) -> list[DatasetSpec]:

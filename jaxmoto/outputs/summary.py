@@ -9,10 +9,12 @@ __all__ = ["summarise"]
 
 
 def summarise(path, result=None) -> dict:
-    """Sizes, class fractions and critical-speed ranges of a survey file (``inspect``).
+    """Sizes, class fractions, critical-speed and stable-width ranges of a survey file (``inspect``).
 
     Designs of chunks not yet computed (an interrupted run) count as "not computed" everywhere:
-    validity, strategy cases and critical speeds are over computed designs only.
+    validity, strategy cases and critical speeds are over computed designs only, stable widths
+    (``"stable_widths"``, schema >= 5: {control: designs with a stable interval, min / median / max
+    m/s}) over valid computed designs; ``"base"`` has the base design's stable widths from schema 5.
     ``result``: the file's :class:`jaxmoto.outputs.reader.SurveyResult` if the caller has read it already.
     """
     import numpy as np
@@ -52,6 +54,13 @@ def summarise(path, result=None) -> dict:
         out["critical_speeds"][name] = {
             "exists": f"{fin.size}/{out['computed_designs']}",
             **({"min": float(fin.min()), "median": float(np.median(fin)), "max": float(fin.max())} if fin.size else {}),
+        }
+    # schema >= 5: over valid computed designs (0 where a control has no stable interval)
+    for c, v in r.designs.get("stable_width", {}).items():
+        w = v[computed][valid == 0]
+        out.setdefault("stable_widths", {})[c] = {
+            "stable_somewhere": f"{int(np.sum(w > 0))}/{w.size}",
+            **({"min": float(w.min()), "median": float(np.median(w)), "max": float(w.max())} if w.size else {}),
         }
     if "strategy_case" in r.designs:
         u, n = np.unique(r.designs["strategy_case"][computed], return_counts=True)

@@ -19,7 +19,10 @@ Per design and control the kernel computes, on the survey's speed grid: the clas
 optionally the eigenvalues (the roots of the same characteristic polynomial, found in XLA by a
 warm-started Aberth-Ehrlich iteration along speed, :mod:`jaxmoto.core.roots`) and
 the steady-state gains; the stability boundaries (bracketed on a fine grid, refined by regula
-falsi to far below 1e-6 m/s), the stable speed intervals, and the model's named critical speeds.  An invalid
+falsi to far below 1e-6 m/s), the stable speed intervals and the width of the widest
+(:func:`jaxmoto.core.stability.widest_stable_width`), and the model's named critical speeds; on
+request (``[store] gradients``) the derivatives of these per-design quantities with respect to
+the varied parameters, by forward mode (:func:`_chunk_kernel`).  An invalid
 design is replaced by the base design inside the kernel (so the solvers never see NaN) and its
 outputs are masked: class ``-1``, NaN speeds, strategy ``-1``.
 """
@@ -48,12 +51,20 @@ from ..core.stability import (
     boundaries_from_poly,
     class_from_counts,
     intervals_from_grid,
+    widest_stable_width,
 )
 from .exported import call_exported
 from .registry import get_model
 from .sampling import design_values
 
-__all__ = ["base_design_results", "compute_chunk", "design_kernel", "host_eigenvalues", "state_matrix_sweep"]
+__all__ = [
+    "base_design_results",
+    "compute_chunk",
+    "design_kernel",
+    "host_eigenvalues",
+    "kernel_quantity",
+    "state_matrix_sweep",
+]
 
 
 def _control_outputs(model: LinearModel, p, speeds, bracket, control: str, opts: dict):
@@ -67,24 +78,31 @@ def _control_outputs(model: LinearModel, p, speeds, bracket, control: str, opts:
     and refined by :func:`jaxmoto.core.stability.boundaries_from_poly`.
     """
     Q = model.charpoly_in_speed(p, control)
-    n_rhp, n_real = jax.vmap(lambda U: rhp_counts(charpoly_at_speed(Q, U)))(speeds)
+    # Counts, eigenvalues and gains carry no derivative into the stored gradients (counts are
+    # piecewise constant; eigenvalues and gains are not differentiated): stop_gradient keeps
+    # forward mode from pushing tangents through them.  A no-op when nothing is differentiated.
+    Q0 = jax.lax.stop_gradient(Q)
+    n_rhp, n_real = jax.vmap(lambda U: rhp_counts(charpoly_at_speed(Q0, U)))(speeds)
     out = {"class": class_from_counts(n_real, n_rhp - n_real)}
     if bracket is None:
         bracket, strict = speeds, n_rhp
     else:
-        strict = jax.vmap(lambda U: routh_count(charpoly_at_speed(Q, U)))(bracket)
+        strict = jax.vmap(lambda U: routh_count(charpoly_at_speed(Q0, U)))(bracket)
     speed, kind, direction = boundaries_from_poly(Q, bracket, n_grid=strict, max_boundaries=MAX_BOUNDARIES)
+    intervals = intervals_from_grid(bracket, strict, speed, MAX_INTERVALS)
     out.update(
         boundary_speed=speed,
         boundary_kind=kind,
         boundary_direction=direction,
         boundary_count=jnp.sum(strict[1:] != strict[:-1]).astype(jnp.int16),
-        stable_intervals=intervals_from_grid(bracket, strict, speed, MAX_INTERVALS),
+        stable_intervals=intervals,
+        stable_width=widest_stable_width(intervals),  # m/s, 0 where none; NaN once masked if invalid
     )
     if opts.get("eigenvalues"):  # roots of the same polynomial, in XLA (no LAPACK; warm-started along speed)
-        out["eigenvalues"] = roots_along_speed(Q, speeds)
+        out["eigenvalues"] = roots_along_speed(Q0, speeds)
     if opts.get("gains") and model.steady_state is not None:
-        out["gains"] = jax.vmap(lambda U: model.steady_state(p, U, control))(speeds)
+        p0 = jax.lax.stop_gradient(p)
+        out["gains"] = jax.vmap(lambda U: model.steady_state(p0, U, control))(speeds)
     return out
 
 
@@ -121,8 +139,30 @@ def design_kernel(model: LinearModel, p, base, speeds, bracket, opts: dict):
     return out
 
 
+def kernel_quantity(out, name: str):
+    """The per-design quantity ``name`` (``"critical_speed/<name>"`` or ``"stable_width/<control>"``,
+    m/s) from :func:`design_kernel`'s outputs ``out``; NaN for an invalid design.  The one place
+    the kernel's outputs are read as quantities (:mod:`jaxmoto.survey.quantities` names and checks
+    them)."""
+    group, key = name.split("/", 1)
+    if group == "critical_speed":
+        return out["design"]["critical_speed"][key]
+    return out["controls"][key]["stable_width"]
+
+
 def _chunk_kernel(varied, base, speeds, bracket, *, model, consistent_fields, opts):
+    """Every output of a chunk: ``vmap`` of :func:`design_kernel` over the varied values.
+
+    With ``("gradients", (quantity, ...))`` in ``opts`` (static) each design also gets
+    ``out["gradient"][quantity][parameter]``: the derivative (m/s per unit of the parameter) of the
+    quantity with respect to every varied parameter, by forward mode (``jax.jacfwd``, one tangent
+    per varied parameter, boundaries by the implicit-function theorem) through
+    ``model.replace`` and, with ``consistent_fields``, the consistency map: the total derivative.
+    NaN where the quantity is NaN (none in the range, or an invalid design).  Without it the
+    program is the plain kernel's.
+    """
     opts = dict(opts)
+    gradients = opts.pop("gradients", ())
 
     def one(values):
         p = model.replace(base, values)
@@ -130,7 +170,23 @@ def _chunk_kernel(varied, base, speeds, bracket, *, model, consistent_fields, op
             p = model.make_consistent(p, consistent_fields)
         return p, design_kernel(model, p, base, speeds, bracket, opts)
 
-    return jax.vmap(one)(varied)
+    if not gradients:
+        return jax.vmap(one)(varied)
+
+    def quantities(values):
+        p, out = one(values)
+        return {q: kernel_quantity(out, q) for q in gradients}, (p, out)
+
+    def with_gradients(values):
+        # has_aux: the outputs are the primal of the same evaluation, computed once (not per tangent).
+        jac, (p, out) = jax.jacfwd(quantities, has_aux=True)(values)
+        out["gradient"] = {}
+        for q in gradients:
+            missing = jnp.isnan(kernel_quantity(out, q))
+            out["gradient"][q] = {k: jnp.where(missing, jnp.nan, d) for k, d in jac[q].items()}
+        return p, out
+
+    return jax.vmap(with_gradients)(varied)
 
 
 _chunk_jit = jax.jit(_chunk_kernel, static_argnames=("model", "consistent_fields", "opts"))
@@ -149,7 +205,10 @@ _dict_kernel_jit = jax.jit(_dict_kernel, static_argnames=("model", "consistent_f
 
 def _opts(spec: SurveySpec):
     eigenvalues = spec.store.eigenvalues or spec.store.max_real
-    return (("eigenvalues", eigenvalues), ("gains", spec.store.gains))
+    opts = (("eigenvalues", eigenvalues), ("gains", spec.store.gains))
+    if spec.store.gradients:  # only then: the plain kernel (and its cache keys) stays as it was
+        opts += (("gradients", tuple(spec.store.gradients)),)
+    return opts
 
 
 def host_eigenvalues(A: np.ndarray) -> np.ndarray:
@@ -176,8 +235,8 @@ def base_design_results(spec: SurveySpec) -> dict:
 
     Computed by the survey's own kernel (a chunk of copies of the base design: same shapes, so no
     second compilation).  Returns ``{"design": {parameter: value}, "valid": code,
-    "critical_speed": {name: m/s or None}, "stable_intervals": {control: [[low, high], ...]}}``
-    plus ``"strategy_case"`` where the model has one.
+    "critical_speed": {name: m/s or None}, "stable_intervals": {control: [[low, high], ...]},
+    "stable_width": {control: m/s}}`` plus ``"strategy_case"`` where the model has one.
     """
     from ..outputs.schema import STRATEGY_CODES
 
@@ -198,6 +257,7 @@ def base_design_results(spec: SurveySpec) -> dict:
             c: [[float(a), float(b)] for a, b in rows[f"designs/stable_intervals/{c}"][0] if np.isfinite(a)]
             for c in model.controls
         },
+        "stable_width": {c: num(rows[f"designs/stable_width/{c}"][0]) for c in model.controls},
     }
     if model.has_strategy:
         out["strategy_case"] = STRATEGY_CODES[int(rows["designs/strategy_case"][0])]
@@ -226,6 +286,9 @@ def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalue
         rows[f"designs/critical_speed/{name}"] = np.asarray(v)[:n]
     if model.has_strategy:
         rows["designs/strategy_case"] = np.asarray(out["design"]["strategy_case"])[:n]
+    for q, by_param in out.get("gradient", {}).items():
+        for name in spec.varied:  # only the varied parameters are differentiated (and stored)
+            rows[f"designs/gradient/{q}/{name}"] = np.asarray(by_param[name])[:n]
     for o in out["controls"].values():
         if "eigenvalues" in o:
             lam = np.array(o.pop("eigenvalues"))[:n]
@@ -236,6 +299,7 @@ def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalue
                     o["eigenvalues"] = lam
     for c, o in out["controls"].items():
         rows[f"designs/stable_intervals/{c}"] = np.asarray(o["stable_intervals"])[:n]
+        rows[f"designs/stable_width/{c}"] = np.asarray(o["stable_width"])[:n]
         for key in ("speed", "kind", "direction", "count"):
             rows[f"designs/boundaries/{c}/{key}"] = np.asarray(o[f"boundary_{key}"])[:n]
         rows[f"points/class/{c}"] = np.asarray(o["class"])[:n]

@@ -9,18 +9,17 @@ A quantity is named by its dataset path under ``/designs`` (:mod:`jaxmoto.output
   :func:`jaxmoto.core.stability.widest_stable_width`.
 
 :func:`design_quantities` computes them all for one design with the survey kernel
-(:func:`jaxmoto.survey.kernel.design_kernel`, pure jnp), so they are jit-, vmap- and grad-able:
+(:func:`jaxmoto.survey.kernel.design_kernel`, pure jnp, read by
+:func:`~jaxmoto.survey.kernel.kernel_quantity`: the values a survey stores under these paths, and
+differentiates for ``[store] gradients``), so they are jit-, vmap- and grad-able:
 a boundary's derivative is the implicit-function theorem's at the root, never the refinement's.
 An invalid design gives NaN for every quantity (its stable width included).
 """
 
 from __future__ import annotations
 
-import jax.numpy as jnp
-
 from ..core.protocol import LinearModel
-from ..core.stability import widest_stable_width
-from .kernel import design_kernel
+from .kernel import design_kernel, kernel_quantity
 from .spec_schema import SpecError
 
 __all__ = ["check_quantity", "design_quantities", "quantity_names", "quantity_units"]
@@ -56,8 +55,4 @@ def design_quantities(model: LinearModel, p, base, speeds, bracket=None) -> dict
     :func:`jaxmoto.survey.kernel.design_kernel`.
     """
     out = design_kernel(model, p, base, speeds, bracket, {})
-    q = {f"critical_speed/{n}": v for n, v in out["design"]["critical_speed"].items()}
-    valid = out["valid"] == 0
-    for c, o in out["controls"].items():
-        q[f"stable_width/{c}"] = jnp.where(valid, widest_stable_width(o["stable_intervals"]), jnp.nan)
-    return {n: q[n] for n in quantity_names(model)}
+    return {n: kernel_quantity(out, n) for n in quantity_names(model)}

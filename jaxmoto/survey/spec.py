@@ -27,6 +27,7 @@ dataclass that survey scripts build directly or load from TOML (:meth:`SurveySpe
     eigenvalues = true               # also stores max_real
     max_real = false
     gains = false
+    gradients = ["critical_speed/fixed", "stable_width/free"]  # d quantity / d varied parameter
     [rerun]
     map = ["eps", "t"]               # two grid axes for the stability-region images
     root_loci = [0]                  # designs whose root loci are logged
@@ -104,11 +105,23 @@ class Sampling:
 
 @dataclasses.dataclass(frozen=True)
 class Store:
-    """Optional per-point outputs (classes are always stored)."""
+    """Optional outputs (classes, boundaries, critical speeds and stable widths are always stored).
+
+    ``gradients``: per-design quantities (:func:`jaxmoto.survey.quantities.quantity_names`, e.g.
+    ``"critical_speed/fixed"``, ``"stable_width/free"``) whose derivatives with respect to every
+    *varied* parameter are stored as ``/designs/gradient/<quantity>/<parameter>`` (m/s per unit
+    of the parameter; fixed parameters are not varied, so not differentiated).  Forward mode in the
+    kernel; with ``consistent`` fields, the total derivative through the consistency map.
+    """
 
     eigenvalues: bool = False
     max_real: bool = False
     gains: bool = False
+    gradients: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if isinstance(self.gradients, list):  # a script's list: keep the spec hashable
+            object.__setattr__(self, "gradients", tuple(self.gradients))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,7 +202,9 @@ class SurveySpec:
                          if k != "name" and v is not None}
                 for a in self.parameters
             },
-            "store": dataclasses.asdict(self.store),
+            # gradients only when asked: the JSON of older specs, which --resume compares, is unchanged
+            "store": {k: (list(v) if k == "gradients" else v) for k, v in dataclasses.asdict(self.store).items()
+                      if k != "gradients" or v},
             "rerun": {"root_loci": list(self.rerun.root_loci)},
         }  # fmt: skip
         if self.rerun.map:
@@ -326,6 +341,8 @@ class SurveySpec:
             raise SpecError(f"chunk must be a positive integer, got {self.chunk!r}")
         if self.store.gains and model.gains is None:
             raise SpecError(f"store.gains: {model.name} has no steady-state gains")
+        if self.store.gradients:
+            self._validate_gradients(model)
         if self.rerun.map is not None:
             if len(self.rerun.map) != 2 or not set(self.rerun.map) <= set(self.varied):
                 raise SpecError(f"rerun.map: needs two varied parameters, got {list(self.rerun.map)}")
@@ -342,6 +359,20 @@ class SurveySpec:
 
             raise SpecError(f"overrides: the base design {self.base_name} with these overrides is non-physical "
                             f"({Validity(code).name})")  # fmt: skip
+
+    def _validate_gradients(self, model: LinearModel) -> None:
+        from .quantities import check_quantity
+
+        g = self.store.gradients
+        if not isinstance(g, tuple) or not all(isinstance(q, str) for q in g):
+            raise SpecError(f"store.gradients must be an array of quantity names, got {g!r}")
+        for q in g:
+            check_quantity(model, q, "store.gradients")
+        if len(set(g)) != len(g):
+            raise SpecError(f"store.gradients: {next(q for q in g if g.count(q) > 1)!r} given twice")
+        if not self.parameters:
+            raise SpecError("store.gradients: the survey varies no parameter; gradients are taken with respect to "
+                            "the varied parameters")  # fmt: skip
 
 
 def _check_domain(key: str, info, bounds: dict) -> None:

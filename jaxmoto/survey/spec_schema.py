@@ -42,6 +42,7 @@ class StoreTable(_Table):
     eigenvalues: bool = False
     max_real: bool = False
     gains: bool = False
+    gradients: tuple[str, ...] = ()  # per-design quantity names: validate() checks them against the model
 
 
 class RerunTable(_Table):
