@@ -59,6 +59,7 @@ _LAZY = {
     "SurveyInterrupted": ("survey.run", "SurveyInterrupted"),
     "LocalExecutor": ("executors", "LocalExecutor"),
     "DaskExecutor": ("executors", "DaskExecutor"),
+    "sobol_indices": ("outputs.sobol", "sobol_indices"),
 }
 _SUBMODULES = ("analysis", "core", "executors", "outputs", "survey", "whipple", "yeh_chen")
 
@@ -121,6 +122,7 @@ __all__ = [
     "run_survey",
     "semi_direct_steering",
     "sideslip_zero_speed",
+    "sobol_indices",
     "stability_boundaries",
     "stable_intervals",
     "state_matrix",

@@ -1,10 +1,16 @@
-"""Command line: ``python -m jaxmoto {survey,inspect,bench} ...``.
+"""Command line: ``python -m jaxmoto {survey,inspect,sensitivity,bench} ...``.
 
 ``survey SPEC.toml [--out PATH] [--resume] [--overwrite] [--rerun save|spawn [PORT]|connect [ADDR]]
 [--rerun-bind ADDR] [--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]
 [--force]`` runs a survey into HDF5 with a progress bar; Ctrl-C (SIGINT) or SIGTERM stops it after
 the chunks in flight with the file consistent and resumable.  ``inspect FILE.h5`` summarises a
 result.  ``bench`` measures throughput.
+
+``sensitivity FILE.h5 --quantity Q [--png PATH] [--nan raise|drop|VALUE] [--no-store]`` computes
+the Sobol indices of the per-design quantity ``Q`` (``critical_speed/<name>`` or
+``stable_width/<control>``) of a finished ``saltelli`` survey (:func:`jaxmoto.sobol_indices`),
+prints them sorted by the total index, writes a bar chart (default ``FILE_sobol_<Q>.png`` next
+to the file) and stores them in the file as ``/sensitivity/<Q>/`` (replacing an earlier run's).
 
 A full disk: ``survey`` refuses to start when the output filesystem has less free space than
 the run needs (``--force`` skips the check), and a write that fails anyway (disk full, quota,
@@ -68,6 +74,8 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("file", type=Path)
     i.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
+    _add_sensitivity_parser(sub)
+
     b = sub.add_parser("bench", help="throughput of jaxmoto against the NumPy baseline")
     b.add_argument("--points", type=int, default=1_000_000, help="design/speed points (default 1e6)")
     b.add_argument("--json", action="store_true", help="also print the results as one JSON line")
@@ -110,6 +118,8 @@ def _main(argv) -> int:
             return _inspect(args)
         if args.command == "bench":
             return _bench(args)
+        if args.command == "sensitivity":
+            return _sensitivity(args)
     except NotEnoughSpace as exc:
         print(f"error: {exc}; --force runs anyway", file=sys.stderr)
         return EXIT_IO_ERROR
@@ -218,6 +228,50 @@ def _survey(args) -> int:
         return 0
     invalid = _invalid_line(out)
     print(f"done: {out}" + (f"; {invalid}" if invalid else ""), file=sys.stderr)
+    return 0
+
+
+def _add_sensitivity_parser(sub) -> None:
+    g = sub.add_parser("sensitivity", help="Sobol indices of a per-design quantity of a saltelli survey")
+    g.add_argument("file", type=Path, help='a finished survey file sampled with method = "saltelli"')
+    g.add_argument("--quantity", required=True,
+                   help="per-design quantity: critical_speed/<name> or stable_width/<control>")  # fmt: skip
+    g.add_argument("--png", type=Path, help="bar chart of S1 and ST (default FILE_sobol_<quantity>.png next to FILE)")
+    g.add_argument("--nan", default="raise", metavar="raise|drop|VALUE",
+                   help="designs where the quantity is NaN (invalid, or no critical speed in the speed range): "
+                   "raise (default: an error with the counts), drop (the base samples holding them), or a "
+                   "number that stands in for them")  # fmt: skip
+    g.add_argument("--no-store", action="store_true", help="do not store the indices in the file")
+
+
+def _sensitivity(args) -> int:
+    """``sensitivity``: print, plot and store the Sobol indices (the file is written under its lock)."""
+    from .outputs.sobol import sobol_indices, store_sobol_indices
+
+    nan = args.nan
+    if nan not in ("raise", "drop"):
+        try:
+            nan = float(nan)
+        except ValueError:
+            raise ValueError(f"--nan takes raise, drop or a number, got {args.nan!r}") from None
+    s = sobol_indices(args.file, args.quantity, nan=nan)
+    dropped = f" ({s.n_base_dropped} dropped: NaN)" if s.n_base_dropped else ""
+    print(f"Sobol indices of {s.quantity} in {args.file}: N = {s.n_base} base samples{dropped}, {len(s)} parameters, "
+          f"+- half-widths of {100 * s.conf_level:g} % bootstrap intervals (SALib)")  # fmt: skip
+    print(s.table())
+    from .outputs.sensitivity_figures import plot_sobol_indices
+
+    png = args.png or args.file.with_name(f"{args.file.stem}_sobol_{s.quantity.replace('/', '_')}.png")
+    png.parent.mkdir(parents=True, exist_ok=True)
+    plot_sobol_indices(s).savefig(png, dpi=110)
+    print(f"wrote {png}", file=sys.stderr)
+    if not args.no_store:
+        try:
+            store_sobol_indices(args.file, s)
+        except OSError as exc:  # a full disk or another I/O failure while writing into the file
+            print(f"error: cannot store the indices in {args.file}: {exc}", file=sys.stderr)
+            return EXIT_IO_ERROR
+        print(f"stored {args.file}:/sensitivity/{s.quantity}", file=sys.stderr)
     return 0
 
 

@@ -10,6 +10,7 @@ into the 8-bit RGB triple rerun takes.  The colours are matplotlib's ``tab10``:
 * critical speeds (:data:`CRITICAL_SPEED_COLOURS`, keyed by name: the lines marking them in the
   paper's figures, the bars of their histograms in the survey figures and the rerun stream);
 * the modes named from eigenvectors (:data:`MODE_COLOURS`, :func:`jaxmoto.yeh_chen.modes.mode_names`);
+* Sobol indices (:data:`SOBOL_COLOURS`: first order ``S1`` blue, total ``ST`` orange);
 * speed (:data:`SPEED_COLORMAP`, :func:`speed_colours`: dark blue at the lowest to yellow at the
   highest; also the colour scale of the critical-speed maps).
 
@@ -26,6 +27,7 @@ __all__ = [
     "CLASS_RGB",
     "CRITICAL_SPEED_COLOURS",
     "MODE_COLOURS",
+    "SOBOL_COLOURS",
     "SPEED_COLORMAP",
     "STRATEGY_COLOURS",
     "class_colors",
@@ -64,6 +66,8 @@ MODE_COLOURS = {
     "yaw/sideslip": "#ff7f0e",
     "other real": "#737373",
 }
+#: Bars of the Sobol-index figure (:mod:`jaxmoto.outputs.sensitivity_figures`).
+SOBOL_COLOURS = {"S1": "#1f77b4", "ST": "#ff7f0e"}
 #: matplotlib colormap of speed (root loci in rerun) and of the critical-speed maps.
 SPEED_COLORMAP = "viridis"
 # Critical speeds of other models, by their position in the model's list.

@@ -39,6 +39,22 @@ names as words: ``not computed`` -> ``not_computed``)::
     /chunks/complete                   (C,)      uint8    1 once chunk k's rows are written
     /chunks/seconds                    (C,)      float64  wall time of each chunk's computation
 
+Optional (schema 5), written into a finished file only by ``python -m jaxmoto sensitivity``
+(:func:`jaxmoto.outputs.sobol.store_sobol_indices`), one group per quantity, ``P`` varied
+parameters; a second run for the same quantity replaces the group::
+
+    /sensitivity/<quantity>/           attrs: quantity (e.g. "critical_speed/fixed"), estimator,
+                                              n_base (base samples used), n_base_dropped,
+                                              nan (the NaN policy), conf_level, num_resamples,
+                                              seed, salib_version, created (ISO 8601 UTC)
+    /sensitivity/<quantity>/parameter  (P,)      string   parameter names, the coordinate of
+                                                          dimension parameter (its own scale)
+    /sensitivity/<quantity>/S1         (P,)      float64  1, first-order Sobol index
+    /sensitivity/<quantity>/ST         (P,)      float64  1, total-order Sobol index
+    /sensitivity/<quantity>/S1_conf    (P,)      float64  1, half-width of S1's bootstrap
+                                                          confidence interval (level conf_level)
+    /sensitivity/<quantity>/ST_conf    (P,)      float64  1, the same for ST
+
 netCDF-4 (schema >= 4).  The file is a netCDF-4 file: each axis of each dataset is attached to an
 HDF5 dimension scale named after its dimension (:func:`dimensions`, :func:`dims_of`) --
 ``design`` (D), ``speed`` (S), ``interval`` (5), ``interval_end`` (2: low, high), ``boundary``
@@ -80,6 +96,7 @@ __all__ = [
     "MAX_INTERVALS",
     "NETCDF_MIN_SCHEMA",
     "SCHEMA_VERSION",
+    "SENSITIVITY_GROUP",
     "STRATEGY_CODES",
     "VALIDITY_CODES",
     "DatasetSpec",
@@ -91,6 +108,7 @@ __all__ = [
     "global_attributes",
     "invalid_counts",
     "layout",
+    "sensitivity_datasets",
     "side_datasets",
 ]
 
@@ -133,6 +151,10 @@ DIRECTION_CODES = {1: "destabilising", -1: "stabilising", 0: "none"}
 
 
 CHUNK_CODES = {0: "pending", 1: "complete"}
+
+
+#: The group of :func:`sensitivity_datasets` (optional, schema 5).
+SENSITIVITY_GROUP = "sensitivity"
 
 
 def flag_meanings(codes: dict) -> str:
@@ -260,6 +282,8 @@ def dims_of(path: str, ndim: int) -> tuple[str, ...]:
     """The netCDF dimension names of dataset ``path`` (with ``ndim`` axes) -- those
     :func:`layout` and :func:`side_datasets` give it, for files of any schema version."""
     parts = path.strip("/").split("/")
+    if parts[0] == SENSITIVITY_GROUP:
+        return ("parameter",)
     if parts[0] == "chunks":
         return ("chunk",)
     if path.strip("/") == "points/speed":
@@ -293,6 +317,20 @@ def global_attributes(spec, model: LinearModel) -> dict:
         "source": f"jaxmoto {__version__} (linear {model.name} model)",
         "references": model.reference,
     }
+
+
+def sensitivity_datasets(quantity: str, n_parameters: int) -> list[DatasetSpec]:
+    """The datasets of ``/sensitivity/<quantity>/`` (Sobol indices of one per-design quantity over
+    ``n_parameters`` varied parameters); ``parameter`` is the coordinate of dimension ``parameter``."""
+    g, P, d = f"{SENSITIVITY_GROUP}/{quantity}", (n_parameters,), ("parameter",)
+    what = {"S1": f"first-order Sobol index of {quantity}: share of its variance due to the parameter alone",
+            "ST": f"total-order Sobol index of {quantity}: share of its variance involving the parameter",
+            "S1_conf": "half-width of the bootstrap confidence interval of S1 (level: group attribute conf_level)",
+            "ST_conf": "half-width of the bootstrap confidence interval of ST (level: group attribute conf_level)",
+            }  # fmt: skip
+    return [DatasetSpec(f"{g}/parameter", P, "str", "", "1", "varied parameter", dims=d)] + [
+        DatasetSpec(f"{g}/{k}", P, "f8", np.nan, "1", v, dims=d) for k, v in what.items()
+    ]
 
 
 def _fill(d: DatasetSpec):

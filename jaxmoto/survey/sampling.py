@@ -1,7 +1,18 @@
 """Designs of a survey: a full grid, or Sobol / Latin-hypercube / uniform random samples with a
-seed (:mod:`scipy.stats.qmc`), each a deterministic function of the spec and the design index
-(Sobol by ``fast_forward``, uniform by per-block seeds), so that any chunk can be recomputed alone:
-what makes ``--resume`` and distributed execution give identical results."""
+seed (:mod:`scipy.stats.qmc`), or Saltelli's cross-sampled Sobol design for Sobol indices
+(:func:`SALib.sample.sobol.sample`), each a deterministic function of the spec and the design
+index (Sobol by ``fast_forward``, uniform by per-block seeds, Latin hypercube and Saltelli as one
+matrix per process), so that any chunk can be recomputed alone: what makes ``--resume`` and
+distributed execution give identical results.
+
+Saltelli (``method = "saltelli"``, ``count = N`` a power of two, ``D`` varied parameters):
+``N (2D + 2)`` designs in SALib's order, one block of ``2D + 2`` rows per base sample ``i``:
+``A_i``, then ``AB_i^(j)`` (``A_i`` with column ``j`` from ``B_i``) for ``j = 1..D``, then
+``BA_i^(j)`` (``B_i`` with column ``j`` from ``A_i``), then ``B_i``, where ``(A_i, B_i)`` is row
+``i`` of a scrambled ``2D``-dimensional Sobol sequence seeded with ``seed``.  It is what
+:func:`SALib.analyze.sobol.analyze` (``calc_second_order=True``) expects, and what
+:func:`jaxmoto.sobol_indices` hands it.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +30,18 @@ __all__ = ["UNIFORM_BLOCK", "design_values"]
 
 #: Designs per random-number block of the "uniform" method (independent of the chunk size).
 UNIFORM_BLOCK = 4096
+
+
+@functools.lru_cache(maxsize=4)
+def _saltelli_matrix(d: int, n_base: int, seed: int) -> np.ndarray:
+    """SALib's Saltelli matrix on the unit cube, ``(n_base (2d + 2), d)``; scaled by the caller
+    like every other method (SALib's own scaling is the same ``u (max - min) + min``)."""
+    from SALib.sample import sobol as salib_sobol
+
+    # The whole matrix at once (it is built row block by row block from one Sobol sequence),
+    # once per process: chunks are slices of it.
+    problem = {"num_vars": d, "names": [f"x{j}" for j in range(d)], "bounds": [[0.0, 1.0]] * d}
+    return salib_sobol.sample(problem, n_base, calc_second_order=True, seed=seed)
 
 
 @functools.lru_cache(maxsize=4)
@@ -45,6 +68,8 @@ def _unit_samples(spec: SurveySpec, lo: int, hi: int) -> np.ndarray:
             return eng.random(hi - lo)
     if m == "lhs":
         return _lhs_matrix(d, spec.n_designs, spec.sampling.seed)[lo:hi]
+    if m == "saltelli":
+        return _saltelli_matrix(d, spec.sampling.count, spec.sampling.seed)[lo:hi]
     # uniform: fixed-size blocks, each from its own seed, so values do not depend on chunking.
     out = np.empty((hi - lo, d))
     for b in range(lo // UNIFORM_BLOCK, (hi - 1) // UNIFORM_BLOCK + 1):

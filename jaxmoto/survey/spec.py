@@ -2,7 +2,8 @@
 
 A :class:`SurveySpec` says which model to run, from which base parameter set, which
 parameters vary and how (a full grid, or Sobol / Latin-hypercube / uniform random samples with a
-seed, via :mod:`scipy.stats.qmc`), over which speeds, and what to store.  It is a frozen
+seed, via :mod:`scipy.stats.qmc`, or Saltelli's design for Sobol indices, via SALib), over which
+speeds, and what to store.  It is a frozen
 dataclass that survey scripts build directly or load from TOML (:meth:`SurveySpec.from_toml`)::
 
     name = "rake_trail"
@@ -17,9 +18,9 @@ dataclass that survey scripts build directly or load from TOML (:meth:`SurveySpe
     stop = 40.0
     count = 200
     [sampling]
-    method = "sobol"                 # grid | sobol | lhs | uniform
-    count = 4096                     # designs (grid: the product of the per-axis counts)
-    seed = 7
+    method = "sobol"                 # grid | sobol | lhs | uniform | saltelli
+    count = 4096                     # designs (grid: the product of the per-axis counts;
+    seed = 7                         #   saltelli: the base sample N, see below)
     [parameters]
     eps = { min = 0.35, max = 0.60 } # grid: count = N per axis, or values = [...]
     t = { min = 0.04, max = 0.12 }
@@ -30,6 +31,12 @@ dataclass that survey scripts build directly or load from TOML (:meth:`SurveySpe
     [rerun]
     map = ["eps", "t"]               # two grid axes for the stability-region images
     root_loci = [0]                  # designs whose root loci are logged
+
+``method = "saltelli"`` samples for global (Sobol) sensitivity indices
+(:func:`jaxmoto.sobol_indices`, ``python -m jaxmoto sensitivity``): ``count = N`` is the base
+sample and must be a power of two; the survey has ``N (2D + 2)`` designs (``D`` varied
+parameters, each a ``min``/``max`` range, sampled uniformly) in SALib's fixed order
+(:mod:`jaxmoto.survey.sampling`).  ``N = 1024`` with ``D = 25`` is 53,248 designs.
 
 Unknown keys, missing keys and wrong types (checked by msgspec against :mod:`.spec_schema`),
 unknown parameter names, empty or inverted ranges are a :class:`SpecError` naming the key.
@@ -58,7 +65,7 @@ from .spec_schema import AxisTable, SpecError, SpecTable, convert
 __all__ = ["METHODS", "RerunOptions", "Sampling", "SpecError", "Speeds", "Store", "SurveySpec"]
 
 
-METHODS = ("grid", "sobol", "lhs", "uniform")
+METHODS = ("grid", "sobol", "lhs", "uniform", "saltelli")
 
 
 DEFAULT_CHUNK = 256
@@ -222,6 +229,8 @@ class SurveySpec:
     def n_designs(self) -> int:
         if self.sampling.method == "grid":
             return int(np.prod(self.grid_shape, dtype=np.int64)) if self.parameters else 1
+        if self.sampling.method == "saltelli":  # N base samples, each a block of 2D + 2 designs
+            return int(self.sampling.count) * (2 * len(self.parameters) + 2)
         return int(self.sampling.count)
 
     @property
@@ -322,6 +331,8 @@ class SurveySpec:
                 raise SpecError(f"parameters: {m} sampling needs at least one varied parameter")
             if self.sampling.count is None or self.sampling.count < 1:
                 raise SpecError(f"sampling.count: {m} sampling needs count >= 1")
+            if m == "saltelli":
+                _check_power_of_two(self.sampling.count)
         if not (isinstance(self.chunk, int) and self.chunk >= 1):
             raise SpecError(f"chunk must be a positive integer, got {self.chunk!r}")
         if self.store.gains and model.gains is None:
@@ -342,6 +353,14 @@ class SurveySpec:
 
             raise SpecError(f"overrides: the base design {self.base_name} with these overrides is non-physical "
                             f"({Validity(code).name})")  # fmt: skip
+
+
+def _check_power_of_two(n: int) -> None:
+    """Saltelli's base sample is a prefix of a Sobol sequence, balanced only at powers of two."""
+    if n & (n - 1):
+        lo = 1 << (n.bit_length() - 1)
+        raise SpecError(f"sampling.count = {n}: saltelli sampling needs a power of two (the base sample N; "
+                        f"N (2D + 2) designs), e.g. {lo} or {2 * lo}")  # fmt: skip
 
 
 def _check_domain(key: str, info, bounds: dict) -> None:
