@@ -59,8 +59,10 @@ _LAZY = {
     "SurveyInterrupted": ("survey.run", "SurveyInterrupted"),
     "LocalExecutor": ("executors", "LocalExecutor"),
     "DaskExecutor": ("executors", "DaskExecutor"),
+    "optimize": ("design.run", "optimize"),
+    "OptimizeResult": ("design.run", "OptimizeResult"),
 }
-_SUBMODULES = ("analysis", "core", "executors", "outputs", "survey", "whipple", "yeh_chen")
+_SUBMODULES = ("analysis", "core", "design", "executors", "outputs", "survey", "whipple", "yeh_chen")
 
 
 def __getattr__(name):
@@ -91,6 +93,7 @@ __all__ = [
     "HandlingDiagram",
     "LinearModel",
     "LocalExecutor",
+    "OptimizeResult",
     "ParamInfo",
     "Params",
     "SpecError",
@@ -116,6 +119,7 @@ __all__ = [
     "handling_diagram",
     "input_matrix",
     "open_survey",
+    "optimize",
     "response_sweep",
     "roll_ratio_zero_speed",
     "run_survey",

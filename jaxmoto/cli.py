@@ -1,10 +1,13 @@
-"""Command line: ``python -m jaxmoto {survey,inspect,bench} ...``.
+"""Command line: ``python -m jaxmoto {survey,inspect,optimize,bench} ...``.
 
 ``survey SPEC.toml [--out PATH] [--resume] [--overwrite] [--rerun save|spawn [PORT]|connect [ADDR]]
 [--rerun-bind ADDR] [--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]
 [--force]`` runs a survey into HDF5 with a progress bar; Ctrl-C (SIGINT) or SIGTERM stops it after
 the chunks in flight with the file consistent and resumable.  ``inspect FILE.h5`` summarises a
-result.  ``bench`` measures throughput.
+result.  ``optimize SPEC.toml [--out PATH] [--overwrite] [--rerun save|spawn [PORT]|connect [URL]]
+[--rerun-bind ADDR] [--no-progress]`` optimises the spec's ``[objective]`` (:func:`jaxmoto.optimize`),
+writes the optimisation file (default ``results/<name>/<name>.optimize.h5``) and prints the best
+design as a TOML ``[overrides]`` table on stdout.  ``bench`` measures throughput.
 
 A full disk: ``survey`` refuses to start when the output filesystem has less free space than
 the run needs (``--force`` skips the check), and a write that fails anyway (disk full, quota,
@@ -68,6 +71,17 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("file", type=Path)
     i.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
+    o = sub.add_parser("optimize", help="optimise the [objective] of a survey definition over its parameter ranges")
+    o.add_argument("spec", type=Path, help="survey definition with an [objective] table, TOML")
+    o.add_argument("--out", type=Path, help="output HDF5 file (default results/<name>/<name>.optimize.h5)")
+    o.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    o.add_argument("--rerun", nargs="+", metavar="MODE",
+                   help="stream the convergence to rerun: save (<out>.rrd) | spawn [PORT] (a viewer on "
+                   "--rerun-bind's address, default 127.0.0.1:9876) | connect [URL]")  # fmt: skip
+    o.add_argument("--rerun-bind", metavar="ADDR", help="IP address the --rerun spawn viewer listens on "
+                   "(default 127.0.0.1, this machine only)")  # fmt: skip
+    o.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     b = sub.add_parser("bench", help="throughput of jaxmoto against the NumPy baseline")
     b.add_argument("--points", type=int, default=1_000_000, help="design/speed points (default 1e6)")
     b.add_argument("--json", action="store_true", help="also print the results as one JSON line")
@@ -108,6 +122,8 @@ def _main(argv) -> int:
             return _survey(args)
         if args.command == "inspect":
             return _inspect(args)
+        if args.command == "optimize":
+            return _optimize(args)
         if args.command == "bench":
             return _bench(args)
     except NotEnoughSpace as exc:
@@ -218,6 +234,43 @@ def _survey(args) -> int:
         return 0
     invalid = _invalid_line(out)
     print(f"done: {out}" + (f"; {invalid}" if invalid else ""), file=sys.stderr)
+    return 0
+
+
+def _optimize(args) -> int:
+    from .design.run import optimize
+    from .design.store import write_result
+    from .survey.spec import SurveySpec
+
+    spec = SurveySpec.from_toml(args.spec)
+    out = args.out or Path("results") / spec.name / f"{spec.name}.optimize.h5"
+    if out.exists() and not args.overwrite:
+        raise FileExistsError(f"{out} exists: pass --overwrite or another --out")
+    stream = None
+    if args.rerun_bind is not None and not (args.rerun and args.rerun[0] == "spawn"):
+        raise ValueError("--rerun-bind needs --rerun spawn (only a spawned viewer listens)")
+    if args.rerun:
+        from .design.stream import OptimizeStream
+
+        mode, *rest = args.rerun
+        if mode not in ("save", "spawn", "connect") or len(rest) > 1 or (mode == "save" and rest):
+            raise ValueError("--rerun takes save, spawn [PORT], or connect [URL]")
+        target = out.with_suffix(".rrd") if mode == "save" else (rest[0] if rest else None)
+        stream = OptimizeStream(mode, target, bind=args.rerun_bind)
+    obj = spec.objective
+    print(f"optimize {spec.name}: {obj.describe() if obj else 'no [objective]'}; {spec.n_designs} "
+          f"{spec.sampling.method} designs -> {obj.starts if obj else 0} runs -> {out}", file=sys.stderr)  # fmt: skip
+    try:
+        result = optimize(spec, stream=stream, progress=not args.no_progress)
+    finally:
+        if stream is not None:
+            stream.close()
+    write_result(result, out)
+    b = next(d for d in result.top if d.verified)
+    print(f"done: {out}; {obj.quantity} = {result.value:.10g} (independent route {result.independent_value:.10g}, "
+          f"tolerance {result.tolerance:g} m/s); {sum(d.verified for d in result.top)} of {len(result.top)} "
+          f"reported designs verified; {b.note or 'constraints hold'}", file=sys.stderr)  # fmt: skip
+    print(result.overrides_toml(), end="")
     return 0
 
 

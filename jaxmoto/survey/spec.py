@@ -30,6 +30,10 @@ dataclass that survey scripts build directly or load from TOML (:meth:`SurveySpe
     [rerun]
     map = ["eps", "t"]               # two grid axes for the stability-region images
     root_loci = [0]                  # designs whose root loci are logged
+    [objective]                      # optional: what jaxmoto.optimize optimises (survey.objective)
+    quantity = "stable_width/free"
+    sense = "max"                    # or target = <value>
+    constraints = ["critical_speed/free_divergence >= 12"]
 
 Unknown keys, missing keys and wrong types (checked by msgspec against :mod:`.spec_schema`),
 unknown parameter names, empty or inverted ranges are a :class:`SpecError` naming the key.
@@ -52,6 +56,7 @@ from msgspec import structs
 
 from ..core.analysis import _validity_jit
 from ..core.protocol import LinearModel
+from .objective import Objective, objective_from_table
 from .registry import get_model, model_path
 from .spec_schema import AxisTable, SpecError, SpecTable, convert
 
@@ -132,6 +137,8 @@ class SurveySpec:
     store: Store = Store()
     chunk: int = DEFAULT_CHUNK
     rerun: RerunOptions = RerunOptions()
+    #: What :func:`jaxmoto.optimize` optimises over the parameter ranges (:mod:`.objective`); surveys ignore it.
+    objective: Objective | None = None
 
     # -- construction ------------------------------------------------------------------
     @classmethod
@@ -163,6 +170,7 @@ class SurveySpec:
             store=Store(**structs.asdict(t.store)),
             chunk=t.chunk,
             rerun=RerunOptions(**structs.asdict(t.rerun)),
+            objective=None if t.objective is None else objective_from_table(t.objective),
         )
         spec.validate()
         return spec
@@ -194,6 +202,8 @@ class SurveySpec:
         }  # fmt: skip
         if self.rerun.map:
             d["rerun"]["map"] = list(self.rerun.map)
+        if self.objective is not None:
+            d["objective"] = self.objective.to_dict()
         return d
 
     def to_json(self) -> str:
@@ -332,6 +342,8 @@ class SurveySpec:
         for i in self.rerun.root_loci:
             if not 0 <= i < self.n_designs:
                 raise SpecError(f"rerun.root_loci: design index {i} outside 0..{self.n_designs - 1}")
+        if self.objective is not None:
+            self.objective.validate(self)
         # The base design stands in for invalid designs inside the kernel: it must be valid.
         p = self.base_params()
         # Compiled once per model (core.analysis): run eagerly, each of its few hundred small JAX

@@ -14,7 +14,7 @@ from typing import Any
 
 import msgspec
 
-__all__ = ["AxisTable", "SpecError", "SpecTable", "convert"]
+__all__ = ["AxisTable", "ObjectiveTable", "SpecError", "SpecTable", "convert"]
 
 
 class SpecError(ValueError):
@@ -56,6 +56,19 @@ class AxisTable(_Table):
     values: tuple[float, ...] | None = None
 
 
+class ObjectiveTable(_Table):
+    """``[objective]`` (:mod:`jaxmoto.survey.objective`): what :func:`jaxmoto.optimize` optimises."""
+
+    quantity: str
+    sense: str | None = None
+    target: float | None = None
+    constraints: tuple[str, ...] = ()
+    starts: int = 16
+    iterations: int = 200
+    learning_rate: float = 0.05
+    top: int = 10
+
+
 class SpecTable(_Table):
     name: str
     model: Any  # a name, an import path "package.module:MODEL", or a jaxmoto.LinearModel
@@ -66,6 +79,7 @@ class SpecTable(_Table):
     sampling: SamplingTable = SamplingTable()
     store: StoreTable = StoreTable()
     rerun: RerunTable = RerunTable()
+    objective: ObjectiveTable | None = None
     # Tables keyed by parameter name are converted entry by entry (AxisTable, float): msgspec
     # names a dict entry in its error path as "[...]", which would lose the parameter's name.
     parameters: dict[str, Any] = {}

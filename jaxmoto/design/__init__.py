@@ -1,0 +1,28 @@
+"""Inverse design: :func:`jaxmoto.optimize` (:mod:`.run`) optimises a spec's ``[objective]`` over its
+parameter ranges with JAX gradients of the survey kernel's per-design quantities (:mod:`.kernels`),
+and confirms each optimum by an independent route (:mod:`.independent`); :mod:`.store` writes the
+result to HDF5 (the optimisation file of :mod:`jaxmoto.outputs.schema`), :mod:`.stream` streams the
+convergence to rerun.
+
+Names are loaded on first use.
+"""
+
+_NAMES = {
+    "optimize": "run",
+    "OptimizeResult": "run",
+    "OptimizeError": "run",
+    "Design": "run",
+    "independent_quantities": "independent",
+    "write_result": "store",
+    "read_result": "store",
+}
+
+__all__ = sorted(_NAMES)
+
+
+def __getattr__(name):
+    if name in _NAMES:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
+    raise AttributeError(f"module 'jaxmoto.design' has no attribute {name!r}")

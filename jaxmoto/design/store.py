@@ -1,0 +1,91 @@
+"""The optimisation file: an :class:`~jaxmoto.design.run.OptimizeResult` in HDF5, and back.
+
+The layout (dataset names, types, units) is the "Optimisation file" section of
+:mod:`jaxmoto.outputs.schema` (:func:`~jaxmoto.outputs.schema.optimisation_layout`), with its own
+``schema_version``.  The file is written to ``<path>.creating``, flushed, closed and renamed over
+``path``, so a reader never sees half a file.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ..outputs.schema import OPTIMISATION_KIND, OPTIMISATION_SCHEMA_VERSION, optimisation_layout
+from .run import OptimizeResult
+
+__all__ = ["read_result", "write_result"]
+
+
+def _column(result: OptimizeResult, path: str) -> np.ndarray:
+    top = result.top
+    head, _, rest = path.partition("/")
+    if head == "history":
+        return np.asarray(result.history[rest])
+    if head == "starts":
+        return np.asarray(result.starts[rest])
+    route, _, q = rest.partition("/")
+    if route in ("kernel", "independent"):
+        return np.array([getattr(d, "quantities" if route == "kernel" else "independent").get(q, np.nan)
+                         for d in top], dtype=np.float64)  # fmt: skip
+    if rest in ("feasible", "verified"):
+        return np.array([getattr(d, rest) for d in top], dtype=np.uint8)
+    if rest == "note":
+        return np.array([d.note for d in top], dtype=object)
+    return np.array([d.values[rest] for d in top], dtype=np.float64)
+
+
+def write_result(result: OptimizeResult, path) -> Path:
+    """Write ``result`` to ``path`` (HDF5; the optimisation file of :mod:`jaxmoto.outputs.schema`)."""
+    from .. import __version__
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    spec, obj = result.spec, result.objective
+    quantities = list(result.top[0].quantities)
+    tmp = path.with_name(path.name + ".creating")
+    with h5py.File(tmp, "w") as f:
+        attrs = {
+            "jaxmoto_version": __version__, "file_kind": OPTIMISATION_KIND,
+            "schema_version": OPTIMISATION_SCHEMA_VERSION,
+            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "model": spec.model_info.name, "survey": spec.to_json(), "objective": obj.describe(),
+            "quantity": obj.quantity, "mode": obj.mode, "target": np.nan if obj.target is None else obj.target,
+            "varied_parameters": json.dumps(list(spec.varied)), "best": json.dumps(result.best),
+            "value": result.value, "independent_value": result.independent_value, "tolerance": result.tolerance,
+            "n_sampled": result.n_sampled, "n_sampled_feasible": result.n_sampled_feasible,
+            "seconds": json.dumps({k: round(v, 3) for k, v in result.seconds.items()}),
+        }  # fmt: skip
+        f.attrs.update(attrs)
+        n_evals, n_runs = len(result.history["value"]), len(next(iter(result.starts.values())))
+        layout = optimisation_layout(spec.model_info, spec.varied, obj.quantity, quantities, n_evals, n_runs,
+                                     len(result.top))  # fmt: skip
+        for d in layout:
+            data = _column(result, d.path)
+            dtype = h5py.string_dtype() if d.dtype == "str" else d.dtype
+            ds = f.create_dataset(d.path, data=data.astype(dtype) if d.dtype != "str" else data, dtype=dtype)
+            ds.attrs.update({"units": d.units, "meaning": d.meaning, "long_name": d.meaning})
+        f.flush()
+    os.replace(tmp, path)
+    return path
+
+
+def read_result(path) -> dict:
+    """An optimisation file as ``{"attrs": {...}, "<dataset path>": array, ...}`` (NumPy; strings decoded)."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("file_kind") != OPTIMISATION_KIND:
+            raise ValueError(f"{path} is not a jaxmoto optimisation file (no file_kind = {OPTIMISATION_KIND!r})")
+        out["attrs"] = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in f.attrs.items()}
+
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                out[name] = obj.asstr()[()] if h5py.check_string_dtype(obj.dtype) else obj[()]
+
+        f.visititems(visit)
+    return out

@@ -1,0 +1,205 @@
+"""Inverse design (jaxmoto.optimize): it beats a brute-force survey, respects constraints and targets,
+checks its optima by an independent route, rejects bad objectives, and the CLI prints paste-able TOML.
+
+Every test optimises the Whipple bicycle over the same three parameters (trail c, steer-axis tilt
+lam, front-frame mass centre xH) on the same coarse speed grid and batch of 16 runs, so that the
+compiled quantity-and-Jacobian program is built once for the whole module.
+"""
+
+import copy
+import tomllib
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import jaxmoto
+from jaxmoto.cli import main
+from jaxmoto.design.kernels import batch_quantities
+from jaxmoto.design.run import _Problem
+from jaxmoto.design.store import read_result
+from jaxmoto.survey.sampling import design_values
+from jaxmoto.survey.spec import SpecError, SurveySpec
+
+BOX = {"c": {"min": 0.04, "max": 0.12}, "lam": {"min": 0.2, "max": 0.5}, "xH": {"min": 0.8, "max": 1.0}}
+BASE = {
+    "name": "opt",
+    "model": "whipple_meijaard_2007",
+    "speeds": {"start": 0.5, "stop": 10.0, "count": 20, "bracket_step": 0.25},
+    "sampling": {"method": "sobol", "count": 64, "seed": 1},  # not the survey's designs (seed 0, 16384)
+    "parameters": BOX,
+}
+WEAVE_MIN = 4.5  # m/s: binds (the unconstrained optimum has its weave speed near 4.0 m/s)
+
+
+def _spec(objective, **changes):
+    d = copy.deepcopy(BASE) | {"objective": objective} | changes
+    return SurveySpec.from_dict(d)
+
+
+def _lapack_speeds(values):
+    """Weave and capsize speeds of a design by a route of this test's own: the benchmark's canonical
+    matrices ``M q'' + v C1 q' + (g K0 + v^2 K2) q = 0`` in first-order form, NumPy (LAPACK)
+    eigenvalues, and brentq on the largest real part of the complex (weave) and real (capsize)
+    eigenvalues, bracketed on a 0.05 m/s grid."""
+    p = jaxmoto.whipple.meijaard_2007(**values)
+    M, C1, K0, K2 = (np.asarray(x) for x in jaxmoto.whipple.canonical_matrices(p))
+    Minv, g = np.linalg.inv(M), float(p.g)
+
+    def largest(U, complex_):
+        A = np.block([[np.zeros((2, 2)), np.eye(2)], [-Minv @ (g * K0 + U**2 * K2), -U * Minv @ C1]])
+        w = np.linalg.eigvals(A)
+        pick = np.abs(w.imag) > 1e-6 if complex_ else np.abs(w.imag) <= 1e-6
+        return w.real[pick].max(initial=-np.inf)  # no complex pair at the lowest speeds
+
+    grid = np.arange(0.5, 10.0001, 0.05)
+    out = {}
+    for name, cplx, sign in (("weave", True, -1), ("capsize", False, +1)):
+        f = np.array([largest(U, cplx) for U in grid])
+        i = int(np.flatnonzero(np.sign(f[1:]) * sign > np.sign(f[:-1]) * sign)[0])
+        out[name] = brentq(largest, grid[i], grid[i + 1], args=(cplx,), xtol=1e-13)
+    return out
+
+
+@pytest.fixture(scope="module")
+def constrained():
+    weave = f"critical_speed/weave >= {WEAVE_MIN}"
+    spec = _spec({"quantity": "stable_width/free", "sense": "max", "constraints": [weave], "iterations": 100})
+    return spec, jaxmoto.optimize(spec)
+
+
+def test_the_optimiser_beats_a_sobol_survey_of_16384_designs_with_the_same_bounds(constrained):
+    spec, result = constrained
+    # The survey: 16384 Sobol designs (seed 0) of the same box, each evaluated by the survey kernel's
+    # per-design quantities (the same batch program, so no second compilation).
+    survey = spec.replace(sampling=spec.sampling.__class__("sobol", 16384, 0), objective=None)
+    problem = _Problem(spec)
+    values = design_values(survey, 0, survey.n_designs)
+    u = np.stack([(values[n] - problem.lo[i]) / (problem.hi[i] - problem.lo[i]) for i, n in enumerate(spec.varied)], 1)
+    width, weave = [], []
+    for lo in range(0, len(u), 16):
+        q, _ = batch_quantities(u[lo : lo + 16], problem.lo, problem.hi, problem.base_jnp, problem.speeds,
+                                problem.bracket, model=problem.model, varied=spec.varied,
+                                consistent_fields=())  # fmt: skip
+        width.append(np.asarray(q["stable_width/free"]))
+        weave.append(np.asarray(q["critical_speed/weave"]))
+    width, weave = np.concatenate(width), np.concatenate(weave)
+    survey_best = np.max(width[weave >= WEAVE_MIN])
+    assert result.value >= survey_best
+    assert result.history["value"][-1] == result.value
+    assert np.all(np.diff(result.history["value"]) >= 0)  # the best so far never gets worse
+    print(f"optimiser {result.value:.9f} m/s vs survey best {survey_best:.9f} m/s")
+
+
+def test_the_constraint_holds_by_an_independent_route_and_the_result_is_verified(constrained):
+    _, result = constrained
+    best = result.top[0]
+    assert best.verified and best.values == result.best
+    ref = _lapack_speeds(result.best)
+    # brentq to 1e-13 m/s on LAPACK eigenvalues against the kernel's regula falsi to ~1e-13 m/s:
+    # 1e-6 m/s is the optimiser's own agreement tolerance.
+    assert ref["weave"] >= WEAVE_MIN - 1e-6
+    assert ref["capsize"] - ref["weave"] == pytest.approx(result.value, abs=1e-6)
+    assert result.independent_value == pytest.approx(result.value, abs=result.tolerance)
+    for d in result.top:
+        assert d.independent["critical_speed/weave"] >= WEAVE_MIN - result.tolerance
+    # The constraint binds: the optimum sits on it (the exact-penalty runs end within 1e-3 m/s).
+    assert best.quantities["critical_speed/weave"] - WEAVE_MIN < 1e-3
+
+
+def test_target_mode_reaches_the_target_speed():
+    spec = _spec({"quantity": "critical_speed/capsize", "target": 6.5, "iterations": 80})
+    result = jaxmoto.optimize(spec)
+    assert result.value == pytest.approx(6.5, abs=1e-6)
+    assert _lapack_speeds(result.best)["capsize"] == pytest.approx(6.5, abs=2e-6)
+    assert all(np.isfinite(result.history["value"]))
+
+
+@pytest.mark.parametrize(
+    "objective, match",
+    [
+        ({"sense": "max"}, r"missing the required key objective\.'quantity'"),
+        ({"quantity": "stable_width/fixed", "sense": "max"}, r"objective\.quantity: 'stable_width/fixed' is not a "),
+        ({"quantity": "stable_width/free"}, r"objective: give exactly one of sense"),
+        ({"quantity": "stable_width/free", "sense": "max", "target": 2.0}, r"objective: give exactly one of sense"),
+        ({"quantity": "stable_width/free", "sense": "up"}, r"objective\.sense: expected"),
+        ({"quantity": "stable_width/free", "sense": "max", "constraints": ["critical_speed/weave > 4"]},
+         r"objective\.constraints\[0\] = 'critical_speed/weave > 4': expected"),
+        ({"quantity": "stable_width/free", "sense": "max", "constraints": ["critical_speed/weave >= 4", 5]},
+         r"objective\.constraints\[1\] must be a string"),
+        ({"quantity": "stable_width/free", "sense": "max", "constraints": ["critical_speed/wobble <= 4"]},
+         r"objective\.constraints\[0\]: 'critical_speed/wobble' is not a quantity"),
+        ({"quantity": "stable_width/free", "sense": "max", "starts": 0}, r"objective\.starts must be an integer >= 1"),
+        ({"quantity": "stable_width/free", "sense": "max", "learning_rate": 2.0}, r"objective\.learning_rate must"),
+        ({"quantity": "stable_width/free", "sense": "max", "step": 2.0}, r"unknown key objective\.'step'"),
+    ],
+)  # fmt: skip
+def test_a_bad_objective_is_a_spec_error_naming_the_key(objective, match):
+    with pytest.raises(SpecError, match=match):
+        _spec(objective)
+
+
+def test_an_axis_of_values_cannot_be_optimised_and_a_spec_without_objective_is_refused():
+    grid = copy.deepcopy(BASE) | {"sampling": {"method": "grid"}}
+    grid["parameters"] = {"c": {"values": [0.05, 0.08]}}
+    with pytest.raises(SpecError, match=r"parameters\.c: lists values; the optimiser needs a range"):
+        SurveySpec.from_dict(grid | {"objective": {"quantity": "stable_width/free", "sense": "max"}})
+    with pytest.raises(SpecError, match=r"objective: the spec has no \[objective\] table"):
+        jaxmoto.optimize(SurveySpec.from_dict(copy.deepcopy(BASE)))
+
+
+def test_the_objective_round_trips_through_the_spec_json():
+    both = "critical_speed/weave <= critical_speed/capsize"
+    spec = _spec({"quantity": "stable_width/free", "sense": "min", "constraints": [both]})
+    import json
+
+    assert SurveySpec.from_dict(json.loads(spec.to_json())) == spec
+
+
+def test_the_cli_writes_the_file_and_prints_overrides_a_spec_accepts(tmp_path, capsys):
+    text = """name = "cli_opt"
+model = "whipple_meijaard_2007"
+[overrides]
+mH = 4.0
+[speeds]
+start = 0.5
+stop = 10.0
+count = 20
+bracket_step = 0.25
+[sampling]
+method = "sobol"
+count = 32
+seed = 3
+[parameters]
+c = { min = 0.04, max = 0.12 }
+lam = { min = 0.2, max = 0.5 }
+xH = { min = 0.8, max = 1.0 }
+[objective]
+quantity = "critical_speed/weave"
+sense = "min"
+constraints = ["stable_width/free >= 1.5"]
+iterations = 40
+top = 4
+"""
+    path = tmp_path / "opt.toml"
+    path.write_text(text)
+    out = tmp_path / "opt.h5"
+    assert main(["optimize", str(path), "--out", str(out), "--no-progress", "--rerun", "save"]) == 0
+    printed = capsys.readouterr().out
+    pasted = tomllib.loads(printed)["overrides"]
+    assert set(pasted) == {"mH", "c", "lam", "xH"} and pasted["mH"] == 4.0
+    # Paste it: the spec with the varied parameters fixed at the optimum.
+    d = tomllib.loads(text)
+    d.pop("parameters"), d.pop("objective")
+    d["overrides"], d["sampling"] = pasted, {"method": "grid"}
+    fixed = SurveySpec.from_dict(d)
+    f = read_result(out)
+    assert f["attrs"]["file_kind"] == "optimisation" and f["attrs"]["schema_version"] == 1
+    best = {k: v for k, v in fixed.overrides if k in ("c", "lam", "xH")}
+    assert best == {k: f[f"top/{k}"][0] for k in best}
+    assert f["top/verified"][0] == 1 and f["top/kernel/stable_width/free"][0] >= 1.5
+    assert len(f["history/value"]) == 41 and f["attrs"]["value"] == f["history/value"][-1]
+    assert out.with_suffix(".rrd").stat().st_size > 0
+    # An existing file is refused (exit 2, one line) unless --overwrite.
+    assert main(["optimize", str(path), "--out", str(out), "--no-progress"]) == 2
+    assert "exists" in capsys.readouterr().err
