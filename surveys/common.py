@@ -83,3 +83,39 @@ def run_script(make_spec, figures, argv=None, description=""):
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2))
     return summary
+
+
+def run_optimisation_script(make_spec, report, argv=None, description=""):
+    """Optimise ``make_spec(quick)`` (a spec with an ``[objective]``) with :func:`jaxmoto.optimize`,
+    write ``results/<name>/<name>.optimize.h5`` and ``.rrd``, print ``report(result)`` (Markdown
+    tables) and the best design as TOML ``[overrides]``; options ``--out-dir``, ``--no-rerun``, ``--quick``."""
+    from jaxmoto.design.store import write_result
+
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--out-dir", type=Path, help="output folder (default results/<name>/)")
+    ap.add_argument("--no-rerun", action="store_true", help="do not write the .rrd recording")
+    ap.add_argument("--quick", action="store_true", help="a small version (smoke test)")
+    args = ap.parse_args(argv)
+    spec = make_spec(args.quick)
+    out_dir = args.out_dir or ROOT / "results" / spec.name
+    out_dir.mkdir(parents=True, exist_ok=True)
+    h5 = out_dir / f"{spec.name}.optimize.h5"
+    stream = None
+    if not args.no_rerun:
+        from jaxmoto.design.stream import OptimizeStream
+
+        stream = OptimizeStream("save", h5.with_suffix(".rrd"))
+    t0 = time.perf_counter()
+    result = jaxmoto.optimize(spec, stream=stream)
+    wall = time.perf_counter() - t0
+    write_result(result, h5)
+    text = report(result)
+    print(text)
+    print(f"wall time {wall:.1f} s (sampling {result.seconds['sampling']:.1f} s incl. compilation, descent "
+          f"{result.seconds['descent']:.1f} s, independent check {result.seconds['check']:.1f} s); {h5}\n")  # fmt: skip
+    print(result.overrides_toml())
+    summary = {"objective": spec.objective.describe(), "best": result.best, "value": result.value,
+               "independent_value": result.independent_value, "wall_seconds": round(wall, 2),
+               "seconds": result.seconds, "file": str(h5), "report": text}  # fmt: skip
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return result

@@ -92,7 +92,9 @@ class OptimizeResult:
     value: float  #: the objective's quantity at ``best`` (kernel)
     independent_value: float  #: the same by the independent route
     top: tuple[Design, ...]  #: the best distinct designs, best first (``best`` is the first verified)
-    history: dict  #: "value", "feasible_runs", "penalty", "learning_rate": arrays over evaluations 0..iterations
+    #: "value", "feasible_runs", "penalty", "learning_rate", "seconds" (since the start, sampling
+    #: included): arrays over the evaluations 0..iterations
+    history: dict
     starts: dict  #: varied parameter -> (starts,) values the gradient runs started from
     n_sampled: int  #: designs of [sampling] evaluated to pick the starts
     n_sampled_feasible: int
@@ -262,7 +264,7 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
     step = np.ones(K)
     best_score, best_u = np.full(K, -np.inf), u.copy()
     best_q = [None] * K
-    hist = {k: np.full(N + 1, np.nan) for k in ("value", "feasible_runs", "penalty", "learning_rate")}
+    hist = {k: np.full(N + 1, np.nan) for k in ("value", "feasible_runs", "penalty", "learning_rate", "seconds")}
     bar = None
     if progress:
         from tqdm import tqdm
@@ -280,6 +282,7 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
         hist["value"][i] = best_q[top][obj.quantity] if np.isfinite(best_score[top]) else np.nan
         hist["feasible_runs"][i], hist["penalty"][i] = feasible.sum(), mu
         hist["learning_rate"][i] = float(lr(i))
+        hist["seconds"][i] = time.perf_counter() - t0
         if stream is not None:
             stream.log_iteration(i, float(hist["value"][i]), int(feasible.sum()), q[obj.quantity], feasible)
         if bar is not None:
@@ -299,6 +302,7 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
     if obj.mode == "target":
         _polish_target(problem, best_u, best_score, best_q)
         hist["value"][-1] = best_q[int(np.argmax(best_score))][obj.quantity]
+        hist["seconds"][-1] = time.perf_counter() - t0
     t2 = time.perf_counter()
     found = [k for k in np.argsort(-best_score, kind="stable") if np.isfinite(best_score[k])]
     if not found:

@@ -73,6 +73,7 @@ is a nested group.  Datasets carry ``units`` and ``meaning``::
     /history/feasible_runs     (E,)  int32    runs at a feasible design
     /history/penalty           (E,)  float64  weight of the constraint violations
     /history/learning_rate     (E,)  float64  step, as a fraction of each parameter's range
+    /history/seconds           (E,)  float64  s, wall time since the start (sampling included)
     /starts/<parameter>        (K,)  float64  where each gradient run started
     /top/<parameter>           (T,)  float64  varied parameters of the reported designs
     /top/kernel/<q>            (T,)  float64  every quantity by the survey kernel
@@ -157,7 +158,8 @@ def optimisation_layout(model: LinearModel, varied, objective_quantity: str, qua
     hist = [("value", "f8", qunit(objective_quantity), f"best feasible {objective_quantity} so far"),
             ("feasible_runs", "i4", "1", "gradient runs at a feasible design"),
             ("penalty", "f8", "1", "weight of the constraint violations in the loss"),
-            ("learning_rate", "f8", "1", "step length, as a fraction of each parameter's range")]  # fmt: skip
+            ("learning_rate", "f8", "1", "step length, as a fraction of each parameter's range"),
+            ("seconds", "f8", "s", "wall time since the optimisation started (sampling included)")]  # fmt: skip
     out = [DatasetSpec(f"history/{k}", (n_evals,), t, np.nan, u, m, dims=("evaluation",)) for k, t, u, m in hist]
     out += [DatasetSpec(f"starts/{n}", (n_starts,), "f8", np.nan, units[n], f"{n} where each gradient run started",
                         dims=("run",)) for n in varied]  # fmt: skip

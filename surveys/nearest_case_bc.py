@@ -1,0 +1,67 @@
+"""Showcase (3): the nearest design to Table 1 with steering strategy case B or C (section 4.5).
+
+Case B or C: U_c' >= U_c -- the free-control critical speed U_c' (eq 20) at or above the
+fixed-control one U_c (eq 10), so the rider can steer by free control up to U_c and by fixed
+control above it, with no unstable gap between (case A, Table 1, has the gap U_c' = 8.4 <
+U_c = 26.1 m/s).  Minimises ``distance_to_base`` -- the root sum of squares of the relative
+changes of the varied parameters -- subject to ``critical_speed/free_divergence >=
+critical_speed/fixed`` over +-50 % of Table 1 in the ten parameters that move U_c and U_c' most
+(rake eps, trail t, front-frame mass m1 and position k, h1, rear-frame mass m2, rear contact b,
+camber stiffnesses Cg1, Cg2, front-wheel spin inertia iyy1), with H, j, Z1 and c1 kept
+consistent.  Within +-20 % of every Table 1 parameter no design is case B or C (20,000 random
+designs: the smallest gap U_c - U_c' is 4.3 m/s), hence the wider box.
+"""
+
+from common import run_optimisation_script
+
+import jaxmoto
+from jaxmoto.survey.spec import SurveySpec
+
+VARIED = ("eps", "t", "m1", "k", "h1", "m2", "b", "Cg1", "Cg2", "iyy1")
+SPREAD = 0.5
+
+
+def make_spec(quick: bool) -> SurveySpec:
+    p = jaxmoto.weir_125cc()
+    params = {n: {"min": getattr(p, n) * (1 - SPREAD), "max": getattr(p, n) * (1 + SPREAD)} for n in VARIED}
+    return SurveySpec.from_dict({
+        "name": "nearest_case_bc", "model": "yeh_chen_1990", "consistent": ["H", "j", "Z1", "c1"],
+        "speeds": {"start": 1.0, "stop": 60.0, "count": 60, "bracket_step": 0.25},
+        "sampling": {"method": "sobol", "count": 256 if quick else 4096, "seed": 5},
+        "parameters": params,
+        "objective": {"quantity": "distance_to_base", "sense": "min",
+                      "constraints": ["critical_speed/free_divergence >= critical_speed/fixed"],
+                      "starts": 16, "iterations": 20 if quick else 200, "top": 5},
+    })  # fmt: skip
+
+
+def report(result) -> str:
+    spec = result.spec
+    base_p = spec.base_params()
+    base = spec.model_info.as_dict(base_p)
+    best = next(d for d in result.top if d.verified)
+    rows = ["| parameter | base (Table 1, consistent) | nearest case B/C | change |", "|---|---|---|---|"]
+    for a in spec.parameters:
+        b, v = float(base[a.name]), result.best[a.name]
+        rows.append(f"| {a.name} | {b:.5g} | {v:.5g} | {100 * (v - b) / b:+.1f} % |")
+    p = jaxmoto.consistent(base_p.replace(**result.best), ("H", "j", "Z1", "c1"))
+    crit_b = jaxmoto.critical_speeds(base_p, speed_range=(1.0, 60.0))
+    rows += ["", "| quantity | base | nearest case B/C |", "|---|---|---|"]
+    rows.append(f"| distance_to_base (relative RSS) | 0 | {result.value:.4f} |")
+    for n, label in (("fixed", "U_c"), ("free_divergence", "U_c'"), ("free_oscillatory", "U_c''")):
+        q = f"critical_speed/{n}"
+        rows.append(f"| {label} = {q} (m/s), kernel / LAPACK | {crit_b[n]:.4f} | {best.quantities[q]:.4f} / "
+                    f"{best.independent[q]:.4f} |")  # fmt: skip
+    rows.append(f"| strategy case | {jaxmoto.strategy_case(base_p)} | {jaxmoto.strategy_case(p)} |")
+    for c in ("free", "fixed"):
+        base_iv = jaxmoto.stable_intervals(base_p, c, speed_range=(1.0, 60.0))
+        rows.append(f"| {c}-control stable ranges (m/s) | {_iv(base_iv)} | {_iv(best.stable_intervals[c])} |")
+    return "\n".join(rows)
+
+
+def _iv(intervals) -> str:
+    return ", ".join(f"{lo:.3f}-{hi:.3f}" for lo, hi in intervals) or "none"
+
+
+if __name__ == "__main__":
+    run_optimisation_script(make_spec, report, description=__doc__)
