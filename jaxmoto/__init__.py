@@ -60,8 +60,10 @@ _LAZY = {
     "LocalExecutor": ("executors", "LocalExecutor"),
     "DaskExecutor": ("executors", "DaskExecutor"),
     "sobol_indices": ("outputs.sobol", "sobol_indices"),
+    "optimize": ("design.run", "optimize"),
+    "OptimizeResult": ("design.run", "OptimizeResult"),
 }
-_SUBMODULES = ("analysis", "core", "executors", "outputs", "survey", "whipple", "yeh_chen")
+_SUBMODULES = ("analysis", "core", "design", "executors", "outputs", "survey", "whipple", "yeh_chen")
 
 
 def __getattr__(name):
@@ -92,6 +94,7 @@ __all__ = [
     "HandlingDiagram",
     "LinearModel",
     "LocalExecutor",
+    "OptimizeResult",
     "ParamInfo",
     "Params",
     "SpecError",
@@ -117,6 +120,7 @@ __all__ = [
     "handling_diagram",
     "input_matrix",
     "open_survey",
+    "optimize",
     "response_sweep",
     "roll_ratio_zero_speed",
     "run_survey",

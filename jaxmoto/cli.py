@@ -1,10 +1,13 @@
-"""Command line: ``python -m jaxmoto {survey,inspect,sensitivity,bench} ...``.
+"""Command line: ``python -m jaxmoto {survey,inspect,sensitivity,optimize,bench} ...``.
 
 ``survey SPEC.toml [--out PATH] [--resume] [--overwrite] [--rerun save|spawn [PORT]|connect [ADDR]]
 [--rerun-bind ADDR] [--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]
 [--force]`` runs a survey into HDF5 with a progress bar; Ctrl-C (SIGINT) or SIGTERM stops it after
 the chunks in flight with the file consistent and resumable.  ``inspect FILE.h5`` summarises a
-result.  ``bench`` measures throughput.
+result.  ``optimize SPEC.toml [--out PATH] [--overwrite] [--rerun save|spawn [PORT]|connect [URL]]
+[--rerun-bind ADDR] [--no-progress]`` optimises the spec's ``[objective]`` (:func:`jaxmoto.optimize`),
+writes the optimisation file (default ``results/<name>/<name>.optimize.h5``) and prints the best
+design as a TOML ``[overrides]`` table on stdout.  ``bench`` measures throughput.
 
 ``sensitivity FILE.h5 --quantity Q [--png PATH] [--nan raise|drop|VALUE] [--no-store]`` computes
 the Sobol indices of the per-design quantity ``Q`` (``critical_speed/<name>`` or
@@ -75,6 +78,16 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
     _add_sensitivity_parser(sub)
+    o = sub.add_parser("optimize", help="optimise the [objective] of a survey definition over its parameter ranges")
+    o.add_argument("spec", type=Path, help="survey definition with an [objective] table, TOML")
+    o.add_argument("--out", type=Path, help="output HDF5 file (default results/<name>/<name>.optimize.h5)")
+    o.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    o.add_argument("--rerun", nargs="+", metavar="MODE",
+                   help="stream the convergence to rerun: save (<out>.rrd) | spawn [PORT] (a viewer on "
+                   "--rerun-bind's address, default 127.0.0.1:9876) | connect [URL]")  # fmt: skip
+    o.add_argument("--rerun-bind", metavar="ADDR", help="IP address the --rerun spawn viewer listens on "
+                   "(default 127.0.0.1, this machine only)")  # fmt: skip
+    o.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     b = sub.add_parser("bench", help="throughput of jaxmoto against the NumPy baseline")
     b.add_argument("--points", type=int, default=1_000_000, help="design/speed points (default 1e6)")
@@ -116,6 +129,8 @@ def _main(argv) -> int:
             return _survey(args)
         if args.command == "inspect":
             return _inspect(args)
+        if args.command == "optimize":
+            return _optimize(args)
         if args.command == "bench":
             return _bench(args)
         if args.command == "sensitivity":
@@ -272,6 +287,43 @@ def _sensitivity(args) -> int:
             print(f"error: cannot store the indices in {args.file}: {exc}", file=sys.stderr)
             return EXIT_IO_ERROR
         print(f"stored {args.file}:/sensitivity/{s.quantity}", file=sys.stderr)
+    return 0
+
+
+def _optimize(args) -> int:
+    from .design.run import optimize
+    from .design.store import write_result
+    from .survey.spec import SurveySpec
+
+    spec = SurveySpec.from_toml(args.spec)
+    out = args.out or Path("results") / spec.name / f"{spec.name}.optimize.h5"
+    if out.exists() and not args.overwrite:
+        raise FileExistsError(f"{out} exists: pass --overwrite or another --out")
+    stream = None
+    if args.rerun_bind is not None and not (args.rerun and args.rerun[0] == "spawn"):
+        raise ValueError("--rerun-bind needs --rerun spawn (only a spawned viewer listens)")
+    if args.rerun:
+        from .design.stream import OptimizeStream
+
+        mode, *rest = args.rerun
+        if mode not in ("save", "spawn", "connect") or len(rest) > 1 or (mode == "save" and rest):
+            raise ValueError("--rerun takes save, spawn [PORT], or connect [URL]")
+        target = out.with_suffix(".rrd") if mode == "save" else (rest[0] if rest else None)
+        stream = OptimizeStream(mode, target, bind=args.rerun_bind)
+    obj = spec.objective
+    print(f"optimize {spec.name}: {obj.describe() if obj else 'no [objective]'}; {spec.n_designs} "
+          f"{spec.sampling.method} designs -> {obj.starts if obj else 0} runs -> {out}", file=sys.stderr)  # fmt: skip
+    try:
+        result = optimize(spec, stream=stream, progress=not args.no_progress)
+    finally:
+        if stream is not None:
+            stream.close()
+    write_result(result, out)
+    b = next(d for d in result.top if d.verified)
+    print(f"done: {out}; {obj.quantity} = {result.value:.10g} (independent route {result.independent_value:.10g}, "
+          f"tolerance {result.tolerance:g} m/s); {sum(d.verified for d in result.top)} of {len(result.top)} "
+          f"reported designs verified; {b.note or 'constraints hold'}", file=sys.stderr)  # fmt: skip
+    print(result.overrides_toml(), end="")
     return 0
 
 

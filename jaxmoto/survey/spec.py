@@ -32,6 +32,10 @@ dataclass that survey scripts build directly or load from TOML (:meth:`SurveySpe
     [rerun]
     map = ["eps", "t"]               # two grid axes for the stability-region images
     root_loci = [0]                  # designs whose root loci are logged
+    [objective]                      # optional: what jaxmoto.optimize optimises (survey.objective)
+    quantity = "stable_width/free"
+    sense = "max"                    # or target = <value>
+    constraints = ["critical_speed/free_divergence >= 12"]
 
 ``method = "saltelli"`` samples for global (Sobol) sensitivity indices
 (:func:`jaxmoto.sobol_indices`, ``python -m jaxmoto sensitivity``): ``count = N`` is the base
@@ -60,6 +64,7 @@ from msgspec import structs
 
 from ..core.analysis import _validity_jit
 from ..core.protocol import LinearModel
+from .objective import Objective, objective_from_table
 from .registry import get_model, model_path
 from .spec_schema import AxisTable, SpecError, SpecTable, convert
 
@@ -152,6 +157,8 @@ class SurveySpec:
     store: Store = Store()
     chunk: int = DEFAULT_CHUNK
     rerun: RerunOptions = RerunOptions()
+    #: What :func:`jaxmoto.optimize` optimises over the parameter ranges (:mod:`.objective`); surveys ignore it.
+    objective: Objective | None = None
 
     # -- construction ------------------------------------------------------------------
     @classmethod
@@ -183,6 +190,7 @@ class SurveySpec:
             store=Store(**structs.asdict(t.store)),
             chunk=t.chunk,
             rerun=RerunOptions(**structs.asdict(t.rerun)),
+            objective=None if t.objective is None else objective_from_table(t.objective),
         )
         spec.validate()
         return spec
@@ -216,6 +224,8 @@ class SurveySpec:
         }  # fmt: skip
         if self.rerun.map:
             d["rerun"]["map"] = list(self.rerun.map)
+        if self.objective is not None:
+            d["objective"] = self.objective.to_dict()
         return d
 
     def to_json(self) -> str:
@@ -360,6 +370,8 @@ class SurveySpec:
         for i in self.rerun.root_loci:
             if not 0 <= i < self.n_designs:
                 raise SpecError(f"rerun.root_loci: design index {i} outside 0..{self.n_designs - 1}")
+        if self.objective is not None:
+            self.objective.validate(self)
         # The base design stands in for invalid designs inside the kernel: it must be valid.
         p = self.base_params()
         # Compiled once per model (core.analysis): run eagerly, each of its few hundred small JAX
