@@ -22,7 +22,7 @@ from ..core.protocol import LinearModel
 from .kernel import design_kernel, kernel_quantity
 from .spec_schema import SpecError
 
-__all__ = ["check_quantity", "design_quantities", "quantity_names", "quantity_units"]
+__all__ = ["check_quantity", "design_quantities", "quantity_names"]
 
 
 def quantity_names(model: LinearModel) -> tuple[str, ...]:
@@ -30,12 +30,6 @@ def quantity_names(model: LinearModel) -> tuple[str, ...]:
     return tuple(f"critical_speed/{n}" for n in model.critical_speed_names) + tuple(
         f"stable_width/{c}" for c in model.controls
     )
-
-
-def quantity_units(name: str) -> str:
-    """UDUNITS string of a quantity (all are speeds)."""
-    del name
-    return "m/s"
 
 
 def check_quantity(model: LinearModel, name, where: str = "quantity") -> str:
