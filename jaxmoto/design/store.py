@@ -1,9 +1,9 @@
 """The optimisation file: an :class:`~jaxmoto.design.run.OptimizeResult` in HDF5, and back.
 
-The layout (dataset names, types, units) is the "Optimisation file" section of
-:mod:`jaxmoto.outputs.schema` (:func:`~jaxmoto.outputs.schema.optimisation_layout`), with its own
-``schema_version``.  The file is written to ``<path>.creating``, flushed, closed and renamed over
-``path``, so a reader never sees half a file.
+The layout (dataset names, types, units) is :mod:`jaxmoto.outputs.optimisation_schema`
+(:func:`~jaxmoto.outputs.optimisation_schema.optimisation_layout`), with its own ``schema_version``.
+The file is written to ``<path>.creating``, flushed, closed and renamed over ``path``, so a reader
+never sees half a file.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..outputs.schema import OPTIMISATION_KIND, OPTIMISATION_SCHEMA_VERSION, optimisation_layout
+from ..outputs.optimisation_schema import OPTIMISATION_KIND, OPTIMISATION_SCHEMA_VERSION, optimisation_layout
 from .run import OptimizeResult
 
 __all__ = ["read_result", "write_result"]
