@@ -206,6 +206,11 @@ def test_cli_prints_plots_and_stores_the_indices_and_a_second_run_replaces_them(
     with jaxmoto.open_survey(copy, xarray=True) as tree:
         node = tree["sensitivity/critical_speed/divergence"]
         assert node["S1"].dims == ("parameter",) and list(node["parameter"].values) == ["a", "b", "c"]
+    import netCDF4  # netCDF-C reads the group too
+
+    with netCDF4.Dataset(copy) as nc:
+        g = nc["sensitivity/critical_speed/divergence"]
+        assert g["ST"].dimensions == ("parameter",) and list(g["parameter"][:]) == ["a", "b", "c"]
     assert main(["sensitivity", str(copy), "--quantity", "critical_speed/divergence", "--png", str(png)]) == 0
     with h5py.File(copy, "r") as f:
         assert list(f["sensitivity/critical_speed"]) == ["divergence"]
@@ -219,3 +224,23 @@ def test_cli_errors_are_one_line_with_status_2_and_the_store_takes_the_writer_lo
     s = sobol_indices(copy, "critical_speed/divergence")
     with writer_lock(copy), pytest.raises(SurveyFileLocked, match="being written by another process"):
         store_sobol_indices(copy, s)
+
+
+def test_the_sensitivity_showcase_varies_every_table_1_parameter_by_20_percent(monkeypatch):
+    # surveys/sensitivity.py (README, issue 11 showcase 1) at the spec level; running it takes minutes.
+    import importlib.util
+    from pathlib import Path
+
+    surveys = Path(__file__).resolve().parents[1] / "surveys"
+    monkeypatch.syspath_prepend(str(surveys))
+    loader = importlib.util.spec_from_file_location("sensitivity_showcase", surveys / "sensitivity.py")
+    job = importlib.util.module_from_spec(loader)
+    loader.loader.exec_module(job)
+    spec = job.make_spec(False)
+    table1 = jaxmoto.weir_125cc().to_dict()
+    derived = {"H", "j", "Z1", "c1"}  # jaxmoto.consistent recomputes them from the others
+    assert set(spec.consistent) == derived and spec.sampling.method == "saltelli"
+    assert set(spec.varied) == set(table1) - derived - {"B", "g"}  # B = 0 in Table 1; g is not in it
+    for a in spec.parameters:
+        assert sorted((a.min / table1[a.name], a.max / table1[a.name])) == pytest.approx([0.8, 1.2], rel=1e-12)
+    assert spec.n_designs == job.BASE_SAMPLES * (2 * 25 + 2)
