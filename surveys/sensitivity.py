@@ -18,20 +18,23 @@ rule, as they do in the survey.  For a response linear in the parameters' relati
 of equal range, S1 = E^2 / sum E^2: the column ``E^2 share`` says where the local picture is
 the global one.
 
-Missing critical speeds.  In this box U_c, U_c' or U_c'' does not exist below 60 m/s for a
+Missing critical speeds.  In this box U_c, U_c' or U_c'' does not exist in 1-60 m/s for a
 sizeable share of the designs (fixed or free understeer: no divergence at any speed; a weave
-that never stabilises), which the file stores as NaN.  The indices here are those of the speed
-censored at 60 m/s (``nan=60.0``): "none below 60 m/s" counts as 60 m/s, so they also say which
-parameters decide whether the critical speed exists at all.  (Dropping the base samples that hold a
-NaN, ``nan="drop"``, would keep too few of them: each block has 52 designs.)
+that never stabilises; rarely, a U_c' below 1 m/s), which the file stores as NaN.  The indices
+here are those of the speed censored at the end of the range it lies beyond (:func:`censored`:
+U_c and U_c' from their closed forms, understeer as "none below 60 m/s"; no U_c'' as not below
+60 m/s), so they also say which parameters decide whether the critical speed exists at all.  (Dropping the base samples
+that hold a NaN, ``nan="drop"``, would keep too few of them: each block has 52 designs; a single
+``nan=60.0`` would put the few speeds below the range at the wrong end.)
 
 ``python surveys/sensitivity.py [--base-samples N]`` (default N = 1024: 53,248 designs; one
 worker process unless ``--workers`` says otherwise); ``--quick`` is N = 32.
 """
 
+import copy
+import dataclasses
 import sys
 
-import h5py
 import jax
 import numpy as np
 from common import run_script
@@ -40,6 +43,8 @@ import jaxmoto
 from jaxmoto.outputs.sensitivity_figures import plot_sobol_indices
 from jaxmoto.outputs.sobol import sobol_indices, store_sobol_indices
 from jaxmoto.survey.spec import SurveySpec
+from jaxmoto.yeh_chen.closed_forms import closed_form_critical_speeds_kernel
+from jaxmoto.yeh_chen.params import PARAMETER_NAMES
 
 #: The quantities and their names in the paper.
 QUANTITIES = {"critical_speed/fixed": "U_c", "critical_speed/free_divergence": "U_c'",
@@ -82,10 +87,40 @@ def make_spec(quick: bool, n_base: int = BASE_SAMPLES) -> SurveySpec:
     })  # fmt: skip
 
 
+#: The censoring rule, stored as the indices' ``nan`` attribute.
+CENSORING = "censored at the speed range's ends (U_c, U_c' from their closed forms; no U_c'': the top)"
+
+
+def censored(result, q: str) -> tuple[np.ndarray, np.ndarray]:
+    """The stored critical speed of every design, NaN (none in the speed range) replaced by the end
+    of the range it lies beyond, and a mask of the designs replaced by the start.
+
+    U_c and U_c' are closed forms, sqrt(-1/P1) and sqrt(-1/P2) (eqs (10), (20)): a value outside
+    the range is clipped to it, understeer (P >= 0: no critical speed at any speed) counts as the
+    top.  U_c'' is the lowest oscillatory boundary of free control (where the weave stabilises):
+    none in the range counts as the top, "not below 60 m/s".
+    """
+    name = q.rpartition("/")[2]
+    y = np.array(result.designs["critical_speed"][name], dtype=np.float64)
+    lo, hi = result.points["speed"][[0, -1]]
+    missing = np.isnan(y) & (result.designs["valid"] == 0)  # invalid designs stay NaN: refused
+    if name == "free_oscillatory":
+        y[missing] = hi
+    else:
+        p = jaxmoto.Params(**{k: result.designs[k][missing] for k in PARAMETER_NAMES})
+        u = np.asarray(closed_form_critical_speeds_kernel(p)[0 if name == "fixed" else 1])
+        y[missing] = np.clip(np.where(np.isnan(u), np.inf, u), lo, hi)
+    return y, missing & (y <= lo)
+
+
 def indices(result) -> dict:
-    """Sobol indices of the three critical speeds, each censored at the top of the speed range:
-    where a design has none below 60 m/s (NaN in the file) it counts as 60 m/s (``nan=60.0``)."""
-    return {q: sobol_indices(result, q, nan=STOP, seed=1) for q in QUANTITIES}
+    """Sobol indices of the three critical speeds, censored at the speed range's ends (:func:`censored`)."""
+    out = {}
+    for q in QUANTITIES:
+        r = dataclasses.replace(result, designs=copy.deepcopy(result.designs))
+        r.designs["critical_speed"][q.rpartition("/")[2]] = censored(result, q)[0]
+        out[q] = dataclasses.replace(sobol_indices(r, q, seed=1), nan=CENSORING)
+    return out
 
 
 def figures(result):
@@ -112,13 +147,17 @@ def local_elasticities(spec: SurveySpec) -> dict:
     return out
 
 
-def print_tables(sobol: dict, local: dict, exists: dict, top: int = 8) -> None:
+def print_tables(sobol: dict, local: dict, result, top: int = 8) -> None:
+    lo, hi = result.points["speed"][[0, -1]]
     for q, s in sobol.items():
         e = local[q]
         share = {k: v**2 / sum(x**2 for x in e.values()) for k, v in e.items()}
-        print(f"\n{QUANTITIES[q]} ({q}): below {STOP:g} m/s in {100 * exists[q]:.1f} % of the designs (else counted "
-              f"as {STOP:g}); N = {s.n_base} base samples; sum S1 = {sum(s[k]['S1'] for k in s):.3f}; "
-              f"top {top} of {len(s)} by ST")  # fmt: skip
+        y = result.designs["critical_speed"][q.rpartition("/")[2]]
+        below = censored(result, q)[1]
+        print(f"\n{QUANTITIES[q]} ({q}): in {lo:g}-{hi:g} m/s for {100 * np.mean(np.isfinite(y)):.1f} % of the "
+              f"designs, below for {100 * np.mean(below):.2f} % (counted as {lo:g}), none below {hi:g} for "
+              f"{100 * np.mean(np.isnan(y) & ~below):.1f} % (counted as {hi:g}); N = {s.n_base} base samples; "
+              f"sum S1 = {sum(s[k]['S1'] for k in s):.3f}; top {top} of {len(s)} by ST")  # fmt: skip
         print("| parameter | S1 | ST | local E = d ln U / d ln p | E^2 share |")
         print("|---|---|---|---|---|")
         for k in s.by_total()[:top]:
@@ -134,13 +173,12 @@ def main(argv=None):
         argv += ["--workers", "1"]
     summary = run_script(lambda quick: make_spec(quick, n_base), figures, argv, description=__doc__)
     h5 = summary["file"]
-    sobol = indices(h5)
+    result = jaxmoto.open_survey(h5)
+    sobol = indices(result)
     for s in sobol.values():
         store_sobol_indices(h5, s)
     spec = make_spec("--quick" in argv, n_base)
-    with h5py.File(h5, "r") as f:
-        exists = {q: float(np.mean(np.isfinite(f[f"designs/{q}"][()]))) for q in QUANTITIES}
-    print_tables(sobol, local_elasticities(spec), exists)
+    print_tables(sobol, local_elasticities(spec), result)
     print(f"\nwall time of the survey: {summary['wall_seconds']} s for {summary['designs']:,} designs; "
           f"indices stored in {h5}:/sensitivity/", file=sys.stderr)  # fmt: skip
     return sobol
