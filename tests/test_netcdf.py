@@ -1,5 +1,6 @@
-"""The survey file is a netCDF-4 file with CF attributes (schema 4): xarray (h5netcdf) and netCDF-C
-open it -- running or finished -- with named dimensions, units, long names and CF flags."""
+"""The survey file is a netCDF-4 file with CF attributes (schema >= 4): xarray (h5netcdf) and netCDF-C
+open it -- running or finished -- with named dimensions, units, long names and CF flags; files of
+older schemas still open."""
 
 import json
 import os
@@ -194,6 +195,31 @@ def test_a_schema_3_file_still_opens_with_numpy_and_says_what_the_xarray_view_ne
     with pytest.raises(NotANetCDFSurvey, match=r"schema version 3.*needs schema >= 4.*to_xarray"):
         open_survey(old, xarray=True)
     assert r.to_xarray()["points/class/free"].dims == ("design", "speed")  # in memory, any schema
+
+
+def test_a_schema_4_file_without_stable_widths_still_opens_lazily_and_in_memory(finished, tmp_path):
+    # Schema 5 added /designs/stable_width: a file written before it has none (nor a base stable_width).
+    old = tmp_path / "v4.h5"
+    old.write_bytes(finished.read_bytes())
+    with h5py.File(old, "r+") as f:
+        for ds in f["designs/stable_width"].values():
+            for scale in list(ds.dims[0].values()):
+                ds.dims[0].detach_scale(scale)
+        del f["designs/stable_width"]
+        base = json.loads(f.attrs["base_results"])
+        del base["stable_width"]
+        f.attrs["base_results"] = json.dumps(base)
+        f.attrs["schema_version"] = 4
+    from jaxmoto.outputs.summary import summarise
+
+    r = open_survey(old)
+    assert "stable_width" not in r.designs and r.attrs["schema_version"] == 4
+    np.testing.assert_array_equal(r.points["class"]["free"], open_survey(finished).points["class"]["free"])
+    with open_survey(old, xarray=True) as tree:
+        assert tree["designs/critical_speed/fixed"].dims == ("design",)
+    s = summarise(old)
+    assert "stable_widths" not in s and "stable_width" not in s["base"]
+    assert set(summarise(finished)["stable_widths"]) == {"fixed", "free"}
 
 
 def test_netcdf_c_opens_it(finished):

@@ -15,6 +15,7 @@ import jaxmoto
 from jaxmoto.outputs.reader import open_survey
 from jaxmoto.outputs.schema import layout
 from jaxmoto.outputs.space import final_bytes, staged_bytes
+from jaxmoto.outputs.summary import summarise
 from jaxmoto.survey.quantities import quantity_names
 from jaxmoto.survey.run import run_survey
 from jaxmoto.survey.spec import SpecError, Store, SurveySpec
@@ -96,6 +97,10 @@ def test_stable_width_is_the_widest_interval_of_the_single_point_api_and_0_where
     assert np.sum(r.designs["stable_width"]["free"][valid] == 0.0) == 2
     for c in ("fixed", "free"):
         assert np.all(np.isnan(r.designs["stable_width"][c][r.designs["valid"] != 0]))
+    s = summarise(survey[1], r)  # inspect: over valid computed designs; the base design's widths too
+    assert s["stable_widths"]["free"]["stable_somewhere"] == "6/8" and s["stable_widths"]["free"]["min"] == 0.0
+    base = jaxmoto.stable_intervals(spec.base_params(), "free", SPEEDS)
+    assert s["base"]["stable_width"]["free"] == pytest.approx(max(b - a for a, b in base), abs=1e-9)
 
 
 def test_stored_gradients_match_central_differences_of_the_single_point_api(survey):
