@@ -179,3 +179,14 @@ def test_bad_speed_range_is_a_clear_error():
         jaxmoto.critical_speeds(P, (10.0, 5.0))
     with pytest.raises(ValueError, match="speed_range"):
         jaxmoto.stable_intervals(P, "free", (0.0, 5.0))
+
+
+def test_the_lowest_boundary_takes_its_derivative_from_its_own_slot_only():
+    # A second boundary of the same kind whose tangent is NaN (e.g. a tangential crossing, where
+    # the implicit-function theorem divides by zero) must not poison the lowest one's derivative.
+    from jaxmoto.core.stability import lowest_where
+
+    speed, mask = jnp.array([3.0, 1.0, 2.0]), jnp.array([True, True, False])
+    value, tangent = jax.jvp(lambda s: lowest_where(s, mask), (speed,), (jnp.array([jnp.nan, 5.0, 7.0]),))
+    assert (float(value), float(tangent)) == (1.0, 5.0)
+    assert jnp.isnan(lowest_where(speed, jnp.zeros(3, bool)))

@@ -53,7 +53,7 @@ import numpy as np
 
 from .linalg import positive_definite, solve_no_pivot
 from .polynomial import poly_det
-from .stability import BoundaryKind
+from .stability import BoundaryKind, lowest_where
 from .validity import RULES, ParamInfo, Validity, table_validity, violates
 
 __all__ = ["DOMAINS", "CriticalSpeed", "LinearModel", "check_values", "generic_validity", "speed_ok"]
@@ -302,7 +302,7 @@ class LinearModel:
             ok = ctrl["boundary_kind"] == BoundaryKind[cs.kind.upper()]
             if cs.direction is not None:
                 ok = ok & (ctrl["boundary_direction"] == cs.direction)
-            crit[k] = jnp.where(jnp.any(ok), jnp.min(jnp.where(ok, ctrl["boundary_speed"], jnp.inf)), jnp.nan)
+            crit[k] = lowest_where(ctrl["boundary_speed"], ok)
         return {"critical_speed": crit}
 
     def validity(self, p):

@@ -56,6 +56,7 @@ __all__ = [
     "counts_from_eigenvalues",
     "intervals_between",
     "intervals_from_grid",
+    "lowest_where",
     "sorted_eigenvalues",
     "speed_grid",
     "widest_stable_width",
@@ -166,6 +167,16 @@ def intervals_from_grid(grid, n_grid, speed, max_intervals):
     stable = (jnp.arange(lo.size) <= nb) & (counts == 0)
     order = jnp.argsort(~stable, stable=True)[:max_intervals]
     return jnp.where(stable[order][:, None], jnp.stack([lo[order], hi[order]], axis=1), jnp.nan)
+
+
+def lowest_where(speed, mask):
+    """The lowest of ``speed[mask]`` (1-D boundary slots), NaN where ``mask`` is all False.
+
+    Picked by ``argmin`` and an index: the derivative is that one slot's by construction, so
+    another slot's NaN tangent cannot leak in.
+    """
+    i = jnp.argmin(jnp.where(mask, speed, jnp.inf))
+    return jnp.where(jnp.any(mask), speed[i], jnp.nan)
 
 
 def widest_stable_width(intervals):

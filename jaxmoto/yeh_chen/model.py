@@ -10,7 +10,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from ..core.protocol import LinearModel
-from ..core.stability import BoundaryKind
+from ..core.stability import BoundaryKind, lowest_where
 from .closed_forms import closed_form_critical_speeds_kernel, strategy_kernel
 from .equations import INPUTS, STATES, descriptor_kernel, validity_kernel
 from .params import PARAMETERS, WEIR_125CC, Params, consistent, describe_invalid, weir_125cc
@@ -27,7 +27,7 @@ def _yeh_chen_design_speeds(p, controls, lo, hi):
     crit = {
         "fixed": jnp.where((Uc >= lo) & (Uc <= hi), Uc, jnp.nan),
         "free_divergence": jnp.where((Ucp >= lo) & (Ucp <= hi), Ucp, jnp.nan),
-        "free_oscillatory": jnp.where(jnp.any(osc), jnp.min(jnp.where(osc, free["boundary_speed"], jnp.inf)), jnp.nan),
+        "free_oscillatory": lowest_where(free["boundary_speed"], osc),
     }
     return {"critical_speed": crit, "strategy_case": strategy_kernel(Uc, Ucp)}
 
