@@ -9,7 +9,10 @@ critical_speed/fixed`` over +-50 % of Table 1 in the ten parameters that move U_
 (rake eps, trail t, front-frame mass m1 and position k, h1, rear-frame mass m2, rear contact b,
 camber stiffnesses Cg1, Cg2, front-wheel spin inertia iyy1), with H, j, Z1 and c1 kept
 consistent.  Within +-20 % of every Table 1 parameter no design is case B or C (20,000 random
-designs: the smallest gap U_c - U_c' is 4.3 m/s), hence the wider box.
+designs: the smallest gap U_c - U_c' is 4.3 m/s), hence the wider box.  The speed range reaches
+150 m/s: U_c' = sqrt(-1/P2) grows without bound as P2 -> 0-, so case B/C designs crowd against the
+top of the range, where the critical speed ceases to exist (NaN, infeasible) -- a range ending at
+60 m/s left a sliver of feasible designs (6 of 4096 sampled) that the runs kept stepping out of.
 """
 
 from common import run_optimisation_script
@@ -26,7 +29,7 @@ def make_spec(quick: bool) -> SurveySpec:
     params = {n: {"min": getattr(p, n) * (1 - SPREAD), "max": getattr(p, n) * (1 + SPREAD)} for n in VARIED}
     return SurveySpec.from_dict({
         "name": "nearest_case_bc", "model": "yeh_chen_1990", "consistent": ["H", "j", "Z1", "c1"],
-        "speeds": {"start": 1.0, "stop": 60.0, "count": 60, "bracket_step": 0.25},
+        "speeds": {"start": 1.0, "stop": 150.0, "count": 150, "bracket_step": 1.0},
         "sampling": {"method": "sobol", "count": 256 if quick else 4096, "seed": 5},
         "parameters": params,
         "objective": {"quantity": "distance_to_base", "sense": "min",
@@ -45,7 +48,7 @@ def report(result) -> str:
         b, v = float(base[a.name]), result.best[a.name]
         rows.append(f"| {a.name} | {b:.5g} | {v:.5g} | {100 * (v - b) / b:+.1f} % |")
     p = jaxmoto.consistent(base_p.replace(**result.best), ("H", "j", "Z1", "c1"))
-    crit_b = jaxmoto.critical_speeds(base_p, speed_range=(1.0, 60.0))
+    crit_b = jaxmoto.critical_speeds(base_p, speed_range=(1.0, 150.0))
     rows += ["", "| quantity | base | nearest case B/C |", "|---|---|---|"]
     rows.append(f"| distance_to_base (relative RSS) | 0 | {result.value:.4f} |")
     for n, label in (("fixed", "U_c"), ("free_divergence", "U_c'"), ("free_oscillatory", "U_c''")):
@@ -54,7 +57,7 @@ def report(result) -> str:
                     f"{best.independent[q]:.4f} |")  # fmt: skip
     rows.append(f"| strategy case | {jaxmoto.strategy_case(base_p)} | {jaxmoto.strategy_case(p)} |")
     for c in ("free", "fixed"):
-        base_iv = jaxmoto.stable_intervals(base_p, c, speed_range=(1.0, 60.0))
+        base_iv = jaxmoto.stable_intervals(base_p, c, speed_range=(1.0, 150.0))
         rows.append(f"| {c}-control stable ranges (m/s) | {_iv(base_iv)} | {_iv(best.stable_intervals[c])} |")
     return "\n".join(rows)
 

@@ -7,6 +7,7 @@ compiled quantity-and-Jacobian program is built once for the whole module.
 """
 
 import copy
+import dataclasses
 import tomllib
 
 import numpy as np
@@ -203,3 +204,37 @@ top = 4
     # An existing file is refused (exit 2, one line) unless --overwrite.
     assert main(["optimize", str(path), "--out", str(out), "--no-progress"]) == 2
     assert "exists" in capsys.readouterr().err
+
+
+def test_steps_into_designs_without_the_quantity_are_taken_back_and_never_reported():
+    """With the speed range starting at 4.5 m/s, the weave speed leaves it (NaN) inside the box (the
+    constraint weave >= 4.5 m/s binds in the tests above): the runs
+    minimising it step over the edge, are taken back, and end on the feasible side; same grid shapes
+    as the other tests (38 bracketing cells), so the compiled program is shared."""
+    spec = _spec({"quantity": "critical_speed/weave", "sense": "min", "iterations": 60},
+                 speeds={"start": 4.5, "stop": 14.0, "count": 20, "bracket_step": 0.25})  # fmt: skip
+    result = jaxmoto.optimize(spec)
+    assert result.history["rejected_steps"].sum() > 0
+    assert np.all(np.isfinite(result.history["value"]))
+    best = next(d for d in result.top if d.verified)
+    assert best.values == result.best and 4.5 <= result.value < 4.6
+    # Runs that end with the weave speed on the range's first speed itself (within round-off) are
+    # refused, not reported: there the kernel sees the boundary and LAPACK does not (NaN).
+    for d in result.top:
+        assert d.verified or "independent route nan" in d.note
+    assert _lapack_speeds(result.best)["weave"] == pytest.approx(result.value, abs=1e-6)
+
+
+def test_an_optimum_the_independent_route_contradicts_is_refused(monkeypatch, constrained):
+    import jaxmoto.design.run as run
+
+    real = run.independent_quantities
+
+    def shifted(model, p, grid):
+        q = real(model, p, grid)
+        return q | {"stable_width/free": q["stable_width/free"] + 1e-3}  # beyond the 1e-6 m/s tolerance
+
+    monkeypatch.setattr(run, "independent_quantities", shifted)
+    spec, _ = constrained
+    with pytest.raises(run.OptimizeError, match=r"independent route does not confirm .* stable_width/free: kernel"):
+        jaxmoto.optimize(spec.replace(objective=dataclasses.replace(spec.objective, iterations=5, top=2)))

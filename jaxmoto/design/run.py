@@ -12,7 +12,9 @@ brought to a target, subject to the model's validity and the constraints.  The m
 2. **Descent.**  Every run takes ``iterations`` projected Adam steps (``optax.scale_by_adam``; step
    ``learning_rate`` x a cosine decay to 1 % of it, in unit coordinates: a fraction of each
    parameter's range), all runs at once in one vmapped, jit-compiled evaluation of the quantities
-   and their Jacobians (:mod:`.kernels`), each step projected back onto the box.  The loss, in
+   and their Jacobians (:mod:`.kernels`), each step projected back onto the box; each run's
+   gradient is scaled to unit length before Adam sees it (so the penalty's growing weight shapes
+   the direction of a step, not Adam's scale for the steps after it).  The loss, in
    units of the speed range ``S = speeds.stop - speeds.start`` (1 for ``distance_to_base``), is
    ``-q/S`` (max), ``q/S`` (min) or ``((q - target)/S)^2`` (target), plus ``mu`` times the sum of
    the constraint violations ``max(0, -slack/S)`` (an exact L1 penalty), ``mu`` growing
@@ -93,7 +95,8 @@ class OptimizeResult:
     independent_value: float  #: the same by the independent route
     top: tuple[Design, ...]  #: the best distinct designs, best first (``best`` is the first verified)
     #: "value", "feasible_runs", "penalty", "learning_rate", "seconds" (since the start, sampling
-    #: included): arrays over the evaluations 0..iterations
+    #: included), "rejected_steps" (runs whose last step led to a non-finite loss or gradient and
+    #: was taken back): arrays over the evaluations 0..iterations
     history: dict
     starts: dict  #: varied parameter -> (starts,) values the gradient runs started from
     n_sampled: int  #: designs of [sampling] evaluated to pick the starts
@@ -264,7 +267,10 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
     step = np.ones(K)
     best_score, best_u = np.full(K, -np.inf), u.copy()
     best_q = [None] * K
-    hist = {k: np.full(N + 1, np.nan) for k in ("value", "feasible_runs", "penalty", "learning_rate", "seconds")}
+    hist = {
+        k: np.full(N + 1, np.nan)
+        for k in ("value", "feasible_runs", "penalty", "learning_rate", "seconds", "rejected_steps")
+    }
     bar = None
     if progress:
         from tqdm import tqdm
@@ -274,6 +280,13 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
         mu = PENALTY[0] * (PENALTY[1] / PENALTY[0]) ** (i / max(N, 1))
         q, jac = problem.evaluate(u)
         score, feasible, _, _, loss, grad = problem.assess(q, jac, mu)
+        ok = np.isfinite(loss) & np.all(np.isfinite(grad), axis=1)
+        hist["rejected_steps"][i] = np.sum(~ok)
+        # Unit gradients: Adam's second moment then sees steps of one size whether the penalty (its
+        # weight up to 1000) or the objective drives them, so that a run back on the feasible side
+        # is not left with the tiny steps a penalty-dominated moment would give it.
+        norm = np.linalg.norm(np.where(ok[:, None], grad, 0.0), axis=1)
+        grad = np.where((norm > 0)[:, None], grad / np.where(norm > 0, norm, 1.0)[:, None], 0.0)
         better = feasible & (score > best_score)
         for k in np.flatnonzero(better):
             best_score[k], best_u[k] = score[k], u[k].copy()
@@ -289,7 +302,6 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
             bar.update(1)
         if i == N:
             break
-        ok = np.isfinite(loss) & np.all(np.isfinite(grad), axis=1)
         # A step into a non-finite design is taken back and retried at half the length.
         u_good = np.where(ok[:, None], u, u_good)
         g_good = np.where(ok[:, None], grad, g_good)

@@ -74,6 +74,7 @@ is a nested group.  Datasets carry ``units`` and ``meaning``::
     /history/penalty           (E,)  float64  weight of the constraint violations
     /history/learning_rate     (E,)  float64  step, as a fraction of each parameter's range
     /history/seconds           (E,)  float64  s, wall time since the start (sampling included)
+    /history/rejected_steps    (E,)  float64  runs whose step hit a non-finite loss or gradient (taken back)
     /starts/<parameter>        (K,)  float64  where each gradient run started
     /top/<parameter>           (T,)  float64  varied parameters of the reported designs
     /top/kernel/<q>            (T,)  float64  every quantity by the survey kernel
@@ -159,7 +160,8 @@ def optimisation_layout(model: LinearModel, varied, objective_quantity: str, qua
             ("feasible_runs", "i4", "1", "gradient runs at a feasible design"),
             ("penalty", "f8", "1", "weight of the constraint violations in the loss"),
             ("learning_rate", "f8", "1", "step length, as a fraction of each parameter's range"),
-            ("seconds", "f8", "s", "wall time since the optimisation started (sampling included)")]  # fmt: skip
+            ("seconds", "f8", "s", "wall time since the optimisation started (sampling included)"),
+            ("rejected_steps", "f8", "1", "runs whose step hit a non-finite loss or gradient")]  # fmt: skip
     out = [DatasetSpec(f"history/{k}", (n_evals,), t, np.nan, u, m, dims=("evaluation",)) for k, t, u, m in hist]
     out += [DatasetSpec(f"starts/{n}", (n_starts,), "f8", np.nan, units[n], f"{n} where each gradient run started",
                         dims=("run",)) for n in varied]  # fmt: skip
