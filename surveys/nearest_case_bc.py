@@ -3,9 +3,19 @@
 Case B or C: U_c' >= U_c -- the free-control critical speed U_c' (eq 20) at or above the
 fixed-control one U_c (eq 10), so the rider can steer by free control up to U_c and by fixed
 control above it, with no unstable gap between (case A, Table 1, has the gap U_c' = 8.4 <
-U_c = 26.1 m/s).  Minimises ``distance_to_base`` -- the root sum of squares of the relative
-changes of the varied parameters -- subject to ``critical_speed/free_divergence >=
-critical_speed/fixed`` over +-50 % of Table 1 in the ten parameters that move U_c and U_c' most
+U_c = 26.1 m/s).  The closed forms alone do not make the strategy work: the paper assumes the
+free-control stable range runs from U_c'' up to U_c' and fixed control is stable above U_c, but an
+oscillatory (wobble) boundary can cut either short -- without the last two constraints below the
+nearest "case C" design has U_c = 99 m/s, far above a wobble that leaves fixed control stable
+nowhere.  So the constraints are, with S the stable widths:
+
+* ``critical_speed/free_divergence >= critical_speed/fixed`` (U_c' >= U_c: case B or C);
+* ``critical_speed/free_oscillatory + stable_width/free >= critical_speed/fixed`` (the widest
+  free-control stable range, which starts at U_c'', reaches U_c: no unstable gap);
+* ``stable_width/fixed >= 10`` (a fixed-control stable range of at least 10 m/s above U_c).
+
+Minimises ``distance_to_base`` -- the root sum of squares of the relative changes of the varied
+parameters -- over +-50 % of Table 1 in the ten parameters that move U_c and U_c' most
 (rake eps, trail t, front-frame mass m1 and position k, h1, rear-frame mass m2, rear contact b,
 camber stiffnesses Cg1, Cg2, front-wheel spin inertia iyy1), with H, j, Z1 and c1 kept
 consistent.  Within +-20 % of every Table 1 parameter no design is case B or C (20,000 random
@@ -33,7 +43,9 @@ def make_spec(quick: bool) -> SurveySpec:
         "sampling": {"method": "sobol", "count": 256 if quick else 4096, "seed": 5},
         "parameters": params,
         "objective": {"quantity": "distance_to_base", "sense": "min",
-                      "constraints": ["critical_speed/free_divergence >= critical_speed/fixed"],
+                      "constraints": ["critical_speed/free_divergence >= critical_speed/fixed",
+                                      "critical_speed/free_oscillatory + stable_width/free >= critical_speed/fixed",
+                                      "stable_width/fixed >= 10"],
                       "starts": 16, "iterations": 20 if quick else 200, "top": 5},
     })  # fmt: skip
 

@@ -180,8 +180,7 @@ class _Problem:
             bad = slack < 0
             violation = violation + np.where(bad, -slack / sc, 0.0)
             if jac is not None:
-                dslack = jac[c.lhs] - (jac[c.rhs] if c.rhs_quantity else 0.0)
-                dslack = dslack if c.op == ">=" else -dslack
+                dslack = c.dslack(jac)
                 grad = grad + mu * np.where(bad[:, None], -dslack / sc, 0.0)
         loss = loss + mu * violation
         feasible = finite & (violation == 0)

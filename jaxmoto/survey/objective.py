@@ -22,9 +22,11 @@ quantity, for "the nearest design that ..."; surveys do not store it).
 
 Exactly one of ``sense`` and ``target`` is given: ``target = v`` minimises ``|q - v|``.
 
-A constraint is one string ``"<quantity> <op> <right>"``: ``<op>`` is ``>=`` or ``<=``, ``<right>``
-a number (in the quantity's units) or another quantity (the same units), e.g.
-``"critical_speed/free_divergence >= critical_speed/fixed"`` (strategy case B or C).  A design
+A constraint is one string ``"<left> <op> <right>"``: ``<op>`` is ``>=`` or ``<=``, each side a
+quantity or a number, or several joined by ``+`` and ``-`` (all in the same units), e.g.
+``"critical_speed/free_divergence >= 12"``, ``"critical_speed/free_divergence >=
+critical_speed/fixed"`` (strategy case B or C) or ``"critical_speed/free_oscillatory +
+stable_width/free >= critical_speed/fixed"``.  A design
 where a quantity of a constraint or the objective is NaN (it does not exist, or the design is not
 physical) is infeasible.  Malformed entries are a :class:`SpecError` naming the key
 (``objective.constraints[1]``).  The optimiser varies only range axes (``min``/``max``): an axis
@@ -40,7 +42,7 @@ import re
 from .quantities import check_quantity, quantity_names
 from .spec_schema import SpecError
 
-__all__ = ["DISTANCE", "OPS", "SENSES", "Constraint", "Objective", "objective_from_table"]
+__all__ = ["DISTANCE", "OPS", "SENSES", "Constraint", "Objective", "objective_from_table", "parse_constraint"]
 
 
 #: The optimiser's own quantity: relative distance of the varied parameters from the base design.
@@ -50,7 +52,7 @@ SENSES = ("max", "min")
 
 OPS = (">=", "<=")
 
-_CONSTRAINT = re.compile(r"^\s*(?P<lhs>[A-Za-z0-9_/]+)\s*(?P<op>>=|<=)\s*(?P<rhs>\S+)\s*$")
+_TERM = re.compile(r"\s*([+-]?)\s*([A-Za-z_][A-Za-z0-9_/]*|[0-9.]+(?:[eE][+-]?[0-9]+)?)\s*")
 
 #: Defaults of the optimiser's settings (also in :class:`jaxmoto.survey.spec_schema.ObjectiveTable`).
 DEFAULTS = {"starts": 16, "iterations": 200, "learning_rate": 0.05, "top": 10}
@@ -58,24 +60,34 @@ DEFAULTS = {"starts": 16, "iterations": 200, "learning_rate": 0.05, "top": 10}
 
 @dataclasses.dataclass(frozen=True)
 class Constraint:
-    """``lhs op rhs``: ``lhs`` a quantity, ``rhs`` a number or a quantity (``rhs_quantity``)."""
+    """``left op right``, each side a sum of quantities and numbers: held as
+    ``slack = sum_i coef_i * term_i >= 0`` (``left - right`` for ``>=``, ``right - left`` for ``<=``),
+    ``terms`` pairs ``(coef, quantity name)`` or ``(number, None)``."""
 
-    lhs: str
-    op: str
-    rhs: float | str
-
-    @property
-    def rhs_quantity(self) -> bool:
-        return isinstance(self.rhs, str)
+    text: str  #: as written, blanks normalised
+    terms: tuple[tuple[float, str | None], ...]
 
     def __str__(self) -> str:
-        return f"{self.lhs} {self.op} {self.rhs if self.rhs_quantity else repr(float(self.rhs))}"
+        return self.text
 
-    def slack(self, q: dict) -> float:
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The quantities it reads, in order."""
+        return tuple(dict.fromkeys(n for _, n in self.terms if n is not None))
+
+    @property
+    def lhs(self) -> str:
+        """The first quantity (whose units scale its violation)."""
+        return self.names[0]
+
+    def slack(self, q: dict):
         """How far the constraint is satisfied (>= 0: satisfied; NaN where a quantity is NaN), in
-        the quantity's units: ``lhs - rhs`` for ``>=``, ``rhs - lhs`` for ``<=``."""
-        right = q[self.rhs] if self.rhs_quantity else self.rhs
-        return (q[self.lhs] - right) if self.op == ">=" else (right - q[self.lhs])
+        the quantities' units."""
+        return sum(c * (q[n] if n is not None else 1.0) for c, n in self.terms)
+
+    def dslack(self, jac: dict):
+        """Its gradient from the quantities' Jacobians."""
+        return sum(c * jac[n] for c, n in self.terms if n is not None)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,7 +113,7 @@ class Objective:
         """Every quantity the objective and its constraints read, objective first."""
         out = [self.quantity]
         for c in self.constraints:
-            out += [c.lhs] + ([c.rhs] if c.rhs_quantity else [])
+            out += list(c.names)
         return tuple(dict.fromkeys(out))
 
     def score(self, q) -> float:
@@ -135,10 +147,8 @@ class Objective:
             raise SpecError(f"objective.target must be a finite number, got {self.target}")
         for i, c in enumerate(self.constraints):
             key = f"objective.constraints[{i}]"
-            for name in (c.lhs, c.rhs) if c.rhs_quantity else (c.lhs,):
+            for name in c.names:
                 check_quantity_or_distance(model, name, key)
-            if not c.rhs_quantity and not math.isfinite(c.rhs):
-                raise SpecError(f"{key}: the bound must be a finite number, got {c.rhs}")
         for key, low in (("starts", 1), ("iterations", 0), ("top", 1)):
             v = getattr(self, key)
             if not (isinstance(v, int) and v >= low):
@@ -166,18 +176,38 @@ def check_quantity_or_distance(model, name, where: str) -> str:
 
 
 def parse_constraint(text, where: str) -> Constraint:
-    """``"<quantity> >= <number | quantity>"`` (or ``<=``) as a :class:`Constraint`; SpecError naming ``where``."""
+    """``"<side> >= <side>"`` (or ``<=``), each side terms joined by ``+``/``-``, a term a quantity or a
+    number, as a :class:`Constraint`; a SpecError naming ``where`` for anything else."""
+    form = '"<quantity> >= <number or quantity>" (or <=; a side may add or subtract terms)'
     if not isinstance(text, str):
         raise SpecError(f'{where} must be a string such as "critical_speed/fixed <= 30", got {text!r}')
-    m = _CONSTRAINT.match(text)
-    if not m:
-        raise SpecError(f'{where} = {text!r}: expected "<quantity> >= <number or quantity>" (or <=)')
-    rhs = m["rhs"]
-    try:
-        value: float | str = float(rhs)
-    except ValueError:
-        value = rhs
-    return Constraint(m["lhs"], m["op"], value)
+    ops = [op for op in OPS if op in text]
+    if len(ops) != 1 or text.count(ops[0]) != 1:
+        raise SpecError(f"{where} = {text!r}: expected {form}")
+    left, right = text.split(ops[0])
+    terms = []
+    for side, sign in ((left, 1.0), (right, -1.0)):
+        pos, first = 0, True
+        if not side.strip():
+            raise SpecError(f"{where} = {text!r}: expected {form}")
+        while pos < len(side):
+            m = _TERM.match(side, pos)
+            if not m or m.end() == pos or (not first and not m[1]):
+                raise SpecError(f"{where} = {text!r}: expected {form}")
+            coef = sign * (-1.0 if m[1] == "-" else 1.0) * (1.0 if ops[0] == ">=" else -1.0)
+            word = m[2]
+            try:
+                value = float(word)
+            except ValueError:
+                terms.append((coef, word))
+            else:
+                if not math.isfinite(value):
+                    raise SpecError(f"{where} = {text!r}: numbers must be finite")
+                terms.append((coef * value, None))
+            pos, first = m.end(), False
+    if all(n is None for _, n in terms):
+        raise SpecError(f"{where} = {text!r}: names no quantity")
+    return Constraint(" ".join(text.split()), tuple(terms))
 
 
 def objective_from_table(t) -> Objective:
