@@ -8,9 +8,12 @@ bracketed every 0.25 m/s).
 * **Optimiser**: :func:`jaxmoto.optimize` with the defaults (16 runs x 200 steps) from 64 Sobol
   designs (seed 1), the independent LAPACK check of its top 10 designs included.
 * **Brute force**: :func:`jaxmoto.run_survey` of Sobol surveys of the same box (seed 0) with 1024,
-  4096 and 16384 designs, written to HDF5 as a user would, the best feasible design read back from
-  the stored critical speeds and stable intervals; and, for the largest, the survey kernel alone
-  (:func:`jaxmoto.survey.kernel.compute_chunk` over every chunk, nothing written).
+  4096, 16384 and 65536 designs, written to HDF5 as a user would, the best feasible design read back
+  from the stored critical speeds and stable intervals; and, for 16384 designs, the survey kernel
+  alone (:func:`jaxmoto.survey.kernel.compute_chunk` over every chunk, nothing written).
+
+Also reported: when the optimiser's best feasible value first reached the best of the
+16384-design survey (its history records the wall time of every evaluation).
 
 Every program is compiled before it is timed (a warm-up run of each), so the times are those of a
 warm process; all are measured in the same process, one after another, so their ratios are
@@ -46,7 +49,7 @@ SPEC = {
     "objective": {"quantity": "stable_width/free", "sense": "max",
                   "constraints": [f"critical_speed/weave >= {WEAVE_MIN}"]},
 }  # fmt: skip
-SURVEY_SIZES = (1024, 4096, 16384)
+SURVEY_SIZES = (1024, 4096, 16384, 65536)
 
 
 def survey_spec(n: int):
@@ -93,13 +96,15 @@ def main(argv=None) -> dict:
     result = jaxmoto.optimize(spec)
     t_opt = time.perf_counter() - t
     surveys = {n: timed_survey(n, folder) for n in SURVEY_SIZES}
-    big = survey_spec(SURVEY_SIZES[-1])
+    n_big = 16384
+    big = survey_spec(n_big)
     t = time.perf_counter()
     for k in range(big.n_chunks):
         compute_chunk(big, k)
     t_kernel = time.perf_counter() - t
 
-    n_big = SURVEY_SIZES[-1]
+    h = result.history
+    reached = h["seconds"][np.flatnonzero(h["value"] >= surveys[n_big][1])[0]]
     out = {
         "optimiser": {"seconds": t_opt, "value": result.value, "independent_value": result.independent_value,
                       "sampled_designs": result.n_sampled, "runs": spec.objective.starts,
@@ -108,6 +113,7 @@ def main(argv=None) -> dict:
         "kernel_only_seconds": {str(n_big): t_kernel},
         "ratio_survey_over_optimiser": surveys[n_big][0] / t_opt,
         "ratio_kernel_over_optimiser": t_kernel / t_opt,
+        "optimiser_seconds_to_the_16384_survey_best": float(reached),
     }  # fmt: skip
     print(f"optimiser: {result.value:.9f} m/s in {t_opt:.2f} s ({result.n_sampled} sampled designs, "
           f"{spec.objective.starts} runs x {spec.objective.iterations} steps, LAPACK check included; "
@@ -116,6 +122,8 @@ def main(argv=None) -> dict:
         verdict = "worse" if b < result.value else "same or better"
         print(f"survey {n:6d} designs: best {b:.9f} m/s ({verdict}) in {s:.2f} s = {s / t_opt:.2f}x the optimiser")
     print(f"survey kernel alone, {n_big} designs: {t_kernel:.2f} s = {t_kernel / t_opt:.2f}x the optimiser")
+    print(f"the optimiser passed the {n_big}-design survey's best after {reached:.2f} s "
+          f"({surveys[n_big][0] / reached:.1f}x sooner than that survey)")  # fmt: skip
     _figure(result, surveys, t_opt, args.out)
     print(f"figure: {args.out}")
     if args.json:

@@ -19,7 +19,7 @@ parameters -- over +-50 % of Table 1 in the ten parameters that move U_c and U_c
 (rake eps, trail t, front-frame mass m1 and position k, h1, rear-frame mass m2, rear contact b,
 camber stiffnesses Cg1, Cg2, front-wheel spin inertia iyy1), with H, j, Z1 and c1 kept
 consistent.  Within +-20 % of every Table 1 parameter no design is case B or C (20,000 random
-designs: the smallest gap U_c - U_c' is 4.3 m/s), hence the wider box.  The speed range reaches
+designs, printed first: the smallest gap U_c - U_c' is 3.2 m/s), hence the wider box.  The speed range reaches
 150 m/s: U_c' = sqrt(-1/P2) grows without bound as P2 -> 0-, so case B/C designs crowd against the
 top of the range, where the critical speed ceases to exist (NaN, infeasible) -- a range ending at
 60 m/s left a sliver of feasible designs (6 of 4096 sampled) that the runs kept stepping out of.
@@ -71,7 +71,31 @@ def report(result) -> str:
     for c in ("free", "fixed"):
         base_iv = jaxmoto.stable_intervals(base_p, c, speed_range=(1.0, 150.0))
         rows.append(f"| {c}-control stable ranges (m/s) | {_iv(base_iv)} | {_iv(best.stable_intervals[c])} |")
-    return "\n".join(rows)
+    return closest_within_20_percent() + "\n\n" + "\n".join(rows)
+
+
+def closest_within_20_percent(n: int = 20000, seed: int = 0) -> str:
+    """The smallest gap U_c - U_c' (closed forms, eqs 10 and 20) over ``n`` random designs with every
+    Table 1 parameter but g scaled by a factor in [0.8, 1.2] (H, j, Z1, c1 consistent)."""
+    import jax
+    import numpy as np
+
+    from jaxmoto.yeh_chen.closed_forms import closed_form_critical_speeds_kernel
+
+    base = jaxmoto.weir_125cc()
+    rng = np.random.default_rng(seed)
+    names = [k for k in base.to_dict() if k not in ("g", "H", "j", "Z1", "c1")]
+    draws = {k: getattr(base, k) * rng.uniform(0.8, 1.2, n) for k in names}
+    draws["B"] = rng.uniform(0.0, 2.0, n)  # Table 1 has no damper
+
+    def speeds(d):
+        return closed_form_critical_speeds_kernel(jaxmoto.consistent(base.replace(**d), ("H", "j", "Z1", "c1")))
+
+    Uc, Ucp = (np.asarray(x) for x in jax.jit(jax.vmap(speeds))(draws))
+    gap = Uc - Ucp
+    ok = np.isfinite(gap)
+    return (f"within +-20 % of Table 1 ({n} random designs, {ok.sum()} with both U_c and U_c'): smallest "
+            f"U_c - U_c' = {gap[ok].min():.2f} m/s; case B or C: {(gap[ok] <= 0).sum()}")  # fmt: skip
 
 
 def _iv(intervals) -> str:

@@ -47,9 +47,10 @@ def report(result) -> str:
     rows.append(f"| stable_width/free (m/s), kernel | {max((h - lo for lo, h in base_iv), default=0):.4f} | "
                 f"{result.value:.6f} |")  # fmt: skip
     rows.append(f"| stable_width/free (m/s), LAPACK + brentq | | {result.independent_value:.6f} |")
+    crit = jaxmoto.critical_speeds(spec.base_params(), speed_range=(1.0, 40.0))
     for n in ("free_oscillatory", "free_divergence", "fixed"):
         q = f"critical_speed/{n}"
-        rows.append(f"| {q} (m/s) | | {best.quantities[q]:.4f} |")
+        rows.append(f"| {q} (m/s) | {crit[n]:.4f} | {best.quantities[q]:.4f} |")
     return "\n".join(rows)
 
 
