@@ -1,7 +1,7 @@
 """A full disk (issue #14): refused before computing, or a clear error, no crash, no side files,
 nothing lost -- resume afterwards gives the uninterrupted result.
 
-Faults are injected two ways: in-process at ``jaxmoto.outputs.hdf5._pwrite``, the one call that writes
+Faults are injected two ways: in-process at ``jaxmoto.outputs.storage._pwrite``, the one call that writes
 survey files, and for real in a fresh ``python -m jaxmoto`` whose RLIMIT_FSIZE makes the kernel
 refuse writes past a size (EFBIG once SIGXFSZ is ignored), which checks that the process neither
 crashes nor prints a traceback.
@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 from test_store import assert_same, read_all
 
-import jaxmoto.outputs.hdf5 as store
 import jaxmoto.outputs.space as space
+import jaxmoto.outputs.storage as store
 from jaxmoto.cli import EXIT_IO_ERROR, main
 from jaxmoto.outputs.space import NotEnoughSpace, SurveyWriteError, final_bytes, space_needed, staged_bytes
 from jaxmoto.survey.run import run_survey
@@ -100,14 +100,15 @@ def side_files(folder):
     return sorted(p.name for p in folder.iterdir() if p.suffix in (".creating", ".finalizing"))
 
 
-def fail_writes(monkeypatch, suffix, armed=lambda: True):
-    """Make writes to files ending in ``suffix`` fail as a filling disk does: the first one
-    short (half written), then ENOSPC."""
+def fail_writes(monkeypatch, suffix, armed=lambda: True, size=None):
+    """Make writes to files ending in ``suffix`` (only those of ``size`` bytes, if given) fail as
+    a filling disk does: the first one short (half written), then ENOSPC."""
     real = store._pwrite
     calls = []
 
     def pwrite(fd, data, offset):
-        if not (os.readlink(f"/proc/self/fd/{fd}").endswith(suffix) and armed()):
+        hit = size is None or len(data) == size
+        if not (os.readlink(f"/proc/self/fd/{fd}").endswith(suffix) and armed() and hit):
             return real(fd, data, offset)
         calls.append(offset)
         if len(calls) == 1 and len(data) > 1:
@@ -136,27 +137,17 @@ def test_a_full_disk_while_creating_leaves_nothing_and_a_rerun_gives_the_full_re
     assert_identical(out, reference)
 
 
-@pytest.mark.parametrize("where", ["chunk data", "flush"])
+@pytest.mark.parametrize("where", ["chunk data", "completion flag"])
 def test_a_full_disk_while_writing_a_chunk_keeps_the_chunks_before_it_and_resume_completes(
     where, spec_file, reference, tmp_path, monkeypatch
 ):
     out = tmp_path / "s.h5"
     spec = SurveySpec.from_toml(spec_file)
     state = {"after_chunk_1": False}
-    if where == "flush":
-        # Every write already reached the kernel (the guarded file has no buffer to flush), so
-        # this is a filesystem that reports the failure at flush time, as HDF5 would raise it.
-        flush, calls = h5py.File.flush, []
-
-        def failing_flush(self):
-            if state["after_chunk_1"]:
-                calls.append(1)
-                raise OSError(errno.ENOSPC, "Can't flush file (No space left on device)")
-            flush(self)
-
-        monkeypatch.setattr(h5py.File, "flush", failing_flush)
-    else:
-        calls = fail_writes(monkeypatch, out.name, armed=lambda: state["after_chunk_1"])
+    # "chunk data": the first write of chunk 2's rows fails; "completion flag": its rows are
+    # written, the write of its 1-byte completion flag fails, so it must not count as saved.
+    calls = fail_writes(monkeypatch, out.name, armed=lambda: state["after_chunk_1"],
+                        size=1 if where == "completion flag" else None)  # fmt: skip
 
     def tick(k):
         state["after_chunk_1"] |= k == 1

@@ -16,6 +16,7 @@ from jaxmoto.executors import LocalExecutor
 from jaxmoto.outputs.hdf5 import SurveyFileLocked, writer_lock
 from jaxmoto.outputs.reader import open_survey
 from jaxmoto.outputs.schema import layout
+from jaxmoto.outputs.storage import compressed
 from jaxmoto.survey.run import SurveyInterrupted, run_survey
 from jaxmoto.survey.spec import SurveySpec
 
@@ -82,7 +83,9 @@ def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
             ds = f[d.path]
             assert ds.shape == d.shape and ds.dtype == np.dtype(d.dtype), d.path
             assert ds.attrs["units"] and ds.attrs["meaning"]
-            assert ds.compression == "gzip" and ds.chunks is not None
+            # one HDF5 chunk per survey chunk; deflate on all but the per-point floats
+            assert ds.chunks == (min(spec.chunk, d.shape[0]), *d.shape[1:]), d.path
+            assert ds.compression == ("gzip" if compressed(d) else None), d.path
             if d.codes is not None:
                 assert {int(k) for k in json.loads(ds.attrs["codes"])} >= set(np.unique(ds[()]).tolist())
         # The contract's minimum layout.

@@ -1,26 +1,37 @@
-"""Writing survey files: one HDF5 file per survey, chunk by chunk (layout: :mod:`jaxmoto.outputs.schema`).
+"""Writing survey files: one HDF5 file per survey, chunk by chunk (layout: :mod:`jaxmoto.outputs.schema`;
+storage and filters: :mod:`jaxmoto.outputs.storage`).
 
 Crash safety.  The file is created under a temporary name and renamed once its layout exists.
-While a survey runs (``stage = "running"``) every dataset is contiguous with all
-its space allocated when the file is created, so writing a chunk changes raw data only -- no
-HDF5 metadata -- and the file is flushed after each chunk's data and again after its
-completion flag.  A SIGKILL at any moment therefore leaves a file that opens, in which every
-chunk marked complete is intact (rows of incomplete chunks hold fill values: NaN, or -2 for
-class codes).  When the last chunk is done the file is rewritten chunked and gzip-compressed
-(HDF5 chunks aligned with survey chunks) to a temporary file that atomically replaces it
-(``stage = "complete"``).  A second writer on the same file gets a clear error (an exclusive
+While a survey runs (``stage = "running"``, the *staged* file) every dataset is contiguous with
+all its space allocated when the file is created, and a chunk's rows are written with ``pwrite``
+at their fixed byte offsets -- no HDF5 call, so no HDF5 metadata changes -- first the data, then
+the chunk's wall time and completion flag.  A SIGKILL at any moment therefore leaves a file that
+opens, in which every chunk marked complete is intact (rows of incomplete chunks hold fill values:
+NaN, or -2 for class codes).  Each write is a system call, so what a killed process wrote is in
+the kernel's page cache; nothing is buffered in the process.
+
+The finished file is built next to it at the same time (``<file>.finalizing``,
+:class:`~jaxmoto.outputs.storage.FinishedFile`): each chunk's rows are encoded once -- deflate
+for codes and per-design data, raw for the per-point floats -- and written as that chunk's HDF5
+chunks.  When the last chunk is done, finalize writes the chunk record and the closing attributes
+(``stage = "complete"``, ``finished``, ``invalid_designs``) into it, syncs it and renames it over
+the staged file: metadata and a rename, no second pass over the data.  The finished file is not
+crash-safe while it grows, and it is never trusted: after Ctrl-C, an error or a SIGKILL it is
+discarded, and the finalize of the resumed run copies the chunks it lacks from the staged file
+(for those chunks, the full pass of earlier versions).  A write to it that fails (a full disk)
+drops it the same way, so the survey goes on into the staged file, whose space is allocated, and
+finalize tries again.  A second writer on the same file gets a clear error (an exclusive
 :class:`filelock.FileLock` on ``<file>.lock`` -- ``flock`` on Unix -- released by the OS if the
 writer dies).
 
 netCDF-4.  Both the staged and the finished file are netCDF-4 files (schema 4): every
 :func:`~jaxmoto.outputs.schema.dimensions` entry is an HDF5 dimension scale named after it, with a
 ``_Netcdf4Dimid``, attached to the axes it labels when the dataset is created -- so writing chunks
-still changes no metadata.  The finished file is rebuilt from the schema, scales first, and its
-datasets are attached to its own scales (references in ``DIMENSION_LIST`` point into the file
-that holds them, so they are never copied from the staged file).
+still changes no metadata of the staged file.  Each file has its own scales, and its datasets are
+attached to them (references in ``DIMENSION_LIST`` point into the file that holds them).
 
-A write that fails (a full disk, a quota, an I/O error) is kept from HDF5 by :class:`_GuardedFile`
-(see :mod:`jaxmoto.outputs.space`).
+A write that fails (a full disk, a quota, an I/O error) is kept from HDF5 by
+:class:`~jaxmoto.outputs.storage._GuardedFile` (see :mod:`jaxmoto.outputs.space`).
 """
 
 from __future__ import annotations
@@ -32,7 +43,6 @@ if TYPE_CHECKING:
 
 import contextlib
 import datetime as _dt
-import errno
 import json
 import os
 from pathlib import Path
@@ -40,23 +50,15 @@ from pathlib import Path
 import filelock
 import h5py
 import numpy as np
-from h5py import h5d, h5p
 
-from .schema import (
-    SCHEMA_VERSION,
-    DatasetSpec,
-    _chunk_shape,
-    _fill,
-    cf_attributes,
-    dimensions,
-    global_attributes,
-    invalid_counts,
-    layout,
-    side_datasets,
-)
-from .space import SurveyWriteError
+from .schema import SCHEMA_VERSION, global_attributes, invalid_counts, layout
+from .space import FINISHED_SUFFIX, SurveyWriteError
+from .storage import FinishedFile, StagedRows, _GuardedFile, write_layout
 
 __all__ = ["SurveyFileLocked", "SurveyWriter", "writer_lock"]
+
+#: The chunk record of the staged file, written after each chunk's rows.
+_RECORD = ("chunks/seconds", "chunks/complete")
 
 
 class SurveyFileLocked(RuntimeError):
@@ -65,71 +67,6 @@ class SurveyFileLocked(RuntimeError):
 
 def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-
-
-def _set_meta(ds, d: DatasetSpec):
-    for k, v in cf_attributes(d).items():
-        ds.attrs[k] = v
-
-
-#: The ``NAME`` of a netCDF-4 dimension scale that is not also a variable (netCDF-C's and
-#: h5netcdf's marker; the size follows, ``%10d``).
-NOT_A_VARIABLE = "This is a netCDF dimension but not a netCDF variable."
-
-
-def _alloc_early():
-    dcpl = h5p.create(h5p.DATASET_CREATE)
-    dcpl.set_alloc_time(h5d.ALLOC_TIME_EARLY)  # no metadata changes while writing
-    return dcpl
-
-
-def _write_layout(f, io: _GuardedFile, spec, model: LinearModel, datasets: list[DatasetSpec], src=None):
-    """Create every dimension scale and dataset of a survey file in ``f``, each with its
-    attributes and its axes attached to the scales of ``f``.  ``src`` None: the staged layout
-    (contiguous, all space allocated now, fill values); else the finished copy of the staged
-    file ``src``: chunked, gzip-compressed, the data copied survey chunk by survey chunk."""
-    scales = {}
-    side = {d.path: d for d in side_datasets(spec)}
-    for dimid, dim in enumerate(dimensions(spec, model)):
-        if dim.path is None:  # no data, so no storage: h5netcdf's and netCDF-C's own layout
-            scale = f.create_dataset(dim.name, shape=(dim.size,), dtype=">f4")
-            scale.make_scale(f"{NOT_A_VARIABLE}{dim.size:10d}")
-        else:  # a coordinate variable: points/speed
-            d = side[dim.path]
-            data = spec.speed_grid() if src is None else src[d.path][()]
-            scale = f.create_dataset(d.path, data=np.asarray(data, dtype=d.dtype))
-            _set_meta(scale, d)
-            scale.make_scale(dim.name)
-        scale.attrs["_Netcdf4Dimid"] = np.int32(dimid)
-        scales[dim.name] = scale
-        io.check()
-
-    def attach(ds, d: DatasetSpec):
-        _set_meta(ds, d)
-        for axis, name in enumerate(d.dims):
-            ds.dims[axis].attach_scale(scales[name])
-        io.check()  # the disk is full: stop allocating
-
-    for d in side.values():
-        if d.path not in f:  # the chunk record: small, contiguous
-            if src is None:
-                ds = f.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d), dcpl=_alloc_early())
-            else:
-                ds = f.create_dataset(d.path, data=src[d.path][()].astype(d.dtype), fillvalue=_fill(d))
-            attach(ds, d)
-    rows = spec.chunk
-    for d in datasets:
-        if src is None:
-            ds = f.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d), dcpl=_alloc_early())
-        else:
-            ds = f.create_dataset(d.path, shape=d.shape, dtype=d.dtype, fillvalue=_fill(d),
-                                  chunks=_chunk_shape(d.shape, np.dtype(d.dtype).itemsize, rows),
-                                  compression="gzip", compression_opts=4, shuffle=True)  # fmt: skip
-            s = src[d.path]
-            for lo in range(0, d.shape[0], rows):
-                ds[lo : lo + rows] = s[lo : lo + rows]
-                io.check()
-        attach(ds, d)
 
 
 @contextlib.contextmanager
@@ -161,102 +98,6 @@ def _lock_holder(lock_path: Path) -> str:
         return lock_path.read_text(errors="replace")[:64].strip()
     except OSError:
         return ""
-
-
-#: The one place survey files are written (through :class:`_GuardedFile`); tests replace it to
-#: inject a full disk.
-_pwrite = os.pwrite
-
-
-class _GuardedFile:
-    """A file for h5py's ``fileobj`` driver whose writes never fail towards HDF5.
-
-    After a failed write HDF5's state is broken: closing the file fails as well, its ids stay
-    open and the interpreter dies at exit (a segmentation fault after screens of "Exception
-    ignored" tracebacks, seen on a full disk).  So the first OSError is kept in ``error`` and
-    later writes are dropped; the writer calls :meth:`check` after each step and closes the
-    HDF5 file normally.  Reads and writes are unbuffered ``pread``/``pwrite`` calls, as HDF5's
-    own POSIX driver makes them, so the crash-safety argument of the module docstring holds.
-    """
-
-    def __init__(self, path, mode: str):
-        self.path = Path(path)
-        self.fd = os.open(path, {"r+": os.O_RDWR, "w": os.O_RDWR | os.O_CREAT | os.O_TRUNC}[mode], 0o644)
-        self.pos = 0
-        self.error: OSError | None = None
-
-    def _keep(self, exc: OSError):
-        if self.error is None:
-            self.error = exc
-
-    def seek(self, pos, whence=os.SEEK_SET):
-        base = {os.SEEK_SET: 0, os.SEEK_CUR: self.pos, os.SEEK_END: os.fstat(self.fd).st_size}[whence]
-        self.pos = base + pos
-        return self.pos
-
-    def tell(self):
-        return self.pos
-
-    def read(self, size=-1):
-        if size is None or size < 0:
-            size = max(0, os.fstat(self.fd).st_size - self.pos)
-        b = os.pread(self.fd, size, self.pos)
-        self.pos += len(b)
-        return b
-
-    def readinto(self, buf):
-        n = os.preadv(self.fd, [buf], self.pos)
-        self.pos += n
-        return n
-
-    def write(self, buf):
-        mv = memoryview(buf).cast("B")
-        n, off = mv.nbytes, self.pos
-        self.pos += n
-        if self.error is None:
-            try:
-                while mv:  # pwrite may write less than asked (a filesystem filling up)
-                    k = _pwrite(self.fd, mv, off)
-                    if k <= 0:
-                        raise OSError(errno.EIO, "write made no progress")
-                    mv, off = mv[k:], off + k
-            except OSError as exc:
-                self._keep(exc)
-        return n
-
-    def truncate(self, size=None):
-        if self.error is None:
-            try:
-                os.ftruncate(self.fd, self.pos if size is None else size)
-            except OSError as exc:
-                self._keep(exc)
-        return size
-
-    def flush(self):
-        pass  # every write is already a system call; durability is sync()'s job
-
-    def sync(self):
-        """fsync: a filesystem that reports a full disk only then (NFS) reports it here."""
-        if self.error is None and self.fd >= 0:
-            try:
-                os.fsync(self.fd)
-            except OSError as exc:
-                if exc.errno != errno.EINVAL:  # a file that cannot be synced, not a failed write
-                    self._keep(exc)
-
-    def close(self):
-        """Close the descriptor (idempotent, never raises: a failure is kept in ``error``)."""
-        if self.fd >= 0:
-            fd, self.fd = self.fd, -1
-            try:
-                os.close(fd)
-            except OSError as exc:
-                self._keep(exc)
-
-    def check(self):
-        """Raise the kept error, if a write failed."""
-        if self.error is not None:
-            raise self.error
 
 
 def _cause(exc: BaseException, io: _GuardedFile | None) -> OSError | None:
@@ -299,6 +140,9 @@ class SurveyWriter:
         }
         self.base_results = base_results
         self.already_complete = False
+        self.io: _GuardedFile | None = None  # the staged file, written through StagedRows
+        self.finished: FinishedFile | None = None  # built next to it (module docstring)
+        self._build = True  # False once a write to the finished file failed: finalize rebuilds it
         if self.path.exists() and not resume and not overwrite:
             raise FileExistsError(
                 f"{self.path} exists; pass --resume to continue it, --overwrite to replace it, "
@@ -325,7 +169,7 @@ class SurveyWriter:
                     f.attrs["base_results"] = json.dumps(base)
                 f.attrs["created"] = _now()
                 f.attrs["stage"] = "running"
-                _write_layout(f, io, self.spec, self.model, self.datasets)
+                write_layout(f, io, self.spec, self.model, self.datasets, finished=False)
             io.close()
             io.check()
             os.replace(tmp, self.path)  # the file appears only once its layout is complete
@@ -355,34 +199,35 @@ class SurveyWriter:
         self.done = done
         if stage == "complete":
             self.already_complete = True
-            self.f = None
             return
         self._open()
 
     def _open(self):
+        """Find the byte offset of every dataset of the staged file (HDF5 reads its layout once);
+        from here on the file is written with ``pwrite`` alone."""
         self.io = _GuardedFile(self.path, "r+")
         try:
-            self.f = h5py.File(self.io, "r+")
+            with h5py.File(self.path, "r") as f:
+                self.staged = StagedRows(f, self.io, [d.path for d in self.datasets] + list(_RECORD))
+                self.stored_attrs = dict(f.attrs)
         except BaseException:
             self.io.close()
             raise
-        self.h = {d.path: self.f[d.path] for d in self.datasets}
 
     # -- writing -----------------------------------------------------------------------
     def pending(self) -> list[int]:
         return [int(k) for k in np.flatnonzero(~self.done)]
 
     def write_chunk(self, k: int, rows: dict[str, np.ndarray], seconds: float):
-        """Write chunk ``k`` (``rows`` maps dataset paths to arrays), flush, then mark it complete."""
+        """Write chunk ``k`` (``rows`` maps dataset paths to arrays), then mark it complete; then
+        add it to the finished file being built."""
         lo = k * self.spec.chunk
         try:
             for path, arr in rows.items():
-                self.h[path][lo : lo + arr.shape[0]] = arr
-            self.f.flush()
+                self.staged.write(path, lo, arr)
             self.io.check()  # the data is in the file before the flag says so
-            self.f["chunks/seconds"][k] = seconds
-            self.f["chunks/complete"][k] = 1
-            self.f.flush()
+            self.staged.write("chunks/seconds", k, seconds)
+            self.staged.write("chunks/complete", k, 1)
             self.io.check()
         except Exception as exc:
             if (cause := _cause(exc, self.io)) is None:
@@ -390,44 +235,60 @@ class SurveyWriter:
             self.close()  # later writes are dropped: the file stays as it was before this chunk
             raise SurveyWriteError(self.path, cause, "write", int(self.done.sum()), self.spec.n_chunks, k) from cause
         self.done[k] = True
+        if self._build:
+            try:
+                if self.finished is None:
+                    self.finished = self._new_finished()
+                self.finished.write_chunk(k, rows)
+            except Exception as exc:
+                if self._drop_finished(exc) is None:
+                    raise
+                self._build = False  # e.g. a full disk: the staged file has its space, go on
+
+    def _new_finished(self) -> FinishedFile:
+        attrs = dict(self.stored_attrs)
+        for k in ("schema_version", *global_attributes(self.spec, self.model)):
+            attrs[k] = self.attrs[k]  # a file staged by an older jaxmoto is rebuilt to this schema
+        path = Path(str(self.path) + FINISHED_SUFFIX)
+        return FinishedFile(path, self.spec, self.model, self.datasets, attrs)
+
+    def _drop_finished(self, exc: BaseException) -> OSError | None:
+        """Discard the finished file after ``exc``; the operating system's error behind it, if any."""
+        finished, self.finished = self.finished, None
+        if finished is not None:
+            finished.discard()
+        return _cause(exc, finished.io if finished is not None else None)
 
     def close(self) -> OSError | None:
-        """Close the staged file; returns the error of a write that failed, if any.  Never
-        raises for one (see :class:`_GuardedFile`), so it is safe in ``finally`` blocks."""
-        if self.f is None:
+        """Close the staged file and discard an unfinished finished file; returns the error of a
+        write to the staged file that failed, if any.  Never raises for one (see
+        :class:`~jaxmoto.outputs.storage._GuardedFile`), so it is safe in ``finally`` blocks."""
+        if self.finished is not None:
+            self.finished.discard()
+            self.finished = None
+        if self.io is None:
             return None
-        self.f.close()
-        self.f, self.h = None, {}
         self.io.close()
         return self.io.error
 
     def finalize(self):
-        """Rewrite the completed file chunked and compressed, atomically (stage "complete")."""
-        if (failed := self.close()) is not None:
-            raise SurveyWriteError(self.path, failed, "write", int(self.done.sum()), self.spec.n_chunks)
+        """Complete the finished file (the chunk record and closing attributes, plus any chunks
+        it lacks, copied from the staged file) and rename it over the staged one (stage "complete")."""
         if self.already_complete:
             return
-        tmp = Path(str(self.path) + ".finalizing")
-        io = None
+        if self.io.error is not None:
+            failed = self.close()
+            raise SurveyWriteError(self.path, failed, "write", int(self.done.sum()), self.spec.n_chunks)
         try:
-            io = _GuardedFile(tmp, "w")
-            with h5py.File(self.path, "r") as src, h5py.File(io, "w") as dst:
-                for k, v in src.attrs.items():
-                    dst.attrs[k] = v
-                for k in ("schema_version", *global_attributes(self.spec, self.model)):
-                    dst.attrs[k] = self.attrs[k]  # a file staged by an older jaxmoto is rebuilt to this schema
-                dst.attrs["stage"] = "complete"
-                dst.attrs["finished"] = _now()
-                dst.attrs["invalid_designs"] = json.dumps(invalid_counts(src["designs/valid"][()]))
-                _write_layout(dst, io, self.spec, self.model, self.datasets, src=src)
-            io.sync()  # the copy is on disk before it replaces the staged file
-            io.close()
-            io.check()
-            os.replace(tmp, self.path)
+            if self.finished is None:  # resumed, or a write to it failed: build it from the staged file
+                self.finished = self._new_finished()
+            valid = self.staged.read("designs/valid", 0, self.spec.n_designs)
+            attrs = {"stage": "complete", "finished": _now(), "invalid_designs": json.dumps(invalid_counts(valid))}
+            self.finished.commit(self.path, self.staged, attrs)
+            self.finished = None
         except Exception as exc:
-            if io is not None:
-                io.close()
-            _discard(tmp)  # the staged file, complete, stays for resume
-            if (cause := _cause(exc, io)) is None:
+            if (cause := self._drop_finished(exc)) is None:  # the staged file, complete, stays for resume
                 raise
+            self.close()
             raise SurveyWriteError(self.path, cause, "finalize", int(self.done.sum()), self.spec.n_chunks) from cause
+        self.close()

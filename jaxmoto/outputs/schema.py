@@ -308,9 +308,10 @@ def invalid_counts(valid: np.ndarray) -> dict[str, int]:
     return {VALIDITY_CODES.get(int(c), str(int(c))): int(n) for c, n in zip(codes, counts, strict=True)}
 
 
-def _chunk_shape(shape, itemsize, rows, target=1 << 20):
-    """HDF5 chunk: whole rows beyond the first axis, a divisor of the survey chunk along it,
-    about ``target`` bytes, so that each survey chunk maps onto its own HDF5 chunks."""
+def _chunk_shape(shape, itemsize, rows, target=1 << 26):
+    """HDF5 chunk of a finished file: whole rows beyond the first axis and, along it, the survey
+    chunk (``rows``), halved while over ``target`` bytes (64 MiB), so that each survey chunk maps
+    onto its own HDF5 chunks -- one, unless it is that large."""
     per_row = itemsize * int(np.prod(shape[1:], dtype=np.int64))
     r = rows
     while r > 1 and r * per_row > target and r % 2 == 0:

@@ -1,16 +1,18 @@
 """Disk space a survey needs, and the errors of a full disk.
 
 A full disk.  Before computing, :func:`check_space` compares what the run needs -- the staged
-file (:func:`staged_bytes`; all its space is allocated at creation) plus the compressed copy
-(:func:`final_bytes`: a worst case, the raw data as if it did not compress -- gzip grows nothing
-by more than 0.1 % -- plus HDF5's chunk indexes) -- with the free space of the output
-filesystem, and refuses with
-:class:`NotEnoughSpace` (``force=True`` skips this).  Files are written through
-:class:`_GuardedFile`, so a write that fails anyway (ENOSPC, EDQUOT, EIO, EFBIG) never reaches
-HDF5, which does not survive one (closing fails too and the interpreter crashes at exit): the
-first error is kept, later writes are dropped -- the file on disk stays as a SIGKILL at that
-moment would leave it -- and the writer raises :class:`SurveyWriteError` after removing its
-``.creating`` or ``.finalizing`` side file.  The staged file, with every chunk marked complete,
+file (:func:`staged_bytes`; all its space is allocated at creation) plus the finished file built
+next to it while the survey runs (:func:`final_bytes`: a worst case, the raw data as if nothing
+compressed -- deflate grows nothing by more than 0.1 % -- plus HDF5's chunk indexes) -- with the
+free space of the output filesystem, and refuses with :class:`NotEnoughSpace` (``force=True``
+skips this).  Files are written through :class:`~jaxmoto.outputs.storage._GuardedFile`, so a
+write that fails anyway (ENOSPC, EDQUOT, EIO, EFBIG) never reaches HDF5, which does not survive
+one (closing fails too and the interpreter crashes at exit): the first error is kept, later
+writes are dropped -- the file on disk stays as a SIGKILL at that moment would leave it.  A failed
+write to the staged file, or at creation, raises :class:`SurveyWriteError` after removing the
+``.creating`` side file; one to the finished file (``.finalizing``) discards it, the survey goes
+on into the staged file, and finalize builds the finished file again from it, raising
+:class:`SurveyWriteError` if that fails too.  The staged file, with every chunk marked complete,
 is kept for ``resume``.
 """
 
@@ -31,6 +33,7 @@ import numpy as np
 from .schema import _chunk_shape, layout
 
 __all__ = [
+    "FINISHED_SUFFIX",
     "NotEnoughSpace",
     "SurveyWriteError",
     "check_space",
@@ -41,12 +44,16 @@ __all__ = [
 ]
 
 
+#: The finished file is built at ``<file>`` + this while the survey runs, then renamed to ``<file>``.
+FINISHED_SUFFIX = ".finalizing"
+
+
 class SurveyWriteError(OSError):
     """Writing a survey file failed: a full disk (ENOSPC), a quota (EDQUOT), an I/O error (EIO).
 
     Attributes: ``path`` (the survey file), ``cause`` (the operating system's error, also
     ``errno``/``strerror``), ``stage`` ("create": no file was made and nothing computed; "write":
-    writing chunk ``chunk``, or closing the file if None; "finalize": the compressed rewrite),
+    writing chunk ``chunk``, or closing the file if None; "finalize": completing the finished file),
     ``chunks_safe`` of ``n_chunks`` chunks saved in ``path``, and ``resumable``: whether ``path``
     exists, so that ``resume=True`` (``--resume``) continues from those chunks once there is space.
     """
@@ -109,10 +116,11 @@ def staged_bytes(spec, model: LinearModel) -> int:
 
 
 def final_bytes(spec, model: LinearModel) -> int:
-    """Upper bound on the bytes of the finished (compressed) file: every dataset's raw data as if
-    it did not compress at all, plus 0.1 % (gzip's worst-case growth), plus HDF5's object header
-    and chunk index per dataset (which outweigh the data of a small survey).  Honest rather than
-    tight: stored eigenvalues typically compress to about 60 %."""
+    """Upper bound on the bytes of the finished file: every dataset's raw data as if it did not
+    compress at all (the per-point floats are stored raw; deflate grows nothing by more than 0.1 %
+    plus a few bytes per chunk), plus HDF5's object header and chunk index per dataset (which
+    outweigh the data of a small survey).  Honest rather than tight: class codes compress to
+    about 3 %, per-design data to about 30 %."""
     out = 64 * 1024 + 2 * len(spec.to_json()) + 3 * 4096 + 17 * spec.n_chunks + 8 * spec.speeds.count
     for d in layout(spec, model):
         raw = np.dtype(d.dtype).itemsize * int(np.prod(d.shape, dtype=np.int64))
@@ -124,12 +132,18 @@ def final_bytes(spec, model: LinearModel) -> int:
 
 def space_needed(path, spec, model: LinearModel, *, resume: bool) -> int:
     """Bytes a run into ``path`` still needs on its filesystem: the staged file (unless
-    ``resume`` finds it, already allocated) plus the compressed copy that finalize writes next
-    to it before replacing it (:func:`final_bytes`)."""
+    ``resume`` finds it, already allocated) plus the finished file built next to it
+    (:func:`final_bytes`), less what a finished file left by a killed run holds (it is
+    truncated when the run starts)."""
     stage = _stage(Path(path)) if resume else None
     if stage == "complete":
         return 0
-    return final_bytes(spec, model) + (0 if stage == "running" else staged_bytes(spec, model))
+    need = final_bytes(spec, model) + (0 if stage == "running" else staged_bytes(spec, model))
+    try:
+        need -= os.stat(str(path) + FINISHED_SUFFIX).st_blocks * 512
+    except OSError:  # none left behind
+        pass
+    return max(0, need)
 
 
 def _stage(path: Path) -> str | None:
