@@ -164,6 +164,18 @@ def test_resume_refuses_a_different_survey_definition(reference):
         run_survey(other, path, resume=True, progress=False)
 
 
+def test_resume_refuses_a_running_file_of_another_schema_version(reference, tmp_path):
+    # A run left unfinished by an older jaxmoto (schema 4 had no stable_width datasets) cannot be
+    # completed by this one: one clear line instead of a KeyError on the first missing dataset.
+    path, _ = reference
+    old = tmp_path / "old.h5"
+    old.write_bytes(path.read_bytes())
+    with h5py.File(old, "r+") as f:
+        f.attrs["stage"], f.attrs["schema_version"], f.attrs["jaxmoto_version"] = "running", 4, "0.0.old"
+    with pytest.raises(ValueError, match=r"started by jaxmoto 0\.0\.old \(file schema 4\).*--overwrite"):
+        run_survey(SurveySpec.from_dict(SPEC), old, resume=True, progress=False)
+
+
 def test_resuming_a_complete_file_changes_nothing(reference, tmp_path):
     path, raw = reference
     copy = tmp_path / "copy.h5"

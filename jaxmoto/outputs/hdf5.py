@@ -189,8 +189,18 @@ class SurveyWriter:
                 stored = f.attrs["survey"]
                 stage = f.attrs["stage"]
                 done = f["chunks/complete"][:].astype(bool)
+                version = int(f.attrs.get("schema_version", 0))
+                made_by = f.attrs.get("jaxmoto_version", "?")
         except (OSError, KeyError) as exc:
             raise RuntimeError(f"cannot resume {self.path}: it is not a readable jaxmoto survey file ({exc})") from exc
+        if stage != "complete" and version != SCHEMA_VERSION:
+            # A running file of another layout (e.g. schema 4, before stable_width) lacks datasets this
+            # version writes; its chunks cannot be completed consistently.
+            raise ValueError(
+                f"cannot resume {self.path}: it was started by jaxmoto {made_by} (file schema {version}) and "
+                f"this jaxmoto writes schema {SCHEMA_VERSION}; finish it with that version, or start again "
+                "with --overwrite"
+            )
         if stored != self.spec.to_json():
             raise ValueError(
                 f"cannot resume {self.path}: it was written for a different survey definition "
