@@ -71,12 +71,7 @@ class OptimizeStream:
             rec.save(self.target)
         elif self.mode == "spawn":
             port = int(self.target) if self.target is not None else _viewer.DEFAULT_PORT
-            self.viewer = _viewer.start_viewer(port, self.bind)
-            try:
-                rec.connect_grpc(self.viewer.url)
-            except Exception:
-                self.viewer.stop()
-                raise
+            self.viewer = _viewer.connect_spawned(rec, port, self.bind)
             where = f"{self.viewer.bind}:{port}"
             print(f"rerun: viewer pid {self.viewer.process.pid} listening on {where}", file=sys.stderr)
         else:

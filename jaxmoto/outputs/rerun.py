@@ -202,12 +202,7 @@ class SurveyStream:
             rec.save(self.path)
         elif self.mode == "spawn":
             port = int(self.target) if self.target is not None else _viewer.DEFAULT_PORT
-            self.viewer = _viewer.start_viewer(port, self.bind)
-            try:
-                rec.connect_grpc(self.viewer.url)
-            except Exception:
-                self.viewer.stop()  # no viewer left behind that nothing streams to
-                raise
+            self.viewer = _viewer.connect_spawned(rec, port, self.bind)
             what = "gRPC server without a window (no display)" if self.viewer.headless else "viewer"
             print(f"rerun: {what} pid {self.viewer.process.pid} listening on {self.viewer.bind}:{port}"
                   + (f"; view it with `rerun {self.viewer.url}`" if self.viewer.headless else ""),

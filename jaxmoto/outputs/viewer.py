@@ -33,7 +33,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["DEFAULT_PORT", "LOOPBACK", "Viewer", "check_bind", "check_port", "find_executable", "has_display",
+__all__ = ["DEFAULT_PORT", "LOOPBACK", "Viewer", "check_bind", "check_port", "connect_spawned", "find_executable",
+           "has_display",
            "start_viewer"]  # fmt: skip
 
 #: The address a spawned viewer listens on unless another one is asked for: this machine only.
@@ -239,3 +240,16 @@ def _last_line(log) -> str:
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
     errors = [ln for ln in lines if "error" in ln.lower()]
     return (errors or lines or ["no output"])[-1]
+
+
+def connect_spawned(recording, port: int = DEFAULT_PORT, bind: str = LOOPBACK) -> Viewer:
+    """Start a viewer on ``bind:port`` (:func:`start_viewer`) and connect ``recording`` to it over
+    gRPC; if the connection fails the viewer is stopped again (no viewer left behind that nothing
+    streams to) and the error raised."""
+    viewer = start_viewer(port, bind)
+    try:
+        recording.connect_grpc(viewer.url)
+    except Exception:
+        viewer.stop()
+        raise
+    return viewer
