@@ -146,6 +146,9 @@ def _main(argv) -> int:
             print(f"{exc.saved}; free space, then run again:\n  {_python()} -m jaxmoto {shlex.join(_argv(argv))}",
                   file=sys.stderr)  # fmt: skip
         return EXIT_IO_ERROR
+    except FileNotFoundError as exc:  # a mistyped spec path: the file's name, not Python's errno text
+        print(f"error: no such file: {exc.filename}", file=sys.stderr)
+        return 2
     except (ValueError, FileExistsError, RuntimeError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

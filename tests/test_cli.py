@@ -179,6 +179,14 @@ def test_inspect_of_a_missing_or_foreign_file_is_one_clear_line(tmp_path, capsys
         assert message in err and "Errno" not in err and len(err.strip().splitlines()) == 1, err
 
 
+@pytest.mark.parametrize("command", ["survey", "optimize"])
+def test_a_missing_spec_file_is_one_line_naming_it(command, tmp_path, capsys):
+    missing = tmp_path / "nope.toml"
+    assert main([command, str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: no such file: {missing}\n", err
+
+
 def test_an_existing_output_names_all_three_ways_out(spec_file, finished, capsys):
     assert main(["survey", str(spec_file), "--out", str(finished[0]), "--no-progress"]) == 2
     err = capsys.readouterr().err
