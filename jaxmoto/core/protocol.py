@@ -331,18 +331,20 @@ def generic_validity(model: LinearModel, p):
 def _structure(model: LinearModel, control: str):
     """Structural nonzeros of ``(M, A_k)`` and the U power that clears each row's negative powers."""
     rng = np.random.default_rng(20261215)
-    seen = None
-    with jax.ensure_compile_time_eval():  # concrete values even when first called inside a trace
-        for _ in range(2):
-            values = {}
-            for k, v in model.reference_values.items():
-                u, w = rng.uniform(-1.0, 1.0, 2)
-                values[k] = jnp.float64(v * (1.0 + 0.3 * u) + (0.1 * w if v == 0.0 else 0.0))
-            M, A = model.terms(model.to_params(values), control)
-            now = {("M", i, j): bool(M[i, j] != 0) for i in range(M.shape[0]) for j in range(M.shape[1])}
-            for k, a in A.items():
-                now |= {(k, i, j): bool(a[i, j] != 0) for i in range(a.shape[0]) for j in range(a.shape[1])}
-            seen = now if seen is None else {key: seen[key] or now[key] for key in seen}
+    names = list(model.reference_values)
+    draws = {}
+    for k in names:
+        v = model.reference_values[k]
+        u, w = rng.uniform(-1.0, 1.0, (2, 2))  # two designs
+        draws[k] = np.asarray(v * (1.0 + 0.3 * u) + (0.1 * w if v == 0.0 else 0.0), np.float64)
+    # One compiled program for both designs, not the descriptor op by op: eager dispatch (also
+    # what jit does under ensure_compile_time_eval) compiled every jnp operation on its own, ~4.6 s
+    # of each survey's start-up.  A Compiled object runs on concrete arrays even when this is
+    # first reached inside the kernel's trace.
+    f = jax.jit(jax.vmap(lambda values: model.terms(model.to_params(values), control)))
+    M, A = f.lower(draws).compile()(draws)
+    nz = {"M": np.any(np.asarray(M) != 0, axis=0)} | {k: np.any(np.asarray(a) != 0, axis=0) for k, a in A.items()}
+    seen = {(k, i, j): bool(m[i, j]) for k, m in nz.items() for i in range(m.shape[0]) for j in range(m.shape[1])}
     n = model.n_states(control)
     powers = sorted(k for k in {key[0] for key in seen} if k != "M")
     shift = []
