@@ -1,5 +1,5 @@
-"""Throughput benchmark: ``python benchmarks/bench.py [--points N] [--json] [--scaling] [--workers W]``
-(``python -m jaxmoto bench`` runs it from a clone).
+"""Throughput benchmark: ``python benchmarks/bench.py [--points N] [--json] [--scaling] [--workers W]
+[--shapes small,eigen,big] [--repeats R] [--memory]`` (``python -m jaxmoto bench`` runs it from a clone).
 
 On the same N design/speed points (Sobol designs over 9 parameters around Table 1, 200 speeds
 from 1 to 40 m/s each, both controls) it runs, in one process:
@@ -19,6 +19,12 @@ the machine's nominal peak, and the cost of the critical speeds against classify
 per design.  ``--scaling`` adds N = 1e5, 1e6, 1e7 for jaxmoto alone (time linear in N, memory
 flat).  Timings exclude jit compilation, reported separately, and are the median of three
 passes.
+
+Then, what a user sees: :mod:`benchmarks.end_to_end` times whole ``python -m jaxmoto survey``
+commands of the three shapes of issue #13 (``--shapes``; ``none`` skips them) against the NumPy
+baseline in this process and against the bare start-up, and with ``--memory`` the peak memory
+of 1M, 10M and 100M-point commands.  ``--json`` prints one line with every figure and the
+machine and versions (``machine``), so that two runs can be compared.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import time
 
 import numpy as np
 
-__all__ = ["main", "numpy_baseline"]
+__all__ = ["main", "numpy_baseline", "parse_shapes"]
 
 SPEEDS = 200
 #: Timed passes over the same chunks; the median is reported (noisy shared machines).
@@ -297,7 +303,8 @@ def _scaling_child(points: int) -> None:
                       "steady_points_per_s": pts / max(steady, 1e-12), "peak_rss_mb": round(peak, 1)}))  # fmt: skip
 
 
-def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, workers: int | None = None) -> int:
+def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, workers: int | None = None,
+         shapes=("small", "eigen", "big"), repeats: int = 3, memory: bool = False) -> int:  # fmt: skip
     """Run the benchmark and print the report; exit status 1 if the classes disagree.
 
     Parameters
@@ -310,9 +317,20 @@ def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, 
         Also time jaxmoto alone at N = 1e5, 1e6, 1e7 (in this process).
     workers : int, optional
         Worker processes for the multi-process measurement (default: one per core).
+    shapes : tuple of str
+        End-to-end CLI surveys to time (:data:`benchmarks.end_to_end.SHAPES`; empty: none).
+    repeats : int
+        Timed runs of each end-to-end command, after a warm-up run.
+    memory : bool
+        Also the peak memory of 1M, 10M and 100M-point CLI surveys.
     """
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from benchmarks import end_to_end
+
+    # bad shapes or repeats fail here, not after minutes of kernel timing
+    end_to_end.check_arguments(shapes, repeats)
     workers = workers or os.cpu_count() or 1
-    out = {"points": 0, "speeds_per_design": SPEEDS}
+    out = {"machine": end_to_end.machine(), "points": 0, "speeds_per_design": SPEEDS}
     peak, peak_note = _peak_gflops()
     for eig in (False, True):
         spec = bench_spec(points, eigenvalues=eig)
@@ -369,6 +387,8 @@ def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, 
             res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
             out["scaling"].append(json.loads(res.stdout.strip().splitlines()[-1]))
     _print(out, workers)
+    if shapes or memory:
+        out["end_to_end"] = end_to_end.main(shapes, repeats, as_json=False, memory=memory)
     if as_json:
         print(json.dumps(out, default=float))
     bad = out["classes"]["class_disagreement_rate"] > 1e-4 or out["eigenvalues"]["class_disagreement_rate"] > 1e-4
@@ -413,6 +433,11 @@ def _print(out, workers):
     sys.stdout.flush()
 
 
+def parse_shapes(text: str) -> tuple[str, ...]:
+    """``"small,eigen"`` -> ``("small", "eigen")``; ``"none"`` or ``""`` -> ``()``."""
+    return tuple(x.strip() for x in text.split(",") if x.strip() and x.strip() != "none")
+
+
 if __name__ == "__main__":
     import argparse
 
@@ -421,7 +446,12 @@ if __name__ == "__main__":
     ap.add_argument("--json", action="store_true", help="also print the results as one JSON line")
     ap.add_argument("--scaling", action="store_true", help="also run N = 1e5, 1e6, 1e7 for jaxmoto alone")
     ap.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    ap.add_argument("--shapes", default="small,eigen,big", help="end-to-end CLI surveys: a comma-separated "
+                    "subset of small,eigen,big, or none")  # fmt: skip
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per end-to-end command (after a warm-up)")
+    ap.add_argument("--memory", action="store_true", help="also peak memory of 1M, 10M, 100M-point surveys")
     a = ap.parse_args()
     configure = __import__("jaxmoto").configure_jax
     configure()
-    raise SystemExit(main(points=a.points, as_json=a.json, scaling=a.scaling, workers=a.workers))
+    raise SystemExit(main(points=a.points, as_json=a.json, scaling=a.scaling, workers=a.workers,
+                          shapes=parse_shapes(a.shapes), repeats=a.repeats, memory=a.memory))  # fmt: skip

@@ -94,6 +94,13 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="also print the results as one JSON line")
     b.add_argument("--scaling", action="store_true", help="also run N = 1e5, 1e6, 1e7 for jaxmoto alone")
     b.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    b.add_argument("--shapes", default="small,eigen,big", metavar="LIST",
+                   help="whole CLI surveys timed end to end against NumPy: a comma-separated subset of "
+                   "small (65,536 points), eigen (1M points, eigenvalues stored), big (33.5M points), "
+                   "or none (default: all three)")  # fmt: skip
+    b.add_argument("--repeats", type=int, default=3, help="timed runs of each end-to-end survey after a "
+                   "warm-up run (default 3)")  # fmt: skip
+    b.add_argument("--memory", action="store_true", help="also the peak memory of 1M, 10M and 100M-point surveys")
     return ap
 
 
@@ -170,14 +177,18 @@ def _python() -> str:
 
 def _bench(args) -> int:
     """Run ``benchmarks/bench.py`` of the source tree (the benchmark is not part of the package)."""
-    import runpy
+    import importlib
 
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "bench.py"
-    if not script.is_file():
+    root = Path(__file__).resolve().parents[1]
+    if not (root / "benchmarks" / "bench.py").is_file():
         raise RuntimeError("the benchmark lives in the source tree, benchmarks/bench.py: run it from a clone of "
                            "the repository (python benchmarks/bench.py)")  # fmt: skip
-    bench = runpy.run_path(str(script), run_name="jaxmoto_bench")
-    return bench["main"](points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers)
+    # Imported as the module benchmarks.bench (not run as a file): its worker processes unpickle
+    # its functions by module name, and spawned children inherit this sys.path.
+    sys.path.insert(0, str(root))
+    bench = importlib.import_module("benchmarks.bench")
+    return bench.main(points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers,
+                      shapes=bench.parse_shapes(args.shapes), repeats=args.repeats, memory=args.memory)  # fmt: skip
 
 
 def _resume_command(args, out) -> str:

@@ -12,13 +12,21 @@ from jaxmoto.survey.kernel import _chunk_jit, _opts
 from jaxmoto.survey.sampling import design_values
 
 
-def test_bench_smoke_agrees_with_the_numpy_lapack_baseline():
-    # CI size: 100 designs x 200 speeds; the command exits 1 on any disagreement.
+def test_bench_smoke_agrees_with_the_numpy_lapack_baseline_and_times_a_whole_survey():
+    # CI size: 100 designs x 200 speeds, and the small end-to-end survey timed once; the command
+    # exits 1 on any disagreement.
     out = subprocess.run([sys.executable, "-m", "jaxmoto", "bench", "--points", "20000", "--workers", "1",
-                          "--json"], capture_output=True, text=True)  # fmt: skip
+                          "--shapes", "small", "--repeats", "1", "--json"], capture_output=True, text=True)  # fmt: skip
     assert out.returncode == 0, out.stdout + out.stderr
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert res["points"] == 20000
+    # the record says where it was measured, so that two runs can be compared
+    assert {"cpu", "cores", "python", "jax", "numpy", "h5py", "jaxmoto", "backend"} <= set(res["machine"])
+    small = res["end_to_end"]["shapes"]["small"]
+    assert small["points"] == 65536 and small["cli_s"]["runs"] == 1
+    assert small["cli_s"]["median"] > 0 and small["numpy_s"]["median"] > 0
+    assert small["target"] == "vs_bare_startup <= 2" and isinstance(small["target_met"], bool)
+    assert "end to end" in out.stdout and "target" in out.stdout
     for mode in ("classes", "eigenvalues"):
         assert res[mode]["class_disagreements"] == {"fixed": 0, "free": 0}
         assert res[mode]["numpy_points_per_s"] > 0 and res[mode]["jaxmoto_best_points_per_s"] > 0
@@ -38,3 +46,11 @@ def test_survey_kernel_contains_no_lapack_or_cusolver_calls():
                             consistent_fields=tuple(spec.consistent), opts=_opts(spec)).as_text()  # fmt: skip
     assert "custom_call" not in text
     assert "lapack" not in text.lower() and "cusolver" not in text.lower()
+
+
+def test_bench_rejects_an_unknown_end_to_end_shape_before_timing_anything():
+    out = subprocess.run([sys.executable, "-m", "jaxmoto", "bench", "--shapes", "small,huge"],
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert out.returncode == 2
+    assert "unknown end-to-end shape(s) huge: choose from small, eigen, big or none" in out.stderr
+    assert "NumPy baseline" not in out.stdout
