@@ -175,8 +175,8 @@ def _python() -> str:
     return "python" if shutil.which("python") == sys.executable else sys.executable
 
 
-def _bench(args) -> int:
-    """Run ``benchmarks/bench.py`` of the source tree (the benchmark is not part of the package)."""
+def _bench_module():
+    """``benchmarks.bench`` of the source tree (the benchmark is not part of the package)."""
     import importlib
 
     root = Path(__file__).resolve().parents[1]
@@ -185,8 +185,13 @@ def _bench(args) -> int:
                            "the repository (python benchmarks/bench.py)")  # fmt: skip
     # Imported as the module benchmarks.bench (not run as a file): its worker processes unpickle
     # its functions by module name, and spawned children inherit this sys.path.
-    sys.path.insert(0, str(root))
-    bench = importlib.import_module("benchmarks.bench")
+    if str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    return importlib.import_module("benchmarks.bench")
+
+
+def _bench(args) -> int:
+    bench = _bench_module()
     return bench.main(points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers,
                       shapes=bench.parse_shapes(args.shapes), repeats=args.repeats, memory=args.memory)  # fmt: skip
 

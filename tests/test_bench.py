@@ -54,3 +54,14 @@ def test_bench_rejects_an_unknown_end_to_end_shape_before_timing_anything():
     assert out.returncode == 2
     assert "unknown end-to-end shape(s) huge: choose from small, eigen, big or none" in out.stderr
     assert "NumPy baseline" not in out.stdout
+
+
+def test_the_bench_commands_functions_pickle_for_its_worker_processes():
+    # ``python -m jaxmoto bench`` with its default workers crashed when the benchmark was run as
+    # a file (runpy): a pool worker could not unpickle the functions it was sent.
+    import pickle
+
+    from jaxmoto import cli
+
+    bench = cli._bench_module()
+    assert pickle.loads(pickle.dumps(bench._noop)) is bench._noop
