@@ -30,9 +30,9 @@ Method
   ``max_iter`` steps.  Under ``vmap`` XLA runs the loop until the slowest polynomial of the
   batch has converged, the others frozen by a select.  Default ``tol = 1e-6``: the step that
   meets it leaves an error ~``tol^3`` (cubic convergence; ``tol^2 / delta`` next to a root at
-  relative distance ``delta``), and the polish step below takes it to rounding level.
+  relative distance ``delta``): rounding level (a cold start takes one polish step, below).
 * Polish: ``polish`` more Aberth steps (Newton steps corrected for the other roots, which unlike
-  plain Newton cannot jump to a neighbour of a cluster).
+  plain Newton cannot jump to a neighbour of a cluster); one for a cold start, none along speed.
 * Symmetrise (real coefficients): each root is paired with the root nearest to its conjugate,
   itself included, and replaced by the mean of itself and that conjugate.  A real root is its own
   nearest conjugate (``|z - conj z| = 2 |Im z|`` is noise), so it comes out with imaginary part
@@ -334,7 +334,7 @@ def roots_along_speed(
     max_iter: int = MAX_ITER,
     tol: float = TOL,
     floor: float = FLOOR,
-    polish: int = 1,
+    polish: int = 0,
     kick: float = KICK,
     warm: bool = True,
     predict: int = 1,
@@ -351,7 +351,11 @@ def roots_along_speed(
     speed -- extrapolated by the polynomial of degree ``predict`` (0, 1 or 2) through the last
     ``predict + 1`` speeds' roots (the roots keep their identity along the sweep) -- rotated by
     ``kick`` radians, and iterates to convergence as :func:`polynomial_roots` (same ``tol``,
-    ``floor``, ``max_iter``, ``polish``); then the roots are symmetrised and sorted.  With
+    ``floor``, ``max_iter``, ``polish``); then the roots are symmetrised and sorted.  No polish
+    step by default: from a warm start the step that meets ``tol`` already leaves the roots at
+    the polynomial's own conditioning (on 600 Yeh & Chen designs x 200 speeds the worst error
+    against LAPACK, 4.9e-13 of the spectral radius, was the same with and without one), and it
+    cost a third of the steps (3.3 -> 2.3 per point; 1.13-1.27x the rate).  With
     ``warm=False`` every speed starts cold (for comparison).
 
     Layout: a ``lax.scan`` over blocks of ``block`` consecutive speeds; within a block one

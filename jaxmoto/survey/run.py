@@ -17,6 +17,7 @@ from pathlib import Path
 from .._checks import require_x64
 from ..executors.local import STOP_SIGNALS
 from .kernel import base_design_results
+from .sampling import prefetch
 from .spec import SurveySpec
 
 __all__ = ["STOP_SIGNALS", "SurveyInterrupted", "default_output", "run_survey"]
@@ -138,6 +139,7 @@ def run_survey(
         with writer_lock(out):
             if not force:
                 check_space(out, spec, spec.model_info, resume=resume)
+            prefetch(spec)  # scipy.stats for the sampler, while the kernel for the base design loads
             writer = SurveyWriter(out, spec, spec.model_info, resume=resume, overwrite=overwrite,
                                   base_results=functools.partial(base_design_results, spec))  # fmt: skip
             try:

@@ -22,6 +22,8 @@ if TYPE_CHECKING:
     from .spec import SurveySpec
 
 import functools
+import importlib
+import threading
 
 import numpy as np
 
@@ -50,6 +52,17 @@ def _lhs_matrix(d: int, n: int, seed: int) -> np.ndarray:
 
     # A Latin hypercube is defined for all n designs at once; generate it once per process.
     return qmc.LatinHypercube(d=d, seed=seed).random(n)
+
+
+def prefetch(spec: SurveySpec) -> None:
+    """Start importing :mod:`scipy.stats` in a daemon thread if the spec's sampling needs it.
+
+    Importing it costs ~0.6 s, a quarter of a small survey's whole command; started before the
+    base design's kernel is loaded (XLA's work, which releases the GIL) it is mostly hidden.  The
+    import lock makes the later ``from scipy.stats import qmc`` wait for it or find it done.
+    """
+    if spec.sampling.method in ("sobol", "lhs", "saltelli"):
+        threading.Thread(target=importlib.import_module, args=("scipy.stats",), daemon=True).start()
 
 
 def _unit_samples(spec: SurveySpec, lo: int, hi: int) -> np.ndarray:
