@@ -1,6 +1,8 @@
 """The chunk kernel kept across processes (jaxmoto.survey.exported): the same numbers as tracing
 it afresh, one file per program, and a damaged file is replaced rather than trusted."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -83,3 +85,14 @@ def test_the_key_changes_with_the_package_source_and_the_models_modules(monkeypa
     model = kw["model"]
     modules = {f.__module__ for f in [model.descriptor, *model.extras.values()] if callable(f)}
     assert {"jaxmoto.yeh_chen.equations", "jaxmoto.yeh_chen.model", "jaxmoto.yeh_chen.steady"} <= modules
+
+
+def test_the_exported_kernel_is_on_by_default_with_a_cache_and_off_with_the_switch(monkeypatch):
+    cache = jax.config.jax_compilation_cache_dir  # the test session's (conftest)
+    assert cache
+    monkeypatch.delenv(exported.ENV, raising=False)
+    assert exported._folder() == Path(cache) / "jaxmoto-exported"
+    monkeypatch.setenv(exported.ENV, "0")
+    assert exported._folder() is None
+    monkeypatch.setenv(exported.ENV, "1")
+    assert exported._folder() == Path(cache) / "jaxmoto-exported"

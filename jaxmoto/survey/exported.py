@@ -14,8 +14,7 @@ and the source of every module that defines one of its callables: descriptor, pa
 conversions, extras), the static options and the shapes and dtypes of the arguments.  A file that
 cannot be read is ignored and rewritten.  Without a compilation cache
 (``jax_compilation_cache_dir`` unset, or ``configure_jax("off")``) nothing is kept and the
-kernel is traced as usual.  It is opt-in for now: set ``JAXMOTO_EXPORTED_KERNEL=1`` (see
-:data:`ENV` for why).
+kernel is traced as usual.  ``JAXMOTO_EXPORTED_KERNEL=0`` turns it off (see :data:`ENV`).
 """
 
 from __future__ import annotations
@@ -33,15 +32,19 @@ import jax
 __all__ = ["call_exported"]
 
 
-#: Opt-in (``JAXMOTO_EXPORTED_KERNEL=1``): once, in a long test session, JAX's persistent
-#: compilation cache aborted the process (SIGABRT in ``put_executable_and_time``) while writing the
-#: executable compiled from a deserialised program; until that is understood the default traces.
+#: ``JAXMOTO_EXPORTED_KERNEL=0`` traces the kernel in every process instead.  On by default since
+#: the end-to-end work of issue #13 (it is most of a small survey's start-up: 5.4 s -> 2.9 s for
+#: 65,536 points).  Once, in a long test session, JAX's persistent compilation cache aborted a
+#: process (SIGABRT in ``put_executable_and_time``) while writing the executable compiled from a
+#: deserialised program; it did not recur in 77 later stress runs (a fresh cache per round, then
+#: the deserialised program compiled and written by three processes at once), nor in the test
+#: suite, which runs with it on.  If it does, this switch is the way round it.
 ENV = "JAXMOTO_EXPORTED_KERNEL"
 
 
 def _folder() -> Path | None:
     base = jax.config.jax_compilation_cache_dir
-    if os.environ.get(ENV) != "1" or not base:
+    if os.environ.get(ENV, "1") == "0" or not base:
         return None
     return Path(base) / "jaxmoto-exported"
 
