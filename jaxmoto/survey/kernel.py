@@ -269,15 +269,17 @@ def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalue
     one padded chunk; ``eigenvalues=False`` drops the eigenvalues even if the spec stores them."""
     model = spec.model_info
     pad = spec.chunk - n
-    varied = {name: jnp.asarray(np.pad(v, (0, pad), mode="edge")) for name, v in values.items()}
-    base = jax.tree_util.tree_map(jnp.float64, spec.base_params())
-    speeds = jnp.asarray(spec.speed_grid())
+    # NumPy arrays, not jnp: every eager jnp call is a dispatch (~40 per chunk, 3.5 s of a
+    # 512-chunk survey); the compiled kernel takes NumPy inputs as they are.
+    varied = {name: np.pad(np.asarray(v, np.float64), (0, pad), mode="edge") for name, v in values.items()}
+    base = {k: np.asarray(v, np.float64) for k, v in model.as_dict(spec.base_params()).items()}
+    speeds = np.asarray(spec.speed_grid(), np.float64)
     if not varied:  # a survey of the base design alone: vmap needs one mapped leaf
         first = model.parameter_names[0]
-        varied = {first: jnp.full(spec.chunk, model.as_dict(base)[first])}
+        varied = {first: np.full(spec.chunk, base[first])}
     bracket = spec.bracket_grid()
-    bracket = None if bracket is None else jnp.asarray(bracket)
-    p, out = call_exported(_dict_kernel_jit, varied, model.as_dict(base), speeds, bracket, model=model,
+    bracket = None if bracket is None else np.asarray(bracket, np.float64)
+    p, out = call_exported(_dict_kernel_jit, varied, base, speeds, bracket, model=model,
                            consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
     valid = np.asarray(out["valid"])[:n]
     rows = {f"designs/{name}": np.asarray(p[name])[:n] for name in model.parameter_names}
