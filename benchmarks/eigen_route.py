@@ -7,8 +7,8 @@ up to +-20 %, seeded; invalid designs redrawn) and speeds (1-40 m/s) feed both r
 * ``np.linalg.eigvals`` on the stacked state matrices (LAPACK ``geev``, outside XLA);
 * :func:`jaxmoto.core.roots.roots_along_speed` vmapped over designs, from the characteristic
   polynomials ``Q`` (their construction, once per design, is timed separately): warm start
-  along speed with the defaults, the same with a tighter stop and no polish step, and, for
-  comparison, a cold start at every speed.
+  along speed with the defaults (no polish step), the same with one polish step (the default
+  before issue #13's measurements), and, for comparison, a cold start at every speed.
 
 Times are the median of 3 runs after a warm-up run (which includes compilation), the runs of
 all contenders interleaved round by round.  Printed: per matrix rates and their ratio, the worst
@@ -90,8 +90,8 @@ def main(n_designs=1000, n_speeds=200, model="yeh_chen_1990", control="free"):
 
     variants = {
         "roots warm start": {},
-        "  same, tol 1e-8, no polish": {"tol": 1e-8, "polish": 0},
-        "roots cold start": {"warm": False},
+        "  same, one polish step": {"polish": 1},
+        "roots cold start": {"warm": False, "polish": 1},
     }
 
     fs = {"Q": lambda: jax.block_until_ready(charpoly(designs)), "eigvals": lambda: np.linalg.eigvals(A)}
