@@ -87,11 +87,11 @@ def test_the_key_changes_with_the_package_source_and_the_models_modules(monkeypa
     assert {"jaxmoto.yeh_chen.equations", "jaxmoto.yeh_chen.model", "jaxmoto.yeh_chen.steady"} <= modules
 
 
-def test_the_exported_kernel_is_on_by_default_with_a_cache_and_off_with_the_switch(monkeypatch):
+def test_the_exported_kernel_is_off_unless_switched_on_and_needs_a_cache(monkeypatch):
     cache = jax.config.jax_compilation_cache_dir  # the test session's (conftest)
     assert cache
     monkeypatch.delenv(exported.ENV, raising=False)
-    assert exported._folder() == Path(cache) / "jaxmoto-exported"
+    assert exported._folder() is None
     monkeypatch.setenv(exported.ENV, "0")
     assert exported._folder() is None
     monkeypatch.setenv(exported.ENV, "1")

@@ -14,7 +14,8 @@ and the source of every module that defines one of its callables: descriptor, pa
 conversions, extras), the static options and the shapes and dtypes of the arguments.  A file that
 cannot be read is ignored and rewritten.  Without a compilation cache
 (``jax_compilation_cache_dir`` unset, or ``configure_jax("off")``) nothing is kept and the
-kernel is traced as usual.  ``JAXMOTO_EXPORTED_KERNEL=0`` turns it off (see :data:`ENV`).
+kernel is traced as usual.  It is opt-in: set ``JAXMOTO_EXPORTED_KERNEL=1`` (see :data:`ENV` for
+why).
 """
 
 from __future__ import annotations
@@ -32,19 +33,19 @@ import jax
 __all__ = ["call_exported"]
 
 
-#: ``JAXMOTO_EXPORTED_KERNEL=0`` traces the kernel in every process instead.  On by default since
-#: the end-to-end work of issue #13 (it is most of a small survey's start-up: 5.4 s -> 2.9 s for
-#: 65,536 points).  Once, in a long test session, JAX's persistent compilation cache aborted a
-#: process (SIGABRT in ``put_executable_and_time``) while writing the executable compiled from a
-#: deserialised program; it did not recur in 77 later stress runs (a fresh cache per round, then
-#: the deserialised program compiled and written by three processes at once), nor in the test
-#: suite, which runs with it on.  If it does, this switch is the way round it.
+#: Opt-in (``JAXMOTO_EXPORTED_KERNEL=1``), because XLA can crash the process while JAX's persistent
+#: compilation cache writes the executable compiled from a deserialised program: a segmentation
+#: fault (once, earlier, SIGABRT) inside ``executable.serialize()`` in ``put_executable_and_time``,
+#: called from ``Exported.call``.  Seen twice in full test sessions (the second time with this on
+#: by default, in ``tests/test_write_path.py`` after ~650 tests in one process), never in 77
+#: short CLI runs on fresh caches, three of every four at once.  With it on, a 65,536-point
+#: survey took 2.9 s instead of 5.4 s (most of the rest of a small survey's start-up is tracing).
 ENV = "JAXMOTO_EXPORTED_KERNEL"
 
 
 def _folder() -> Path | None:
     base = jax.config.jax_compilation_cache_dir
-    if os.environ.get(ENV, "1") == "0" or not base:
+    if os.environ.get(ENV) != "1" or not base:
         return None
     return Path(base) / "jaxmoto-exported"
 
