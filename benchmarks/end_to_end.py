@@ -173,7 +173,9 @@ def main(shapes=("small", "eigen", "big"), repeats: int = 3, as_json: bool = Fal
     -------
     dict
         ``machine``, ``bare_startup_s``, ``shapes`` (per shape: ``points``, ``cli_s``, ``numpy_s``,
-        ``speedup_vs_numpy``, ``vs_bare_startup``, ``target``, ``target_met``) and, with
+        ``speedup_vs_numpy``, ``vs_bare_startup``, ``target``, ``target_met``; for ``small`` also
+        ``cli_exported_kernel_s`` and ``exported_kernel_vs_bare_startup``, the same command with
+        ``JAXMOTO_EXPORTED_KERNEL=1``) and, with
         ``memory``, ``memory`` (per run: ``points``, ``seconds``, ``peak_rss_mb``, ``file_mb``).
     """
     check_arguments(shapes, repeats)
@@ -182,9 +184,11 @@ def main(shapes=("small", "eigen", "big"), repeats: int = 3, as_json: bool = Fal
 
     jaxmoto.configure_jax()
     from benchmarks.bench import numpy_baseline
+    from jaxmoto.survey.exported import ENV as EXPORTED_ENV
     from jaxmoto.survey.spec import SurveySpec
 
-    env = dict(os.environ)
+    # the default configuration, whatever this shell has set; the exported kernel separately
+    env = {**os.environ, EXPORTED_ENV: "0"}
     out = {"machine": machine(), "shapes": {}}
     with tempfile.TemporaryDirectory(prefix="jaxmoto-e2e-") as tmp:
         startup = [_run([sys.executable, "-c", "import jax, jaxmoto"], env) for _ in range(repeats + 1)][1:]
@@ -204,6 +208,12 @@ def main(shapes=("small", "eigen", "big"), repeats: int = 3, as_json: bool = Fal
                    "numpy_scaled_from": f"1/{frac} of the designs" if frac > 1 else "all designs"}  # fmt: skip
             row["speedup_vs_numpy"] = row["numpy_s"]["median"] / row["cli_s"]["median"]
             row["vs_bare_startup"] = row["cli_s"]["median"] / out["bare_startup_s"]["median"]
+            if name == "small":  # the fixed cost with the opt-in exported kernel (no tracing)
+                on = {**env, EXPORTED_ENV: "1"}
+                row["cli_exported_kernel_s"] = _stats([_run(cmd, on) for _ in range(repeats + 1)][1:])
+                row["exported_kernel_vs_bare_startup"] = (
+                    row["cli_exported_kernel_s"]["median"] / out["bare_startup_s"]["median"]
+                )
             figure, bound = TARGETS[name]
             row["target"] = f"{figure} {'<=' if figure == 'vs_bare_startup' else '>='} {bound:g}"
             row["target_met"] = bool(row[figure] <= bound if figure == "vs_bare_startup" else row[figure] >= bound)
@@ -240,6 +250,10 @@ def _print(out: dict) -> None:
               f" {r['vs_bare_startup']:>10.2f}x  {r['target']} {'met' if r['target_met'] else 'NOT met'}"
               + ("" if r["numpy_scaled_from"] == "all designs" else
                  f"  (NumPy on {r['numpy_scaled_from']}, scaled)"))  # fmt: skip
+        if "cli_exported_kernel_s" in r:
+            e = r["cli_exported_kernel_s"]
+            print(f"  {name} with JAXMOTO_EXPORTED_KERNEL=1 (no tracing): {e['median']:.2f} s "
+                  f"({e['min']:.2f}-{e['max']:.2f}), {r['exported_kernel_vs_bare_startup']:.2f}x start-up")  # fmt: skip
     if out.get("memory"):
         print("peak resident memory of the command (classes only, 256 speeds per design):")
         for m in out["memory"]:

@@ -26,6 +26,7 @@ def test_bench_smoke_agrees_with_the_numpy_lapack_baseline_and_times_a_whole_sur
     assert small["points"] == 65536 and small["cli_s"]["runs"] == 1
     assert small["cli_s"]["median"] > 0 and small["numpy_s"]["median"] > 0
     assert small["target"] == "vs_bare_startup <= 2" and isinstance(small["target_met"], bool)
+    assert small["cli_exported_kernel_s"]["median"] > 0  # the same command with the opt-in exported kernel
     assert "end to end" in out.stdout and "target" in out.stdout
     for mode in ("classes", "eigenvalues"):
         assert res[mode]["class_disagreements"] == {"fixed": 0, "free": 0}
