@@ -106,12 +106,26 @@ def _base(label):
     return CAR_P if "single-track" in label else BIKE if label in ("weave", "capsize") or "bicycle" in label else YC
 
 
+# Quantities that share one function of the design (the critical speeds of Yeh & Chen, of the
+# bicycle) are differentiated eagerly: JAX then compiles that function's kernel, its linearisation
+# and its forward-mode Jacobian once for all of them (and for the tests below).  A quantity that is
+# alone in its function is differentiated under one jax.jit, value and both modes in one program:
+# about half the compile time of the three eager programs.
+SHARED = {"U_c", "U_c'", "U_c''", "weave", "capsize"}
+
+
+def value_grad_jacfwd(label, q, p):
+    """``q(p)``, ``jax.grad(q)(p)`` (reverse mode) and ``jax.jacfwd(q)(p)`` (forward mode)."""
+    if label in SHARED:
+        return q(p), jax.grad(q)(p), jax.jacfwd(q)(p)
+    return jax.jit(lambda p: (q(p), jax.grad(q)(p), jax.jacfwd(q)(p)))(p)
+
+
 @pytest.mark.parametrize(("label", "q", "A_of", "kind", "names"), CASES, ids=[c[0] for c in CASES])
 def test_derivatives_match_central_differences_of_lapack_brentq_crossings(label, q, A_of, kind, names):
     p = _base(label)
-    U0 = float(q(p))
-    grad = jax.grad(q)(p)  # reverse mode
-    jac = jax.jacfwd(q)(p)  # forward mode
+    value, grad, jac = value_grad_jacfwd(label, q, p)
+    U0 = float(value)
     for name in names:
         g = _get(grad, name)
         assert _get(jac, name) == pytest.approx(g, rel=1e-12, abs=1e-15), name
@@ -156,23 +170,26 @@ def test_vmapped_gradients_equal_per_design_gradients():
         return jaxmoto.critical_speeds(YC.replace(t=t, m1=m1))["free_oscillatory"]
 
     batched = jax.vmap(jax.grad(osc, argnums=(0, 1)))(ts, m1s)
+    # Per design: jax.grad of the same speed in every parameter (the program the tests above
+    # compiled, so no new compilation), read at t and m1.
     for i in range(3):
-        one = jax.grad(osc, argnums=(0, 1))(ts[i], m1s[i])
-        for b, o in zip(batched, one, strict=True):
+        one = jax.grad(lambda p: jaxmoto.critical_speeds(p)["free_oscillatory"])(YC.replace(t=ts[i], m1=m1s[i]))
+        for b, o in zip(batched, (one.t, one.m1), strict=True):
             # Same arithmetic, vectorised: agreement to rounding.
             assert float(b[i]) == pytest.approx(float(o), rel=1e-12)
     cs = jnp.array([0.06, 0.08, 0.10])
     batched = jax.vmap(jax.grad(lambda c: W.critical_speeds(BIKE.replace(c=c))["weave"]))(cs)
     for i in range(3):
-        one = jax.grad(lambda c: W.critical_speeds(BIKE.replace(c=c))["weave"])(cs[i])
-        assert float(batched[i]) == pytest.approx(float(one), rel=1e-12)
+        one = jax.grad(lambda p: W.critical_speeds(p)["weave"])(BIKE.replace(c=cs[i]))
+        assert float(batched[i]) == pytest.approx(float(one.c), rel=1e-12)
 
 
 def test_a_boundary_that_does_not_exist_has_nan_derivative():
-    # capsize is at 6.02 m/s: not in 0.5-4 m/s; U_c = 26.07 m/s is not in 0.5-20 m/s.
-    g = jax.grad(lambda p: W.critical_speeds(p, (0.5, 4.0))["capsize"])(BIKE)
+    # capsize is at 6.02 m/s: not in 0.5-5 m/s; U_c = 26.07 m/s is not in 0.5-20 m/s.  (One range for
+    # both bicycle speeds: the weave at 4.29 m/s is in it, and one program is compiled, not two.)
+    g = jax.grad(lambda p: W.critical_speeds(p, (0.5, 5.0))["capsize"])(BIKE)
     assert all(math.isnan(float(v)) for v in g.to_dict().values())
-    jf = jax.jacfwd(lambda p: W.critical_speeds(p, (0.5, 4.0))["capsize"])(BIKE)
+    jf = jax.jacfwd(lambda p: W.critical_speeds(p, (0.5, 5.0))["capsize"])(BIKE)
     assert all(math.isnan(float(v)) for v in jf.to_dict().values())
     g = jax.grad(lambda p: jaxmoto.critical_speeds(p, (0.5, 20.0))["fixed"])(YC)
     assert all(math.isnan(float(v)) for v in g.to_dict().values())
@@ -194,7 +211,8 @@ def test_boundary_arrays_under_jacfwd_and_grad():
     assert iv.shape == (5, 2) and bool(jnp.all(jnp.isfinite(iv[0]))) and bool(jnp.all(jnp.isnan(iv[1:])))
     # The free-control interval is (U_c'', U_c'): its upper end is U_c', whose closed form
     # sqrt(-1/P2) gives the same derivative as the implicit-function theorem on det A.
-    closed = jax.grad(lambda t: jaxmoto.critical_speeds(YC.replace(t=t))["free_divergence"])(jnp.float64(YC.t))
+    # (jax.grad in every parameter, read at t: the program compiled for the U_c' case above.)
+    closed = jax.grad(lambda p: jaxmoto.critical_speeds(p)["free_divergence"])(YC).t
     assert float(iv[0, 1]) == pytest.approx(float(closed), rel=1e-9)
 
 
@@ -265,6 +283,11 @@ def test_elasticities_of_a_model_defined_outside_the_package():
     assert e["m"] == pytest.approx(-0.5, abs=1e-12) and e["Iz"] == 0.0
     assert e["a"] + e["b"] == pytest.approx(0.5, abs=1e-12)
     assert e["Cf"] + e["Cr"] == pytest.approx(0.5, abs=1e-12)
+    # speed_range is honoured: U_crit = 42.46 m/s is not in 0.5-30 m/s, so there are no elasticities.
+    # (Checked here, not on Yeh & Chen: the same code path, and this model's program compiles in
+    # about a second, Yeh & Chen's in about 20.)
+    with pytest.raises(ValueError, match=r"divergence of this single_track design is nan within \(0\.5, 30\.0\)"):
+        jaxmoto.elasticities(CAR_P, "divergence", CAR, speed_range=(0.5, 30.0))
 
 
 def test_elasticities_table_of_yeh_chen():
@@ -281,7 +304,5 @@ def test_elasticities_table_of_yeh_chen():
     assert math.isfinite(gain["a"])
     with pytest.raises(ValueError, match="unknown quantity"):
         jaxmoto.elasticities(YC, "weave")
-    with pytest.raises(ValueError, match="no elasticities"):
-        jaxmoto.elasticities(YC, "free_oscillatory", speed_range=(10.0, 40.0))
     with pytest.raises(ValueError, match="non-physical"):
         jaxmoto.elasticities(YC.replace(m1=-1.0), "fixed")
