@@ -273,13 +273,16 @@ os.execv(sys.executable, [sys.executable, "-m", "jaxmoto", *sys.argv[2:]])
 """
 
 
-def _run(cmd):
-    env = {**os.environ, "JAXMOTO_CACHE_DIR": "off"}  # no compilation-cache files under the limit
+def _run(cmd, *, cache=True):
+    """``cmd`` in a fresh process; with ``cache`` it shares the session's compilation cache (so the
+    rerun of a printed command loads the kernel the reference run compiled instead of compiling
+    it again, ~15 s here)."""
+    env = dict(os.environ) if cache else {**os.environ, "JAXMOTO_CACHE_DIR": "off"}
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
 
 
 def _cli(args, limit):
-    return _run([sys.executable, "-c", LIMITED, str(limit), *args])
+    return _run([sys.executable, "-c", LIMITED, str(limit), *args], cache=False)  # no cache files under the limit
 
 
 def _check_clean_failure(proc, out):
