@@ -18,6 +18,17 @@ SPEEDS = np.linspace(1.0, 40.0, 40)
 CASES = [("yeh_chen_1990", "fixed"), ("yeh_chen_1990", "free"), ("whipple_meijaard_2007", "free")]
 
 
+def _along_speed(Q, speeds, **kw):
+    """``roots_along_speed`` of every polynomial ``Q[i]`` (the survey kernel's vmap)."""
+    return jax.vmap(lambda q: roots_along_speed(q, speeds, **kw))(Q)
+
+
+# Compiled once per shape and option and shared by the tests of a case (as the survey kernel
+# compiles it), instead of eager vmaps that dispatch every operation outside the loops on its own.
+# test_vmap_jit_and_no_custom_calls still compares the compiled route with the eager one.
+_along_speed_jit = jax.jit(_along_speed, static_argnames=("warm", "return_iterations"))
+
+
 def host_sorted(lam):
     """Rows sorted as :func:`jaxmoto.survey.host_eigenvalues` sorts LAPACK's eigenvalues."""
     order = np.lexsort((-lam.imag, -lam.real), axis=-1)
@@ -75,7 +86,7 @@ def near_defective(ref):
 def test_matches_lapack_on_random_designs(survey):
     Q, speeds, ref = survey
     n = ref.shape[-1]
-    roots = np.asarray(jax.jit(jax.vmap(lambda q: roots_along_speed(q, speeds)))(Q)).reshape(-1, n)
+    roots = np.asarray(_along_speed_jit(Q, speeds)).reshape(-1, n)
     rho = np.abs(ref).max(-1)
     err = matched_error(roots, ref) / rho
     near = near_defective(ref)
@@ -94,7 +105,7 @@ def test_matches_lapack_on_random_designs(survey):
 def test_rows_sorted_and_exactly_conjugate_symmetric(survey):
     Q, speeds, ref = survey
     n = ref.shape[-1]
-    roots = np.asarray(jax.vmap(lambda q: roots_along_speed(q, speeds))(Q)).reshape(-1, n)
+    roots = np.asarray(_along_speed_jit(Q, speeds)).reshape(-1, n)
     assert roots.dtype == np.complex128
     np.testing.assert_array_equal(roots, host_sorted(roots))
     # the set is closed under conjugation exactly (real roots have imaginary part exactly 0)
@@ -103,8 +114,8 @@ def test_rows_sorted_and_exactly_conjugate_symmetric(survey):
 
 def test_warm_start_agrees_with_cold_start(survey):
     Q, speeds, ref = survey
-    warm, kw = jax.vmap(lambda q: roots_along_speed(q, speeds, return_iterations=True))(Q)
-    cold, kc = jax.vmap(lambda q: roots_along_speed(q, speeds, warm=False, return_iterations=True))(Q)
+    warm, kw = _along_speed_jit(Q, speeds, return_iterations=True)
+    cold, kc = _along_speed_jit(Q, speeds, warm=False, return_iterations=True)
     n = ref.shape[-1]
     warm, cold = np.asarray(warm).reshape(-1, n), np.asarray(cold).reshape(-1, n)
     rho = np.abs(ref).max(-1)
@@ -113,7 +124,7 @@ def test_warm_start_agrees_with_cold_start(survey):
     assert err[~near].max() < ORDINARY
     # and the same as the single-polynomial entry point, speed by speed
     C = jax.vmap(jax.vmap(lambda q, U: charpoly_at_speed(q, U), (None, 0)), (0, None))(Q, speeds)
-    single = np.asarray(jax.vmap(jax.vmap(polynomial_roots))(C)).reshape(-1, n)
+    single = np.asarray(jax.jit(jax.vmap(jax.vmap(polynomial_roots)))(C)).reshape(-1, n)
     assert (matched_error(warm, single) / rho)[~near].max() < ORDINARY
     assert float(np.mean(kw)) < float(np.mean(kc))  # the point of warm starts
 
@@ -144,9 +155,10 @@ def test_known_roots(roots, tol):
 
 def test_leading_coefficient_scale_does_not_matter():
     c = np.real(np.poly([-700.0, -3.0, 2.0 + 1j, 2.0 - 1j, -40.0, 0.5]))
-    a = np.asarray(polynomial_roots(jnp.asarray(c)))
+    roots = jax.jit(polynomial_roots)  # compiled once for the four polynomials
+    a = np.asarray(roots(jnp.asarray(c)))
     for factor in (1e-30, 4.0e9, 1e40):
-        b = np.asarray(polynomial_roots(jnp.asarray(c * factor)))
+        b = np.asarray(roots(jnp.asarray(c * factor)))
         assert np.abs(a - b).max() < 1e-12 * 700
 
 
