@@ -213,7 +213,10 @@ def test_unknown_mode_is_a_value_error_naming_it():
 
 def test_a_survey_without_stored_eigenvalues_still_logs_computed_root_loci(grid_run, tmp_path):
     _, with_eig, _ = grid_run
-    spec = _spec(eigenvalues=False)
+    # max_real stored, eigenvalues not: the file and the chunks' rows have no eigenvalues, so the
+    # stream computes the loci itself, as without max_real; and the kernel is the one grid_run
+    # compiled (it computes eigenvalues for max_real), not a second compilation.
+    spec = _spec(store={"eigenvalues": False, "max_real": True})
     out = run_survey(spec, tmp_path / "s.h5", stream=SurveyStream("save"), progress=False)
     stored = open_survey(with_eig).points["eigenvalues"]
     assert "eigenvalues" not in open_survey(out).points
