@@ -220,7 +220,9 @@ def test_refinement_values_are_unchanged_under_differentiation():
     # The custom_jvp primal is the plain iteration: bit-identical boundaries (surveys and the
     # HDF5 contract depend on them).
     grid = jnp.asarray(speed_grid((0.5, 60.0), 0.05))
-    Q = jaxmoto.yeh_chen.YEH_CHEN.charpoly_in_speed(YC, "free")
+    # The polynomial is only the input here: built by one compiled program (eagerly it is hundreds of
+    # small dispatches, ~2.5 s); the refinement itself runs eagerly, plain and under jvp.
+    Q = jax.jit(jaxmoto.yeh_chen.YEH_CHEN.charpoly_in_speed, static_argnums=1)(YC, "free")
     plain = boundaries_from_poly(Q, grid)[0]
     primal, _ = jax.jvp(lambda Q: boundaries_from_poly(Q, grid)[0], (Q,), (jnp.ones_like(Q),))
     assert np.array_equal(np.asarray(plain), np.asarray(primal), equal_nan=True)
