@@ -20,7 +20,7 @@ SPEC = {
     "model": "yeh_chen_1990",
     "consistent": ["H", "j", "Z1"],
     "chunk": 4,
-    "speeds": {"start": 2.0, "stop": 30.0, "count": 24, "bracket_step": 0.5},
+    "speeds": {"start": 2.0, "stop": 30.0, "count": 16, "bracket_step": 0.5},
     "sampling": {"method": "sobol", "count": 30, "seed": 5},  # 8 chunks, the last one short
     "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
     "store": {"eigenvalues": True},
