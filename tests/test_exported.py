@@ -14,8 +14,10 @@ SPEC = {
     "name": "exported",
     "model": "yeh_chen_1990",
     "consistent": ["H", "j", "Z1"],
-    "chunk": 8,
-    "speeds": {"start": 2.0, "stop": 30.0, "count": 12, "bracket_step": 0.5},
+    # The shapes of test_disk_full's survey (chunk 4, 16 speeds; max_real computes the eigenvalues as
+    # storing them does): the traced kernel is then the one the session has compiled already.
+    "chunk": 4,
+    "speeds": {"start": 2.0, "stop": 30.0, "count": 16, "bracket_step": 0.5},
     "sampling": {"method": "sobol", "count": 8, "seed": 5},
     "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
     "store": {"max_real": True},
@@ -66,7 +68,7 @@ def test_a_damaged_file_is_traced_again_and_replaced(tmp_path, monkeypatch):
 
 def test_another_shape_gets_its_own_file(tmp_path, monkeypatch):
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
-    for count in (12, 13):
+    for count in (16, 17):
         spec = SurveySpec.from_dict({**SPEC, "speeds": {**SPEC["speeds"], "count": count}})
         exported.call_exported(kernel._dict_kernel_jit, *_args(spec)[0], **_args(spec)[1])
     assert len(list(tmp_path.glob("chunk-*.jaxexport"))) == 2
