@@ -28,7 +28,9 @@ SPEC = {
     "speeds": {"start": 2.0, "stop": 30.0, "count": 8, "bracket_step": 0.5},
     "sampling": {"method": "sobol", "count": 30, "seed": 5},
     "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
-    "store": {"eigenvalues": True},
+    # gains too: every other kernel input is test_netcdf's survey's, so the session compiles the
+    # kernel once for both (and the crash tests cover the gain datasets as well).
+    "store": {"eigenvalues": True, "gains": True},
 }
 
 DRIVER = """
