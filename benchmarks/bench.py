@@ -304,7 +304,8 @@ def _scaling_child(points: int) -> None:
 
 
 def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, workers: int | None = None,
-         shapes=("small", "eigen", "big"), repeats: int = 3, memory: bool = False) -> int:  # fmt: skip
+         shapes=("small", "eigen", "big"), repeats: int = 3, memory: bool = False,
+         exported_kernel: bool = True) -> int:  # fmt: skip
     """Run the benchmark and print the report; exit status 1 if the classes disagree.
 
     Parameters
@@ -323,6 +324,8 @@ def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, 
         Timed runs of each end-to-end command, after a warm-up run.
     memory : bool
         Also the peak memory of 1M, 10M and 100M-point CLI surveys.
+    exported_kernel : bool
+        Also time the small end-to-end survey with the opt-in exported kernel.
     """
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     from benchmarks import end_to_end
@@ -388,7 +391,8 @@ def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, 
             out["scaling"].append(json.loads(res.stdout.strip().splitlines()[-1]))
     _print(out, workers)
     if shapes or memory:
-        out["end_to_end"] = end_to_end.main(shapes, repeats, as_json=False, memory=memory)
+        out["end_to_end"] = end_to_end.main(shapes, repeats, as_json=False, memory=memory,
+                                            exported_kernel=exported_kernel)  # fmt: skip
     if as_json:
         print(json.dumps(out, default=float))
     bad = out["classes"]["class_disagreement_rate"] > 1e-4 or out["eigenvalues"]["class_disagreement_rate"] > 1e-4
@@ -450,8 +454,11 @@ if __name__ == "__main__":
                     "subset of small,eigen,big, or none")  # fmt: skip
     ap.add_argument("--repeats", type=int, default=3, help="timed runs per end-to-end command (after a warm-up)")
     ap.add_argument("--memory", action="store_true", help="also peak memory of 1M, 10M, 100M-point surveys")
+    ap.add_argument("--no-exported-kernel", action="store_true", help="do not also time the small survey "
+                    "with JAXMOTO_EXPORTED_KERNEL=1")  # fmt: skip
     a = ap.parse_args()
     configure = __import__("jaxmoto").configure_jax
     configure()
     raise SystemExit(main(points=a.points, as_json=a.json, scaling=a.scaling, workers=a.workers,
-                          shapes=parse_shapes(a.shapes), repeats=a.repeats, memory=a.memory))  # fmt: skip
+                          shapes=parse_shapes(a.shapes), repeats=a.repeats, memory=a.memory,
+                          exported_kernel=not a.no_exported_kernel))  # fmt: skip

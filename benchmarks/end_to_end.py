@@ -155,7 +155,8 @@ def _survey_cmd(tmp: str, name: str, d: dict) -> list[str]:
             "--overwrite", "--no-progress"]  # fmt: skip
 
 
-def main(shapes=("small", "eigen", "big"), repeats: int = 3, as_json: bool = False, memory: bool = False) -> dict:
+def main(shapes=("small", "eigen", "big"), repeats: int = 3, as_json: bool = False, memory: bool = False,
+         exported_kernel: bool = True) -> dict:  # fmt: skip
     """Time the CLI surveys and the baselines; print the table (and a JSON line).
 
     Parameters
@@ -168,6 +169,8 @@ def main(shapes=("small", "eigen", "big"), repeats: int = 3, as_json: bool = Fal
         Also print every figure, the machine and the versions as one JSON line.
     memory : bool
         Also run the :data:`MEMORY_POINTS` surveys and report their peak resident memory.
+    exported_kernel : bool
+        Also time ``small`` with ``JAXMOTO_EXPORTED_KERNEL=1`` (the opt-in exported kernel).
 
     Returns
     -------
@@ -208,7 +211,7 @@ def main(shapes=("small", "eigen", "big"), repeats: int = 3, as_json: bool = Fal
                    "numpy_scaled_from": f"1/{frac} of the designs" if frac > 1 else "all designs"}  # fmt: skip
             row["speedup_vs_numpy"] = row["numpy_s"]["median"] / row["cli_s"]["median"]
             row["vs_bare_startup"] = row["cli_s"]["median"] / out["bare_startup_s"]["median"]
-            if name == "small":  # the fixed cost with the opt-in exported kernel (no tracing)
+            if name == "small" and exported_kernel:  # the fixed cost with the opt-in exported kernel
                 on = {**env, EXPORTED_ENV: "1"}
                 row["cli_exported_kernel_s"] = _stats([_run(cmd, on) for _ in range(repeats + 1)][1:])
                 row["exported_kernel_vs_bare_startup"] = (
@@ -225,7 +228,7 @@ def main(shapes=("small", "eigen", "big"), repeats: int = 3, as_json: bool = Fal
                 cmd = _survey_cmd(tmp, name, spec_dict(points // SPEEDS, False))
                 seconds, mb = _run(cmd, env, rss=True)
                 h5 = Path(tmp) / f"{name}.h5"
-                out["memory"].append({"points": points, "seconds": seconds, "peak_rss_mb": mb,
+                out["memory"].append({"points": points // SPEEDS * SPEEDS, "seconds": seconds, "peak_rss_mb": mb,
                                       "file_mb": h5.stat().st_size / 1e6})  # fmt: skip
                 h5.unlink()
     _print(out)
@@ -268,9 +271,11 @@ if __name__ == "__main__":
     ap.add_argument("--shapes", default="small,eigen,big", help="comma-separated subset of small,eigen,big")
     ap.add_argument("--repeats", type=int, default=3, help="timed runs per command after a warm-up run")
     ap.add_argument("--memory", action="store_true", help="also report peak memory at 1M, 10M and 100M points")
+    ap.add_argument("--no-exported-kernel", action="store_true", help="do not also time small with "
+                    "JAXMOTO_EXPORTED_KERNEL=1")  # fmt: skip
     ap.add_argument("--json", action="store_true", help="also print the record as one JSON line")
     a = ap.parse_args()
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from benchmarks.bench import parse_shapes
 
-    main(parse_shapes(a.shapes), a.repeats, a.json, a.memory)
+    main(parse_shapes(a.shapes), a.repeats, a.json, a.memory, not a.no_exported_kernel)

@@ -101,6 +101,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--repeats", type=int, default=3, help="timed runs of each end-to-end survey after a "
                    "warm-up run (default 3)")  # fmt: skip
     b.add_argument("--memory", action="store_true", help="also the peak memory of 1M, 10M and 100M-point surveys")
+    b.add_argument("--no-exported-kernel", action="store_true", help="do not also time the small survey with "
+                   "JAXMOTO_EXPORTED_KERNEL=1 (the opt-in exported kernel)")  # fmt: skip
     return ap
 
 
@@ -185,15 +187,19 @@ def _bench_module():
                            "the repository (python benchmarks/bench.py)")  # fmt: skip
     # Imported as the module benchmarks.bench (not run as a file): its worker processes unpickle
     # its functions by module name, and spawned children inherit this sys.path.
-    if str(root) not in sys.path:
-        sys.path.insert(0, str(root))
-    return importlib.import_module("benchmarks.bench")
+    sys.path.insert(0, str(root))  # first: not another project's benchmarks package
+    bench = importlib.import_module("benchmarks.bench")
+    if Path(bench.__file__).resolve() != root / "benchmarks" / "bench.py":
+        raise RuntimeError(f"python -m jaxmoto bench found another benchmarks package ({bench.__file__}); "
+                           f"run python {root / 'benchmarks' / 'bench.py'} instead")  # fmt: skip
+    return bench
 
 
 def _bench(args) -> int:
     bench = _bench_module()
     return bench.main(points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers,
-                      shapes=bench.parse_shapes(args.shapes), repeats=args.repeats, memory=args.memory)  # fmt: skip
+                      shapes=bench.parse_shapes(args.shapes), repeats=args.repeats, memory=args.memory,
+                      exported_kernel=not args.no_exported_kernel)  # fmt: skip
 
 
 def _resume_command(args, out) -> str:

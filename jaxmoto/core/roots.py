@@ -30,9 +30,10 @@ Method
   ``max_iter`` steps.  Under ``vmap`` XLA runs the loop until the slowest polynomial of the
   batch has converged, the others frozen by a select.  Default ``tol = 1e-6``: the step that
   meets it leaves an error ~``tol^3`` (cubic convergence; ``tol^2 / delta`` next to a root at
-  relative distance ``delta``): rounding level (a cold start takes one polish step, below).
+  relative distance ``delta``): rounding level (:func:`polynomial_roots` still takes one polish step).
 * Polish: ``polish`` more Aberth steps (Newton steps corrected for the other roots, which unlike
-  plain Newton cannot jump to a neighbour of a cluster); one for a cold start, none along speed.
+  plain Newton cannot jump to a neighbour of a cluster): one by default in :func:`polynomial_roots`,
+  none in :func:`roots_along_speed` (its cold first speed and ``warm=False`` included).
 * Symmetrise (real coefficients): each root is paired with the root nearest to its conjugate,
   itself included, and replaced by the mean of itself and that conjugate.  A real root is its own
   nearest conjugate (``|z - conj z| = 2 |Im z|`` is noise), so it comes out with imaginary part

@@ -135,11 +135,14 @@ def run_survey(
     previous = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS} if in_main else {}
     for sig in previous:
         signal.signal(sig, on_signal)
+    importing = None
     try:
         with writer_lock(out):
             if not force:
                 check_space(out, spec, spec.model_info, resume=resume)
-            prefetch(spec)  # scipy.stats for the sampler, while the kernel for the base design loads
+            # scipy.stats for the sampler, while the kernel for the base design loads (only where
+            # this process samples: worker processes and Dask workers sample for themselves)
+            importing = prefetch(spec) if getattr(executor, "workers", None) == 1 else None
             writer = SurveyWriter(out, spec, spec.model_info, resume=resume, overwrite=overwrite,
                                   base_results=functools.partial(base_design_results, spec))  # fmt: skip
             try:
@@ -175,6 +178,8 @@ def run_survey(
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        if importing is not None:
+            importing.join()  # never leave an import half done at interpreter exit (an early error)
     return out
 
 

@@ -54,15 +54,19 @@ def _lhs_matrix(d: int, n: int, seed: int) -> np.ndarray:
     return qmc.LatinHypercube(d=d, seed=seed).random(n)
 
 
-def prefetch(spec: SurveySpec) -> None:
-    """Start importing :mod:`scipy.stats` in a daemon thread if the spec's sampling needs it.
+def prefetch(spec: SurveySpec) -> threading.Thread | None:
+    """Start importing :mod:`scipy.stats` in a daemon thread if the spec's sampling needs it; the
+    thread (to join before exiting), or ``None``.
 
-    Importing it costs ~0.6 s, a quarter of a small survey's whole command; started before the
+    Importing it costs ~0.55 s, an eighth of a small survey's whole command; started before the
     base design's kernel is loaded (XLA's work, which releases the GIL) it is mostly hidden.  The
     import lock makes the later ``from scipy.stats import qmc`` wait for it or find it done.
     """
-    if spec.sampling.method in ("sobol", "lhs", "saltelli"):
-        threading.Thread(target=importlib.import_module, args=("scipy.stats",), daemon=True).start()
+    if spec.sampling.method not in ("sobol", "lhs", "saltelli"):
+        return None
+    thread = threading.Thread(target=importlib.import_module, args=("scipy.stats",), daemon=True)
+    thread.start()
+    return thread
 
 
 def _unit_samples(spec: SurveySpec, lo: int, hi: int) -> np.ndarray:
