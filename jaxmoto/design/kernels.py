@@ -4,7 +4,7 @@ A design is given in unit coordinates ``u`` in ``[0, 1]^d`` over the spec's para
 ``x_i = min_i + u_i (max_i - min_i)``; the base design supplies every other parameter and the
 spec's ``consistent`` fields are recomputed from ``x``, exactly as the survey kernel builds a
 design (:func:`jaxmoto.survey.kernel._chunk_kernel`).  :func:`batch_quantities` returns every
-per-design quantity of :func:`jaxmoto.survey.quantities.design_quantities` -- the survey's own
+per-design quantity of :func:`jaxmoto.survey.kernel.design_quantities` -- the survey's own
 definition, so an optimum is a design that a survey would store with that value -- and its
 Jacobian ``d q / d u`` by forward-mode autodiff (``jax.jacfwd``: one pass per varied parameter,
 cheaper than reverse mode for the few parameters of a design; the stability boundaries are
@@ -24,7 +24,7 @@ from __future__ import annotations
 import jax
 import optax
 
-from ..survey.quantities import design_quantities
+from ..survey.kernel import design_quantities
 
 __all__ = ["ADAM", "adam_init", "adam_update", "batch_quantities", "design_from_unit"]
 

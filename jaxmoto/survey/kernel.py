@@ -54,6 +54,7 @@ from ..core.stability import (
     widest_stable_width,
 )
 from .exported import call_exported
+from .quantities import quantity_names
 from .registry import get_model
 from .sampling import design_values
 
@@ -61,6 +62,7 @@ __all__ = [
     "base_design_results",
     "compute_chunk",
     "design_kernel",
+    "design_quantities",
     "host_eigenvalues",
     "kernel_quantity",
     "state_matrix_sweep",
@@ -148,6 +150,17 @@ def kernel_quantity(out, name: str):
     if group == "critical_speed":
         return out["design"]["critical_speed"][key]
     return out["controls"][key]["stable_width"]
+
+
+def design_quantities(model: LinearModel, p, base, speeds, bracket=None) -> dict:
+    """``{quantity name: scalar}`` of one design ``p`` on the speed grid ``speeds`` (m/s).
+
+    ``base``: a valid design substituted for an invalid ``p`` inside the kernel (whose outputs are
+    then NaN); ``bracket``: the grid boundaries are bracketed on (``None``: ``speeds``), as in
+    :func:`jaxmoto.survey.kernel.design_kernel`.
+    """
+    out = design_kernel(model, p, base, speeds, bracket, {})
+    return {n: kernel_quantity(out, n) for n in quantity_names(model)}
 
 
 def _chunk_kernel(varied, base, speeds, bracket, *, model, consistent_fields, opts):
