@@ -88,6 +88,14 @@ def check_choice(value, name: str, choices: Iterable[str]) -> str:
     return value
 
 
+#: Programs that take longer than this to compile are kept in the persistent cache.  Not JAX's
+#: default of 1 s: a survey's start-up also compiles small programs (the descriptor's structural
+#: zeros for each control, the spec's validity check) at 0.1-0.35 s each, ~0.7 s of every run,
+#: which a cache hit (10-20 ms each) saves; programs faster than this are cheaper to compile
+#: than a cache file is to read.
+CACHE_MIN_COMPILE_SECONDS = 0.1
+
+
 def configure_jax(cache_dir: str | os.PathLike | None = None) -> None:
     """Set up JAX for a jaxmoto entry point (CLI, survey scripts, worker processes).
 
@@ -108,4 +116,4 @@ def configure_jax(cache_dir: str | os.PathLike | None = None) -> None:
     if str(cache_dir) == "off":
         return
     jax.config.update("jax_compilation_cache_dir", str(cache_dir))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", CACHE_MIN_COMPILE_SECONDS)
