@@ -14,6 +14,7 @@ import jaxmoto
 from jaxmoto.cli import main
 from jaxmoto.outputs.reader import open_survey
 from jaxmoto.outputs.summary import summarise
+from jaxmoto.survey import kernel
 from jaxmoto.survey.run import SurveyInterrupted, run_survey
 from jaxmoto.survey.spec import SurveySpec
 
@@ -38,16 +39,16 @@ Ixz = { values = [-20.0, -6.92, -3.0] }
 max_real = true
 """
 
-# Wraps compute_chunk so that the test knows when chunk k is written; then runs the real CLI.
+# Wraps collect_chunk so that the test knows when chunk k is computed; then runs the real CLI.
 DRIVER = """
 import sys
 import jaxmoto.survey.kernel as s
-real = s.compute_chunk
-def announced(spec, k):
-    out = real(spec, k)
-    print("chunk", k, flush=True)
+real = s.collect_chunk
+def announced(chunk):
+    out = real(chunk)
+    print("chunk", chunk.k, flush=True)
     return out
-s.compute_chunk = announced
+s.collect_chunk = announced
 from jaxmoto.cli import main
 sys.exit(main(sys.argv[1:]))
 """
@@ -104,13 +105,34 @@ def test_a_signal_stops_the_cli_with_the_shell_status_and_the_file_resumes_ident
 
 @pytest.fixture(scope="module")
 def interrupted(spec_file, tmp_path_factory):
-    """A file with exactly one of its four chunks computed (Ctrl-C after the first)."""
+    """A file with exactly one of its four chunks computed (Ctrl-C while the first is computed,
+    before the next is dispatched)."""
     path = tmp_path_factory.mktemp("partial") / "partial.h5"
     spec = SurveySpec.from_toml(spec_file)
-    with pytest.raises(SurveyInterrupted) as info:
-        run_survey(spec, path, progress=False, on_chunk=lambda k: signal.raise_signal(signal.SIGINT))
+    real = kernel.dispatch_chunk
+
+    def ctrl_c_after_the_first(spec, k):
+        chunk = real(spec, k)
+        signal.raise_signal(signal.SIGINT)
+        return chunk
+
+    with pytest.MonkeyPatch.context() as mp, pytest.raises(SurveyInterrupted) as info:
+        mp.setattr(kernel, "dispatch_chunk", ctrl_c_after_the_first)
+        run_survey(spec, path, progress=False)
     assert (info.value.chunks_left, info.value.n_chunks, info.value.exit_status) == (3, 4, 130)
     return path
+
+
+def test_ctrl_c_after_a_chunk_is_written_also_writes_the_chunk_in_flight_and_no_more(spec_file, tmp_path):
+    # The local executor dispatches chunk k+1 before chunk k is written (writing overlaps
+    # computing); a stop hands over the chunk in flight instead of throwing its work away.
+    path = tmp_path / "in_flight.h5"
+    with pytest.raises(SurveyInterrupted) as info:
+        run_survey(SurveySpec.from_toml(spec_file), path, progress=False,
+                   on_chunk=lambda k: signal.raise_signal(signal.SIGINT))  # fmt: skip
+    assert (info.value.chunks_left, info.value.n_chunks) == (2, 4)
+    with h5py.File(path, "r") as f:
+        assert f["chunks/complete"][()].tolist() == [True, True, False, False]
 
 
 def test_inspect_of_an_interrupted_file_counts_uncomputed_designs_as_not_computed(interrupted, finished):

@@ -80,8 +80,8 @@ def test_a_resumed_run_copies_only_the_chunks_done_before_the_interruption(tmp_p
     out = tmp_path / "s.h5"
 
     def interrupt(k):
-        if k == 1:
-            signal.raise_signal(signal.SIGINT)  # run_survey's handler: stop after this chunk
+        if k == 0:  # run_survey's handler: stop once chunk 1, already in flight, is written too
+            signal.raise_signal(signal.SIGINT)
 
     with pytest.raises(SurveyInterrupted):
         run_survey(spec, out, progress=False, on_chunk=interrupt)

@@ -19,9 +19,9 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 class LocalExecutor:
     """Chunks computed in this process (``workers=1``, the default: one process already keeps
-    every core busy with the classification kernel) or in ``workers`` spawned processes, each
-    pinned to its own core (they pay off when stored eigenvalues, NumPy and single-threaded,
-    dominate).  Processes are spawned, never forked: JAX is not fork-safe.
+    every core busy with the classification kernel; chunk k+1 is dispatched before chunk k is
+    handed over, so that writing overlaps computing) or in ``workers`` spawned processes, each
+    pinned to its own core.  Processes are spawned, never forked: JAX is not fork-safe.
 
     Parameters
     ----------
@@ -52,15 +52,25 @@ class LocalExecutor:
         """
         workers = min(self.workers, len(pending))  # no point spawning idle processes
         if workers <= 1:
-            for k in pending:
-                if stop.is_set():  # e.g. Ctrl-C while the kernel compiled: do not start a chunk
-                    return
-                rows, seconds = kernel.compute_chunk(spec, k)  # looked up here: tests wrap it
-                yield k, rows, seconds
-                if stop.is_set():
-                    return
+            yield from _pipelined_chunks(spec, pending, stop)
             return
         yield from _process_pool_chunks(spec, pending, workers, stop)
+
+
+def _pipelined_chunks(spec, pending, stop):
+    """Chunks in this process, two deep: chunk k+1 is dispatched (XLA computes it on its own
+    threads) before chunk k is handed over, so that writing chunk k overlaps computing k+1.
+    After ``stop``, nothing more is dispatched and the chunk in flight is still handed over."""
+    in_flight = None
+    for k in pending:
+        if stop.is_set():  # e.g. Ctrl-C while the kernel compiled: do not start a chunk
+            break
+        dispatched = kernel.dispatch_chunk(spec, k)  # looked up here, as collect_chunk: tests wrap them
+        if in_flight is not None:
+            yield (in_flight.k, *kernel.collect_chunk(in_flight))
+        in_flight = dispatched
+    if in_flight is not None:
+        yield (in_flight.k, *kernel.collect_chunk(in_flight))
 
 
 def _process_pool_chunks(spec, pending, workers, stop):

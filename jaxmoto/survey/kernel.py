@@ -35,6 +35,7 @@ if TYPE_CHECKING:
     from .spec import SurveySpec
 
 import time
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -59,10 +60,13 @@ from .registry import get_model
 from .sampling import design_values
 
 __all__ = [
+    "DispatchedChunk",
     "base_design_results",
+    "collect_chunk",
     "compute_chunk",
     "design_kernel",
     "design_quantities",
+    "dispatch_chunk",
     "host_eigenvalues",
     "kernel_quantity",
     "state_matrix_sweep",
@@ -232,14 +236,37 @@ def host_eigenvalues(A: np.ndarray) -> np.ndarray:
     return np.take_along_axis(lam, order, axis=-1)
 
 
-def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], float]:
-    """Compute chunk ``k``: ``({dataset path: rows}, seconds)``, rows trimmed to the real designs."""
+class DispatchedChunk(NamedTuple):
+    """A chunk whose computation has been dispatched to XLA (:func:`dispatch_chunk`) and runs while
+    the host does other work; :func:`collect_chunk` waits for it and returns its rows."""
+
+    spec: SurveySpec
+    k: int
+    n: int  #: real designs in the chunk (the rest is padding)
+    started: float  #: ``time.perf_counter()`` at dispatch
+    outputs: tuple  #: ``(parameters, kernel outputs)``, device arrays still being computed
+
+
+def dispatch_chunk(spec: SurveySpec, k: int) -> DispatchedChunk:
+    """Sample chunk ``k``'s designs and dispatch its kernel; returns at once (JAX's asynchronous
+    dispatch), so that the host can write the previous chunk while XLA computes this one."""
     require_x64()
     t0 = time.perf_counter()
     lo = k * spec.chunk
     hi = min(spec.n_designs, lo + spec.chunk)
-    rows = _rows(spec, design_values(spec, lo, hi), hi - lo, eigenvalues=True)
-    return rows, time.perf_counter() - t0
+    return DispatchedChunk(spec, k, hi - lo, t0, _launch(spec, design_values(spec, lo, hi), hi - lo))
+
+
+def collect_chunk(chunk: DispatchedChunk) -> tuple[dict[str, np.ndarray], float]:
+    """``({dataset path: rows}, seconds)`` of a dispatched chunk, rows trimmed to the real designs;
+    ``seconds``: wall time from its dispatch until its rows are on the host."""
+    rows = _collect(chunk.spec, *chunk.outputs, chunk.n, eigenvalues=True)
+    return rows, time.perf_counter() - chunk.started
+
+
+def compute_chunk(spec: SurveySpec, k: int) -> tuple[dict[str, np.ndarray], float]:
+    """Compute chunk ``k``: ``({dataset path: rows}, seconds)``, rows trimmed to the real designs."""
+    return collect_chunk(dispatch_chunk(spec, k))
 
 
 def base_design_results(spec: SurveySpec) -> dict:
@@ -280,6 +307,12 @@ def base_design_results(spec: SurveySpec) -> dict:
 def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalues: bool) -> dict[str, np.ndarray]:
     """``{dataset path: rows}`` of ``n`` designs (``values``: the varied parameters), computed as
     one padded chunk; ``eigenvalues=False`` drops the eigenvalues even if the spec stores them."""
+    return _collect(spec, *_launch(spec, values, n), n, eigenvalues=eigenvalues)
+
+
+def _launch(spec: SurveySpec, values: dict[str, np.ndarray], n: int):
+    """Dispatch the chunk kernel on ``n`` designs padded to a chunk: ``(parameters, outputs)`` as
+    device arrays, returned before XLA has finished computing them."""
     model = spec.model_info
     pad = spec.chunk - n
     # NumPy arrays, not jnp: every eager jnp call is a dispatch (~40 per chunk, 3.5 s of a
@@ -292,8 +325,13 @@ def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalue
         varied = {first: np.full(spec.chunk, base[first])}
     bracket = spec.bracket_grid()
     bracket = None if bracket is None else np.asarray(bracket, np.float64)
-    p, out = call_exported(_dict_kernel_jit, varied, base, speeds, bracket, model=model,
-                           consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
+    return call_exported(_dict_kernel_jit, varied, base, speeds, bracket, model=model,
+                         consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
+
+
+def _collect(spec: SurveySpec, p, out, n: int, *, eigenvalues: bool) -> dict[str, np.ndarray]:
+    """The rows of the first ``n`` designs of a launched chunk (waits for XLA to finish it)."""
+    model = spec.model_info
     valid = np.asarray(out["valid"])[:n]
     rows = {f"designs/{name}": np.asarray(p[name])[:n] for name in model.parameter_names}
     rows["designs/valid"] = valid
