@@ -119,7 +119,7 @@ def _stats(xs: list[float]) -> dict:
 
 
 def machine() -> dict:
-    """Machine and versions, so that two JSON records can be compared."""
+    """Machine, versions and the git commit, so that two JSON records can be compared."""
     import h5py
     import jax
     import numpy as np
@@ -135,8 +135,22 @@ def machine() -> dict:
         "platform": platform.platform(), "cpu": cpu, "cores": len(os.sched_getaffinity(0)),
         "python": platform.python_version(), "jax": jax.__version__, "numpy": np.__version__,
         "h5py": h5py.__version__, "jaxmoto": jaxmoto.__version__, "backend": jax.default_backend(),
-        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "commit": _commit(),
     }  # fmt: skip
+
+
+def _commit() -> str | None:
+    """The checkout's git commit (with ``+dirty`` for uncommitted changes), or None outside git."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=10)  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
 def check_arguments(shapes, repeats: int) -> None:
@@ -166,7 +180,7 @@ def main(shapes=("small", "eigen", "big"), repeats: int = 3, as_json: bool = Fal
     repeats : int
         Timed runs of each command after one warm-up run (at least 1).
     as_json : bool
-        Also print every figure, the machine and the versions as one JSON line.
+        Also print every figure, the machine, the versions and the git commit as one JSON line.
     memory : bool
         Also run the :data:`MEMORY_POINTS` surveys and report their peak resident memory.
     exported_kernel : bool
