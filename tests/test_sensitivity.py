@@ -186,28 +186,43 @@ def test_vmapped_gradients_equal_per_design_gradients():
 
 def test_a_boundary_that_does_not_exist_has_nan_derivative():
     # capsize is at 6.02 m/s: not in 0.5-5 m/s; U_c = 26.07 m/s is not in 0.5-20 m/s.  (One range for
-    # both bicycle speeds: the weave at 4.29 m/s is in it, and one program is compiled, not two.)
-    g = jax.grad(lambda p: W.critical_speeds(p, (0.5, 5.0))["capsize"])(BIKE)
+    # both bicycle speeds: the weave at 4.29 m/s is in it.)  Every derivative is taken under one
+    # jax.jit, one compiled program instead of an eager program per mode, speed and model.
+    def capsize(p):
+        return W.critical_speeds(p, (0.5, 5.0))["capsize"]
+
+    def weave(p):
+        return W.critical_speeds(p, (0.5, 5.0))["weave"]
+
+    def u_c(p):
+        return jaxmoto.critical_speeds(p, (0.5, 20.0))["fixed"]
+
+    g, jf, g_yc, g_weave = jax.jit(
+        lambda bike, yc: (jax.grad(capsize)(bike), jax.jacfwd(capsize)(bike), jax.grad(u_c)(yc), jax.grad(weave)(bike))
+    )(BIKE, YC)
     assert all(math.isnan(float(v)) for v in g.to_dict().values())
-    jf = jax.jacfwd(lambda p: W.critical_speeds(p, (0.5, 5.0))["capsize"])(BIKE)
     assert all(math.isnan(float(v)) for v in jf.to_dict().values())
-    g = jax.grad(lambda p: jaxmoto.critical_speeds(p, (0.5, 20.0))["fixed"])(YC)
-    assert all(math.isnan(float(v)) for v in g.to_dict().values())
+    assert all(math.isnan(float(v)) for v in g_yc.to_dict().values())
     # ... while the speeds that do exist keep finite derivatives.
-    g = jax.grad(lambda p: W.critical_speeds(p, (0.5, 5.0))["weave"])(BIKE)
-    assert all(math.isfinite(float(v)) for v in g.to_dict().values())
+    assert all(math.isfinite(float(v)) for v in g_weave.to_dict().values())
 
 
 def test_boundary_arrays_under_jacfwd_and_grad():
     # Under a transformation the boundaries and intervals are arrays; unused slots are NaN and
     # so is their forward-mode derivative; reverse mode through an existing slot is not poisoned.
-    speed = jax.jit(lambda t: jaxmoto.stability_boundaries(YC.replace(t=t), "free")[0])(jnp.float64(YC.t))
+    # The values and both modes under one jax.jit: one compiled program, not one per transformation.
+    def speeds(t):
+        return jaxmoto.stability_boundaries(YC.replace(t=t), "free")[0]
+
+    def intervals(t):
+        return jaxmoto.stable_intervals(YC.replace(t=t), "free")
+
+    speed, jac, g, iv = jax.jit(
+        lambda t: (speeds(t), jax.jacfwd(speeds)(t), jax.grad(lambda t: speeds(t)[1])(t), jax.jacfwd(intervals)(t))
+    )(jnp.float64(YC.t))
     assert speed.shape == (8,) and int(jnp.sum(jnp.isfinite(speed))) == 3
-    jac = jax.jacfwd(lambda t: jaxmoto.stability_boundaries(YC.replace(t=t), "free")[0])(jnp.float64(YC.t))
     assert bool(jnp.all(jnp.isfinite(jac[:3]))) and bool(jnp.all(jnp.isnan(jac[3:])))
-    g = jax.grad(lambda t: jaxmoto.stability_boundaries(YC.replace(t=t), "free")[0][1])(jnp.float64(YC.t))
     assert float(g) == pytest.approx(float(jac[1]), rel=1e-12)
-    iv = jax.jacfwd(lambda t: jaxmoto.stable_intervals(YC.replace(t=t), "free"))(jnp.float64(YC.t))
     assert iv.shape == (5, 2) and bool(jnp.all(jnp.isfinite(iv[0]))) and bool(jnp.all(jnp.isnan(iv[1:])))
     # The free-control interval is (U_c'', U_c'): its upper end is U_c', whose closed form
     # sqrt(-1/P2) gives the same derivative as the implicit-function theorem on det A.
