@@ -122,8 +122,9 @@ def test_warm_start_agrees_with_cold_start(survey):
     near = near_defective(ref)
     err = matched_error(warm, cold) / rho
     assert err[~near].max() < ORDINARY
-    # and the same as the single-polynomial entry point, speed by speed
-    C = jax.vmap(jax.vmap(lambda q, U: charpoly_at_speed(q, U), (None, 0)), (0, None))(Q, speeds)
+    # and the same as the single-polynomial entry point, speed by speed (its input polynomials
+    # built by one compiled program: an eager double vmap dispatches every operation on its own)
+    C = jax.jit(jax.vmap(jax.vmap(lambda q, U: charpoly_at_speed(q, U), (None, 0)), (0, None)))(Q, speeds)
     single = np.asarray(jax.jit(jax.vmap(jax.vmap(polynomial_roots)))(C)).reshape(-1, n)
     assert (matched_error(warm, single) / rho)[~near].max() < ORDINARY
     assert float(np.mean(kw)) < float(np.mean(kc))  # the point of warm starts
