@@ -59,9 +59,13 @@ def test_survey_figures_share_the_palette_and_keep_their_titles(tmp_path):
     from jaxmoto.survey.run import run_survey
     from jaxmoto.survey.spec import SurveySpec
 
+    # The kernel inputs of test_stream's and test_tally's surveys (consistent H, j, Z1, 12 speeds,
+    # eigenvalues stored): the session compiles that kernel once for the three files.
     spec = SurveySpec.from_dict({
-        "name": "figs", "model": "yeh_chen_1990", "chunk": 4, "speeds": {"start": 1.0, "stop": 40.0, "count": 8},
+        "name": "figs", "model": "yeh_chen_1990", "consistent": ["H", "j", "Z1"], "chunk": 4,
+        "speeds": {"start": 1.0, "stop": 40.0, "count": 12},
         "parameters": {"eps": {"min": 0.35, "max": 0.60, "count": 2}, "t": {"min": 0.04, "max": 0.12, "count": 2}},
+        "store": {"eigenvalues": True},
     })  # fmt: skip
     res = open_survey(run_survey(spec, tmp_path / "s.h5", progress=False))
     maps = plot_critical_speed_maps(res, "eps", "t")
