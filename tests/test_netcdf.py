@@ -239,7 +239,9 @@ def test_netcdf_c_opens_it(finished):
 
 
 def test_a_whipple_survey_is_netcdf_too(tmp_path):
-    speeds = {"start": 0.5, "stop": 10.0, "count": 20}
+    # The speeds of test_survey's Whipple survey (96, bracketed on the stored grid): the session
+    # compiles that kernel once for both.
+    speeds = {"start": 0.5, "stop": 10.0, "count": 96}
     spec = SurveySpec.from_dict(
         {"name": "whipple", "model": "whipple_meijaard_2007", "speeds": speeds, "store": {"eigenvalues": True}}
     )
