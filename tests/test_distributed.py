@@ -13,14 +13,21 @@ from jaxmoto.survey.spec import SurveySpec
 
 distributed = pytest.importorskip("distributed")
 
+# The kernel inputs of test_survey's grid survey (its varied parameters, chunk, 14 speeds over
+# 1-40 m/s, stored outputs): the session compiles that kernel once for both files.  Ixz down to
+# -20 kg m^2 puts invalid designs (NaN rows) among the datasets compared byte for byte.
 SPEC = {
     "name": "dask_small",
     "model": "yeh_chen_1990",
     "consistent": ["H", "j", "Z1"],
     "chunk": 4,
-    "speeds": {"start": 2.0, "stop": 30.0, "count": 12},
+    "speeds": {"start": 1.0, "stop": 40.0, "count": 14},
     "sampling": {"method": "sobol", "count": 40, "seed": 11},
-    "parameters": {"t": {"min": 0.05, "max": 0.11}, "m1": {"min": 15.0, "max": 30.0}},
+    "parameters": {
+        "t": {"min": 0.05, "max": 0.11},
+        "m1": {"min": 15.0, "max": 30.0},
+        "Ixz": {"min": -20.0, "max": -6.92},
+    },
     "store": {"eigenvalues": True, "gains": True},
 }
 
