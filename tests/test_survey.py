@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -117,6 +118,23 @@ def test_designs_do_not_depend_on_the_chunk_size(method):
         np.testing.assert_array_equal(whole[name], np.concatenate([p[name] for p in parts]))
         assert whole[name].min() >= d["parameters"][name]["min"] and whole[name].max() <= d["parameters"][name]["max"]
     assert len(np.unique(whole["t"])) == 37
+
+
+def test_sobol_chunks_in_any_order_are_a_fresh_scrambled_sobol_engines_points():
+    # The engine is kept per process (drawing its scrambling costs more than a chunk's points):
+    # chunks asked for out of order must still be scipy's points of a fresh engine, exactly.
+    from scipy.stats import qmc
+
+    d = dict(GRID, sampling={"method": "sobol", "count": 64, "seed": 7},
+             parameters={"t": {"min": 0.05, "max": 0.11}, "m1": {"min": 15.0, "max": 30.0}})  # fmt: skip
+    spec = SurveySpec.from_dict(d)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        u = qmc.Sobol(d=2, scramble=True, seed=7).random(64)
+    for lo, hi in [(48, 64), (0, 16), (16, 48), (0, 64)]:
+        got = design_values(spec, lo, hi)
+        np.testing.assert_array_equal(got["t"], 0.05 + u[lo:hi, 0] * (0.11 - 0.05))
+        np.testing.assert_array_equal(got["m1"], 15.0 + u[lo:hi, 1] * (30.0 - 15.0))
 
 
 def test_lhs_puts_one_sample_in_each_stratum():

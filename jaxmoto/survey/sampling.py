@@ -47,6 +47,17 @@ def _saltelli_matrix(d: int, n_base: int, seed: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=4)
+def _sobol_engine(d: int, seed: int):
+    """A scrambled Sobol engine and the lock that serialises its use, once per process: drawing
+    the scrambling (linear matrix scrambles and digital shift) cost more than the points of a
+    chunk, 0.63 ms against 0.27 ms per 256-design chunk; ``reset`` + ``fast_forward`` give the
+    points of a fresh engine exactly."""
+    from scipy.stats import qmc
+
+    return qmc.Sobol(d=d, scramble=True, seed=seed), threading.Lock()
+
+
+@functools.lru_cache(maxsize=4)
 def _lhs_matrix(d: int, n: int, seed: int) -> np.ndarray:
     from scipy.stats import qmc
 
@@ -75,13 +86,12 @@ def _unit_samples(spec: SurveySpec, lo: int, hi: int) -> np.ndarray:
     if m == "sobol":
         import warnings
 
-        from scipy.stats import qmc
-
-        eng = qmc.Sobol(d=d, scramble=True, seed=spec.sampling.seed)
-        if lo:
-            eng.fast_forward(lo)
-        with warnings.catch_warnings():
+        eng, lock = _sobol_engine(d, spec.sampling.seed)
+        with lock, warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # balance warning for non-2^m counts
+            eng.reset()  # back to the first point, with the scrambling drawn at construction
+            if lo:
+                eng.fast_forward(lo)
             return eng.random(hi - lo)
     if m == "lhs":
         return _lhs_matrix(d, spec.n_designs, spec.sampling.seed)[lo:hi]
