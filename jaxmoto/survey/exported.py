@@ -39,7 +39,7 @@ __all__ = ["call_exported"]
 #: called from ``Exported.call``.  Seen twice in full test sessions (the second time with this on
 #: by default, in ``tests/test_write_path.py`` after ~650 tests in one process), never in 77
 #: short CLI runs on fresh caches, three of every four at once.  With it on, a 65,536-point
-#: survey took 2.6 s instead of 4.1 s (``python -m jaxmoto bench``: tracing is the difference).
+#: survey took 2.35 s instead of 3.50 s (``python -m jaxmoto bench``: tracing is the difference).
 ENV = "JAXMOTO_EXPORTED_KERNEL"
 
 
