@@ -39,7 +39,8 @@ Ixz = { values = [-20.0, -6.92, -3.0] }
 max_real = true
 """
 
-# Wraps collect_chunk so that the test knows when chunk k is computed; then runs the real CLI.
+# Wraps collect_chunk so that the test knows when chunk 0 is computed (chunk 1 is then in flight)
+# and waits there for a line on stdin, which the test sends after its signal; then runs the real CLI.
 DRIVER = """
 import sys
 import jaxmoto.survey.kernel as s
@@ -47,6 +48,8 @@ real = s.collect_chunk
 def announced(chunk):
     out = real(chunk)
     print("chunk", chunk.k, flush=True)
+    if chunk.k == 0:
+        sys.stdin.readline()
     return out
 s.collect_chunk = announced
 from jaxmoto.cli import main
@@ -83,19 +86,20 @@ def test_a_signal_stops_the_cli_with_the_shell_status_and_the_file_resumes_ident
 ):
     out = tmp_path / "int.h5"
     proc = subprocess.Popen([sys.executable, "-c", DRIVER, "survey", str(spec_file), "--out", str(out),
-                             "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                             "--no-progress"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
     for line in proc.stdout:
         if line.strip() == "chunk 0":
             break
-    proc.send_signal(sig)
-    stdout, stderr = proc.communicate(timeout=120)
+    proc.send_signal(sig)  # while the CLI waits with chunk 0 computed and chunk 1 in flight
+    stdout, stderr = proc.communicate("go\n", timeout=120)
     assert proc.returncode == status, stderr
     assert "interrupted" not in stdout  # the message is for the user, on stderr
     assert f"interrupted by {signal.Signals(sig).name}" in stderr
     assert f"--out {out} --resume" in stderr
     with h5py.File(out, "r") as f:
         assert f.attrs["stage"] == "running"
-        assert 1 <= f["chunks/complete"][()].sum() < 4
+        assert f["chunks/complete"][()].tolist() == [1, 1, 0, 0]  # chunk 0 and the one in flight
     assert main(["survey", str(spec_file), "--out", str(out), "--resume", "--no-progress"]) == 0
     want, got = read_all(finished[0]), read_all(out)
     assert set(want) == set(got)
@@ -121,6 +125,22 @@ def interrupted(spec_file, tmp_path_factory):
         run_survey(spec, path, progress=False)
     assert (info.value.chunks_left, info.value.n_chunks, info.value.exit_status) == (3, 4, 130)
     return path
+
+
+def test_a_failed_dispatch_still_writes_the_chunk_in_flight_before_the_error(spec_file, tmp_path, monkeypatch):
+    real = kernel.dispatch_chunk
+
+    def fails_at_chunk_2(spec, k):
+        if k == 2:
+            raise MemoryError("no room for chunk 2")
+        return real(spec, k)
+
+    monkeypatch.setattr(kernel, "dispatch_chunk", fails_at_chunk_2)
+    path = tmp_path / "failed.h5"
+    with pytest.raises(MemoryError, match="chunk 2"):
+        run_survey(SurveySpec.from_toml(spec_file), path, progress=False)
+    with h5py.File(path, "r") as f:
+        assert f["chunks/complete"][()].tolist() == [1, 1, 0, 0]  # chunk 1 was in flight: written
 
 
 def test_ctrl_c_after_a_chunk_is_written_also_writes_the_chunk_in_flight_and_no_more(spec_file, tmp_path):

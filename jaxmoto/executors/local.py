@@ -60,17 +60,36 @@ class LocalExecutor:
 def _pipelined_chunks(spec, pending, stop):
     """Chunks in this process, two deep: chunk k+1 is dispatched (XLA computes it on its own
     threads) before chunk k is handed over, so that writing chunk k overlaps computing k+1.
-    After ``stop``, nothing more is dispatched and the chunk in flight is still handed over."""
-    in_flight = None
+    After ``stop``, nothing more is dispatched and the chunk in flight is still handed over; so
+    it is if dispatching the next one fails (the error is raised after it).
+
+    A chunk's ``seconds`` run from its dispatch or the previous chunk's hand-over, whichever is
+    later, to its own: the time the loop waited for it, so that they add up to the loop's."""
+    import time
+
+    in_flight, handed = None, 0.0
+
+    def hand_over(chunk):
+        nonlocal handed
+        rows, _ = kernel.collect_chunk(chunk)
+        now = time.perf_counter()
+        seconds, handed = now - max(chunk.started, handed), now
+        return chunk.k, rows, seconds
+
     for k in pending:
-        if stop.is_set():  # e.g. Ctrl-C while the kernel compiled: do not start a chunk
+        if stop.is_set():  # e.g. Ctrl-C while the first chunk's kernel compiled: start no other
             break
-        dispatched = kernel.dispatch_chunk(spec, k)  # looked up here, as collect_chunk: tests wrap them
+        try:
+            dispatched = kernel.dispatch_chunk(spec, k)  # looked up here, as collect_chunk: tests wrap them
+        except BaseException:
+            if in_flight is not None:  # computed work is written before the error propagates
+                yield hand_over(in_flight)
+            raise
         if in_flight is not None:
-            yield (in_flight.k, *kernel.collect_chunk(in_flight))
+            yield hand_over(in_flight)
         in_flight = dispatched
     if in_flight is not None:
-        yield (in_flight.k, *kernel.collect_chunk(in_flight))
+        yield hand_over(in_flight)
 
 
 def _process_pool_chunks(spec, pending, workers, stop):

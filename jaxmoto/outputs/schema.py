@@ -49,6 +49,8 @@ names as words: ``not computed`` -> ``not_computed``)::
     /points/gains/<ctrl>/<input>/<output> (D, S) float64  steady-state gain per unit input
     /chunks/complete                   (C,)      uint8    1 once chunk k's rows are written
     /chunks/seconds                    (C,)      float64  wall time of each chunk's computation
+                                                          (in one process, the chunk loop's wait
+                                                          for it: the times add up to the loop's)
 
 Optional (schema 5), written into a finished file only by ``python -m jaxmoto sensitivity``
 (:func:`jaxmoto.outputs.sobol.store_sobol_indices`), one group per quantity, ``P`` varied

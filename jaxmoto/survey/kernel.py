@@ -258,8 +258,9 @@ def dispatch_chunk(spec: SurveySpec, k: int) -> DispatchedChunk:
 
 
 def collect_chunk(chunk: DispatchedChunk) -> tuple[dict[str, np.ndarray], float]:
-    """``({dataset path: rows}, seconds)`` of a dispatched chunk, rows trimmed to the real designs;
-    ``seconds``: wall time from its dispatch until its rows are on the host."""
+    """``({dataset path: rows}, seconds)`` of a dispatched chunk, rows trimmed to the real designs
+    (waits for XLA to finish it); ``seconds``: wall time from its dispatch until its rows are on
+    the host."""
     rows = _collect(chunk.spec, *chunk.outputs, chunk.n, eigenvalues=True)
     return rows, time.perf_counter() - chunk.started
 
@@ -342,6 +343,8 @@ def _collect(spec: SurveySpec, p, out, n: int, *, eigenvalues: bool) -> dict[str
     for q, by_param in out.get("gradient", {}).items():
         for name in spec.varied:  # only the varied parameters are differentiated (and stored)
             rows[f"designs/gradient/{q}/{name}"] = np.asarray(by_param[name])[:n]
+    # Per-control copies: the chunk's own outputs are left as they are (collect twice, same rows).
+    out = {**out, "controls": {c: dict(o) for c, o in out["controls"].items()}}
     for o in out["controls"].values():
         if "eigenvalues" in o:
             lam = np.array(o.pop("eigenvalues"))[:n]

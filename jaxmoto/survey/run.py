@@ -7,6 +7,7 @@ stream (:class:`jaxmoto.outputs.rerun.SurveyStream`).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import signal
 import threading
@@ -151,17 +152,19 @@ def run_survey(
                     stream.start(spec, out)
                 bar = _progress(spec, len(pending), progress)
                 t0 = time.perf_counter()
-                for k, rows, seconds in executor.chunks(spec, pending, stop):
-                    writer.write_chunk(k, rows, seconds)
-                    if stream is not None:
-                        stream.log_chunk(k, rows, done=int(writer.done.sum()), elapsed=time.perf_counter() - t0)
-                    if bar is not None:
-                        bar.update(spec.chunk * spec.speeds.count if k < spec.n_chunks - 1
-                                   else (spec.n_designs - k * spec.chunk) * spec.speeds.count)  # fmt: skip
-                    if on_chunk is not None:
-                        on_chunk(k)
-                    # No break on Ctrl-C: the executors stop submitting and hand over the chunks
-                    # already in flight, which are written rather than thrown away.
+                chunks = contextlib.closing(executor.chunks(spec, pending, stop))
+                with chunks as computed:  # closed on an error too: nothing left running behind it
+                    for k, rows, seconds in computed:
+                        writer.write_chunk(k, rows, seconds)
+                        if stream is not None:
+                            stream.log_chunk(k, rows, done=int(writer.done.sum()), elapsed=time.perf_counter() - t0)
+                        if bar is not None:
+                            bar.update(spec.chunk * spec.speeds.count if k < spec.n_chunks - 1
+                                       else (spec.n_designs - k * spec.chunk) * spec.speeds.count)  # fmt: skip
+                        if on_chunk is not None:
+                            on_chunk(k)
+                        # No break on Ctrl-C: the executors stop submitting and hand over the chunks
+                        # already in flight, which are written rather than thrown away.
                 if bar is not None:
                     bar.close()
                 if writer.done.all():
