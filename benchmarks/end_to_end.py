@@ -18,7 +18,8 @@ reported, with min and max (the machine is shared and noisy).
 
 ``memory`` (``--memory``) runs classes-only CLI surveys of 1M, 10M and 100M points once each and
 reports each command's peak resident memory (its own VmHWM, written as it exits), which
-must stay flat in the number of points: chunks are computed, written and finalised one at a time.
+must stay flat in the number of points: at most two chunks are in memory (one computed while the
+other is written), and finalising writes metadata only.
 
 The targets of issue #13 are printed beside the figures: ``small`` at most 2x the bare start-up,
 ``eigen`` at least 5x NumPy, ``big`` at least 30x NumPy.
@@ -144,13 +145,14 @@ def _commit() -> str | None:
     root = Path(__file__).resolve().parents[1]
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=10)  # fmt: skip
+        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=root, capture_output=True, text=True,
+                               timeout=10)  # fmt: skip
     except (OSError, subprocess.SubprocessError):
         return None
     if head.returncode != 0:
         return None
-    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    # untracked files count too (a new module not yet added); a failed status is not "clean"
+    return head.stdout.strip() + ("+dirty" if dirty.returncode != 0 or dirty.stdout.strip() else "")
 
 
 def check_arguments(shapes, repeats: int) -> None:

@@ -90,9 +90,9 @@ def check_choice(value, name: str, choices: Iterable[str]) -> str:
 
 #: Programs that take longer than this to compile are kept in the persistent cache.  Not JAX's
 #: default of 1 s: a survey's start-up also compiles small programs (the descriptor's structural
-#: zeros for each control, the spec's validity check) at 0.1-0.35 s each, ~0.7 s of every run,
-#: which a cache hit (10-20 ms each) saves; programs faster than this are cheaper to compile
-#: than a cache file is to read.
+#: zeros for each control, the spec's validity check) at 0.13-0.35 s each, ~0.55 s of every run,
+#: which cache hits (10-20 ms each) save.  Lower still would save a few ms per program at the
+#: price of many more cache files (the folder is not pruned; deleting it is always safe).
 CACHE_MIN_COMPILE_SECONDS = 0.1
 
 

@@ -131,10 +131,14 @@ def test_sobol_chunks_in_any_order_are_a_fresh_scrambled_sobol_engines_points():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         u = qmc.Sobol(d=2, scramble=True, seed=7).random(64)
-    for lo, hi in [(48, 64), (0, 16), (16, 48), (0, 64)]:
+        other = qmc.Sobol(d=2, scramble=True, seed=8).random(64)
+    spec8 = SurveySpec.from_dict(dict(d, sampling={"method": "sobol", "count": 64, "seed": 8}))
+    for lo, hi in [(48, 64), (0, 16), (16, 48), (0, 64), (0, 1)]:
         got = design_values(spec, lo, hi)
         np.testing.assert_array_equal(got["t"], 0.05 + u[lo:hi, 0] * (0.11 - 0.05))
         np.testing.assert_array_equal(got["m1"], 15.0 + u[lo:hi, 1] * (30.0 - 15.0))
+        # interleaved with another seed's chunks: each seed keeps its own engine
+        np.testing.assert_array_equal(design_values(spec8, lo, hi)["t"], 0.05 + other[lo:hi, 0] * (0.11 - 0.05))
 
 
 def test_lhs_puts_one_sample_in_each_stratum():

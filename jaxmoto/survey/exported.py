@@ -2,10 +2,11 @@
 
 Why: XLA's persistent compilation cache saves compiling, but every process still traces the
 kernel -- Python running every jnp call of the model, the polynomial determinant, the Routh and
-Sturm recurrences and the boundary refinement -- which took about 2 s, most of a small survey's
-fixed cost.  The traced program is exported (StableHLO, with its pytree structure and shapes),
-serialised next to the compilation cache, and on the next run deserialised and called: no
-tracing, and the compilation cache then supplies the executable.
+Sturm recurrences and the boundary refinement -- which takes about 1.2 s with lowering, most
+of a small survey's fixed cost beyond the interpreter's start-up.  The traced program is
+exported (StableHLO, with its pytree structure and shapes), serialised next to the compilation
+cache, and on the next run deserialised and called: no tracing, and the compilation cache then
+supplies the executable.
 
 The file name is a hash of what the traced program depends on: JAX's version and the backend,
 the source of every module of the jaxmoto package (so that a changed checkout, an editable

@@ -23,6 +23,7 @@ if TYPE_CHECKING:
 
 import functools
 import importlib
+import os
 import threading
 
 import numpy as np
@@ -55,6 +56,11 @@ def _sobol_engine(d: int, seed: int):
     from scipy.stats import qmc
 
     return qmc.Sobol(d=d, scramble=True, seed=seed), threading.Lock()
+
+
+# A forked child must not inherit a lock that another thread held at the fork (nor share state).
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_sobol_engine.cache_clear)
 
 
 @functools.lru_cache(maxsize=4)
@@ -92,7 +98,7 @@ def _unit_samples(spec: SurveySpec, lo: int, hi: int) -> np.ndarray:
             eng.reset()  # back to the first point, with the scrambling drawn at construction
             if lo:
                 eng.fast_forward(lo)
-            return eng.random(hi - lo)
+            return eng.random(hi - lo).copy()  # never the engine's own array (its first point)
     if m == "lhs":
         return _lhs_matrix(d, spec.n_designs, spec.sampling.seed)[lo:hi]
     if m == "saltelli":
