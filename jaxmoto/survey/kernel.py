@@ -284,7 +284,8 @@ def base_design_results(spec: SurveySpec) -> dict:
     require_x64()
     base = spec.base_params()
     values = spec.model_info.as_dict(base)
-    rows = _rows(spec, {n: np.array([float(values[n])]) for n in spec.varied}, 1, eigenvalues=False)
+    one = {n: np.array([float(values[n])]) for n in spec.varied}
+    rows = _collect(spec, *_launch(spec, one, 1), 1, eigenvalues=False)  # its eigenvalues are not kept
 
     def num(x):
         return None if not np.isfinite(x) else float(x)
@@ -303,12 +304,6 @@ def base_design_results(spec: SurveySpec) -> dict:
     if model.has_strategy:
         out["strategy_case"] = STRATEGY_CODES[int(rows["designs/strategy_case"][0])]
     return out
-
-
-def _rows(spec: SurveySpec, values: dict[str, np.ndarray], n: int, *, eigenvalues: bool) -> dict[str, np.ndarray]:
-    """``{dataset path: rows}`` of ``n`` designs (``values``: the varied parameters), computed as
-    one padded chunk; ``eigenvalues=False`` drops the eigenvalues even if the spec stores them."""
-    return _collect(spec, *_launch(spec, values, n), n, eigenvalues=eigenvalues)
 
 
 def _launch(spec: SurveySpec, values: dict[str, np.ndarray], n: int):
@@ -331,7 +326,8 @@ def _launch(spec: SurveySpec, values: dict[str, np.ndarray], n: int):
 
 
 def _collect(spec: SurveySpec, p, out, n: int, *, eigenvalues: bool) -> dict[str, np.ndarray]:
-    """The rows of the first ``n`` designs of a launched chunk (waits for XLA to finish it)."""
+    """``{dataset path: rows}`` of the first ``n`` designs of a launched chunk (waits for XLA to
+    finish it); ``eigenvalues=False`` drops the eigenvalues even if the spec stores them."""
     model = spec.model_info
     valid = np.asarray(out["valid"])[:n]
     rows = {f"designs/{name}": np.asarray(p[name])[:n] for name in model.parameter_names}
