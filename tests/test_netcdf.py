@@ -68,7 +68,7 @@ def check_netcdf_view(path):
     raw = h5_datasets(path)
     with xr.open_datatree(path, engine="h5netcdf") as tree, h5py.File(path, "r") as f:
         assert tree.attrs["Conventions"].startswith("CF-") and tree.attrs["title"]
-        assert int(tree.attrs["schema_version"]) == SCHEMA_VERSION == 5
+        assert int(tree.attrs["schema_version"]) == SCHEMA_VERSION == 6
         for name, want in raw.items():
             v = tree[name]
             assert v.dims == dims_of(name, want.ndim), name

@@ -17,7 +17,8 @@ from scipy.optimize import brentq
 import jaxmoto
 import jaxmoto.whipple as W
 from jaxmoto.core import analysis
-from jaxmoto.core.stability import boundaries_from_poly, speed_grid
+from jaxmoto.core.boundaries import boundaries_from_poly
+from jaxmoto.core.stability import speed_grid
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 sys.path.insert(0, str(EXAMPLES))

@@ -77,7 +77,7 @@ def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
     path, _ = reference
     spec = SurveySpec.from_dict(SPEC)
     with h5py.File(path, "r") as f:
-        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 5
+        assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 6
         assert json.loads(f.attrs["survey"]) == spec.to_dict()
         for key in ("jaxmoto_version", "created", "finished", "model", "parameter_names", "n_chunks"):
             assert key in f.attrs

@@ -6,8 +6,9 @@ parameter pytree, or a mapping ``name -> value``), checks it (float64, one desig
 a ``ValueError`` naming what is wrong) and calls a kernel jitted once here, at module level,
 per model and control.  The model-specific APIs (:mod:`jaxmoto.yeh_chen`, :mod:`jaxmoto.whipple`)
 are thin wrappers over these, so boundaries and critical speeds have one route for every model:
-the characteristic polynomial in lambda and U (:meth:`LinearModel.charpoly_in_speed`), bracketed
-on a grid of ``step`` m/s and refined by regula falsi (:func:`jaxmoto.core.stability.boundaries_from_poly`).
+the characteristic polynomial in lambda and U (:meth:`LinearModel.charpoly_in_speed`), whose
+boundary polynomials' roots are isolated in the whole speed range, refined by regula falsi from
+cells of a grid of ``step`` m/s and checked by the Routh count (:func:`jaxmoto.core.boundaries.find_boundaries`).
 
 Eigenvalues come from LAPACK (``jnp.linalg.eigvals``) in their own small jitted programs, never
 inside a loop (see :mod:`jaxmoto.core.linalg`); classes follow the tolerances of
@@ -21,14 +22,14 @@ Derivatives.  Everything that returns floats is differentiable in the parameters
   a repeated eigenvalue (a real pair about to turn complex, say) there is no derivative and the
   result is inf or NaN.  LAPACK's eigenvalue routine has no GPU derivative either.
 * :func:`stability_boundaries`, :func:`stable_intervals` and :func:`critical_speeds` by the
-  implicit-function theorem at each boundary (:func:`jaxmoto.core.stability.boundaries_from_poly`),
+  implicit-function theorem at each boundary (:func:`jaxmoto.core.boundaries.find_boundaries`),
   never through the refinement iterations.  Under a transformation (any parameter is a tracer:
   :func:`jaxmoto._checks.is_traced`) these functions skip the host-side validity check and
   conversion to Python floats and return JAX arrays instead: ``stability_boundaries`` the
-  ``(speed, kind, direction)`` arrays of :func:`~jaxmoto.core.stability.boundaries_from_poly`
+  ``(speed, kind, direction)`` arrays of :func:`~jaxmoto.core.boundaries.boundaries_from_poly`
   (length ``MAX_BOUNDARIES``, NaN speed in unused slots), ``stable_intervals`` a
   ``(MAX_INTERVALS, 2)`` array of ``(low, high)`` rows, stable ones first in increasing speed,
-  NaN-padded (classified by the Routh count on the grid, as surveys do), and
+  NaN-padded (classified by the Routh count between boundaries, as surveys do), and
   ``critical_speeds`` a dict of scalar arrays.  Where a boundary does not exist the value is NaN
   and so is its derivative: for a critical speed in forward and reverse mode; for the slots of
   the arrays in forward mode (in reverse mode an empty slot contributes 0, so that the gradient
@@ -44,20 +45,17 @@ import jax
 import jax.numpy as jnp
 
 from .._checks import as_float64, is_traced, require_one_design
-from .polynomial import charpoly_at_speed, routh_count
+from .boundaries import boundaries_from_poly, find_boundaries
 from .protocol import LinearModel, speed_ok
 from .stability import (
     GRID_STEP,
-    MAX_INTERVALS,
     SPEED_RANGE,
     Boundary,
     StabilityClass,
-    boundaries_from_poly,
     boundaries_to_list,
     class_from_counts,
     counts_from_eigenvalues,
     intervals_between,
-    intervals_from_grid,
     sorted_eigenvalues,
     speed_grid,
 )
@@ -88,10 +86,7 @@ def _boundaries(p, grid, model, control):
 
 
 def _intervals(p, grid, model, control):
-    Q = model.charpoly_in_speed(p, control)
-    n = jax.vmap(lambda U: routh_count(charpoly_at_speed(Q, U)))(grid)
-    speed = boundaries_from_poly(Q, grid, n_grid=n)[0]
-    return intervals_from_grid(grid, n, speed, MAX_INTERVALS)
+    return find_boundaries(model.charpoly_in_speed(p, control), grid[0], grid[-1], grid).intervals
 
 
 def _design_speeds(p, grid, model):
@@ -199,6 +194,8 @@ def checked(model: LinearModel, p, U=None, control=None, *, need_control: bool =
 
 
 def _describe(model, p, code) -> str:
+    if code == Validity.EQUATIONS_UNDEFINED:
+        return model.describe_undefined(p)
     if "describe_invalid" in model.extras:
         return model.extras["describe_invalid"](p, code)
     from .protocol import check_values
@@ -279,7 +276,8 @@ def stability_boundaries(model: LinearModel, p, control=None, speed_range=SPEED_
     speed_range : (float, float)
         Speeds searched, m/s (default 0.5-60).
     step : float
-        Bracketing grid spacing, m/s; crossings closer than this are not separated.
+        Spacing (m/s) of the grid that starts the refinement: a performance hint; every
+        boundary in the range is found whatever it is.
 
     Returns
     -------
@@ -307,7 +305,8 @@ def stable_intervals(model: LinearModel, p, control=None, speed_range=SPEED_RANG
     speed_range : (float, float)
         Speeds searched, m/s; an interval touching an end of the range is cut there.
     step : float
-        Bracketing grid spacing, m/s.
+        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
+        what is found).
 
     Returns
     -------
@@ -341,7 +340,8 @@ def critical_speeds(model: LinearModel, p, speed_range=SPEED_RANGE, *, step: flo
     speed_range : (float, float)
         Speeds searched, m/s.
     step : float
-        Bracketing grid spacing, m/s.
+        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
+        what is found).
 
     Returns
     -------

@@ -32,11 +32,13 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 __all__ = [
+    "boundary_signs",
     "charpoly_at_speed",
     "hurwitz_determinant",
     "poly_det",
     "rhp_counts",
     "routh_count",
+    "routh_first_column",
     "sturm_positive_roots",
 ]
 
@@ -97,13 +99,15 @@ def charpoly_at_speed(Q, U):
     return coeff[::-1]
 
 
-def routh_count(c):
-    """Number of roots of ``c[0] s^n + ... + c[n]`` (``c[0] > 0``) with positive real part.
+def routh_first_column(c):
+    """First column of the Routh array of ``c[0] s^n + ... + c[n]`` (``c[0] > 0``), normalised by
+    ``c[0]`` (a list of ``n + 1`` scalars, the first 1).
 
-    Sign changes in the first column of the Routh array.  A zero pivot (a root on the
-    imaginary axis) is replaced by a tiny positive number (the epsilon method), which counts
-    such roots as stable.  Magnitudes stay within float64 range for the models here
-    (coefficients up to ~(1000 1/s)^6), so no rescaling is done.
+    A zero pivot (a root on the imaginary axis) is replaced by a tiny positive number (the
+    epsilon method), which counts such roots as stable.  Entry ``k >= 1`` is
+    ``Delta_k / Delta_(k-1)`` (Hurwitz determinants of the normalised polynomial), so the product
+    of entries ``1..k`` is ``Delta_k / c[0]^k``.  Magnitudes stay within float64 range for the
+    models here (coefficients up to ~(1000 1/s)^6), so no rescaling is done.
     """
     n = c.shape[-1] - 1
     cs = [c[i] / c[0] for i in range(n + 1)]
@@ -117,8 +121,26 @@ def routh_count(c):
         nxt = [r0[j + 1] - f * r1[j + 1] for j in range(width - 1)] + [0.0]
         r0, r1 = [piv, *r1[1:]], nxt
         first.append(nxt[0])
-    s = jnp.stack([x > 0 for x in first])
+    return first
+
+
+def routh_count(c):
+    """Number of roots of ``c[0] s^n + ... + c[n]`` (``c[0] > 0``) with positive real part:
+    sign changes in the first column of the Routh array (:func:`routh_first_column`)."""
+    s = jnp.stack([x > 0 for x in routh_first_column(c)])
     return jnp.sum(s[1:] != s[:-1])
+
+
+def boundary_signs(c):
+    """``(count, D0 >= 0, D1 >= 0)`` at one speed: the Routh count, and the signs of the two
+    boundary functions of :mod:`jaxmoto.core.isolation` -- the constant coefficient ``c[n]`` and
+    the Hurwitz determinant ``Delta_(n-1)`` -- from the same Routh array (``Delta_(n-1)``'s sign is
+    that of the product of first-column entries ``1..n-1``: no determinant is evaluated)."""
+    first = routh_first_column(c)
+    s = jnp.stack([x > 0 for x in first])
+    n = c.shape[-1] - 1
+    negative = jnp.stack([x < 0 for x in first[1:n]] or [jnp.bool_(False)])
+    return jnp.sum(s[1:] != s[:-1]), c[-1] >= 0, jnp.sum(negative) % 2 == 0
 
 
 def sturm_positive_roots(c):

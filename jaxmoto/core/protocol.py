@@ -247,16 +247,37 @@ class LinearModel:
 
     # -- kernels (pure jnp, one design; the engine vmaps them) --------------------------------
     def terms(self, p, control: str):
-        """``(M, {k: A_k})`` as float arrays of shape (n, n)."""
-        M, A = self.descriptor(p, control)
+        """``(M, {k: A_k})`` as float arrays of shape (n, n); a descriptor that returns another
+        structure is a ``ValueError`` saying what was expected."""
+        where = f"{self.name}: descriptor(p, {control!r})"
+        out = self.descriptor(p, control)
+        if not (isinstance(out, tuple | list) and len(out) == 2):
+            raise ValueError(f"{where} must return a pair (M, {{power of U: A_k}}), got {type(out).__name__}")
+        M, A = out
+        if not isinstance(A, Mapping) or not A:
+            raise ValueError(f"{where} must return (M, {{power of U: A_k}}) with a non-empty dict as its second item "
+                             f"(e.g. {{-1: A_m1, 1: A_1}}), got {type(A).__name__}")  # fmt: skip
+        bad = [k for k in A if isinstance(k, bool) or not isinstance(k, int | np.integer)]
+        if bad:
+            raise ValueError(f"{where}: the keys of {{power of U: A_k}} must be integer powers, got {bad[0]!r}")
         n = self.n_states(control)
         M = jnp.asarray(M)
         A = {int(k): jnp.asarray(v) for k, v in A.items()}
         if M.shape != (n, n) or any(v.shape != (n, n) for v in A.values()):
-            raise ValueError(f"{self.name}: descriptor(p, {control!r}) must return ({n}, {n}) matrices for the "
+            raise ValueError(f"{where} must return ({n}, {n}) matrices for the "
                              f"{n} states {self.states[control]}; got M {M.shape}, "
                              + ", ".join(f"A[{k}] {v.shape}" for k, v in A.items()))  # fmt: skip
         return M, A
+
+    def equations_defined(self, p):
+        """Whether every entry of ``M`` and every ``A_k`` of every control is finite (bool, vmap-able)."""
+        ok = True
+        for c in self.controls:
+            M, A = self.terms(p, c)
+            ok = ok & jnp.all(jnp.isfinite(M))
+            for a in A.values():
+                ok = ok & jnp.all(jnp.isfinite(a))
+        return jnp.asarray(ok)
 
     def state_space(self, p, U, control: str):
         """``(A, B)``: the state matrix ``M^-1 sum_k U^k A_k`` (B is ``None`` unless the model supplies one)."""
@@ -306,10 +327,24 @@ class LinearModel:
         return {"critical_speed": crit}
 
     def validity(self, p):
-        """:class:`Validity` code (int8) of a design: the model's own rules, else the generic ones."""
-        if "validity" in self.extras:
-            return self.extras["validity"](p)
-        return generic_validity(self, p)
+        """:class:`Validity` code (int8) of a design: the model's own rules, else the generic ones;
+        a design that passes them but whose descriptor has a non-finite entry is
+        ``EQUATIONS_UNDEFINED`` (its equations do not exist there: never classified)."""
+        code = self.extras["validity"](p) if "validity" in self.extras else generic_validity(self, p)
+        undefined = (code == 0) & ~self.equations_defined(p)
+        return jnp.where(undefined, jnp.int8(Validity.EQUATIONS_UNDEFINED), code)
+
+    def describe_undefined(self, p) -> str:
+        """The non-finite entries of the descriptor at ``p`` (host-side, one design), in words."""
+        bad = []
+        for c in self.controls:
+            M, A = self.terms(p, c)
+            for name, m in [("M", M), *((f"A_{k}", a) for k, a in sorted(A.items()))]:
+                m = np.asarray(m)
+                for i, j in zip(*np.nonzero(~np.isfinite(m)), strict=True):
+                    bad.append(f"{name}[{i}, {j}] = {m[i, j]}" + (f" ({c})" if len(self.controls) > 1 else ""))
+        shown = ", ".join(bad[:6]) + (f" and {len(bad) - 6} more" if len(bad) > 6 else "")
+        return f"equations undefined (non-finite descriptor) of {self.name}: {shown}"
 
 
 _EXTRAS = {"validity", "describe_invalid", "state_space", "design_speeds", "has_strategy", "critical_speed_docs",

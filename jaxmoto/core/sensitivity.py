@@ -8,7 +8,7 @@ dimensionless: the relative change of ``q`` per relative change of ``p_i`` (``E_
 more ``p_i`` raises ``q`` by 0.5 %), comparable across parameters of different units.  The
 derivative is JAX's (``jax.jacfwd`` of :func:`jaxmoto.core.analysis.critical_speeds`): closed forms
 (Yeh & Chen's U_c and U_c') are differentiated directly, boundaries by the implicit-function
-theorem at the root (:func:`jaxmoto.core.stability.boundaries_from_poly`), so the result is exact
+theorem at the root (:func:`jaxmoto.core.boundaries.find_boundaries`), so the result is exact
 to rounding, not a finite difference.  Every parameter is varied on its own, the others held at
 their values (derived parameters, e.g. Yeh & Chen's H, j, Z1, c1, are not recomputed).
 """
@@ -96,7 +96,8 @@ def elasticities(p, quantity: str | Callable, model: LinearModel | None = None, 
         Speeds searched for the critical speed, m/s (default: the model's own, as its
         ``critical_speeds``: 0.5-60 m/s, Whipple 0.5-10 m/s).
     step : float
-        Bracketing grid spacing, m/s.
+        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
+        what is found).
 
     Returns
     -------

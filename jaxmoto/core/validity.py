@@ -48,6 +48,7 @@ class Validity(enum.IntEnum):
     NONPOSITIVE_GRAVITY = 10  #: g <= 0
     NONPOSITIVE_SPEED = 11  #: forward speed U <= 0
     OUTSIDE_DOMAIN = 12  #: a parameter outside the domain its model declares (models of the protocol)
+    EQUATIONS_UNDEFINED = 13  #: equations undefined (non-finite descriptor): an entry of M or an A_k is NaN or inf
 
 
 #: Constraint of a :class:`ParamInfo` -> predicate "the value breaks it", and its wording.

@@ -23,9 +23,9 @@ recomputes them another way, on the host:
    det A of fixed and free control), ``model.critical_speeds`` for any other.
 
 Two quantities agree when both are NaN or ``|kernel - independent| <= ATOL``.  ``ATOL`` = 1e-6 m/s:
-the kernel refines a boundary to ~1e-13 m/s (its bisection fallback to below 3e-7 m/s) and brentq to
-1e-13 m/s, so a larger difference means the two routes see different boundaries -- typically two
-crossings closer together than the kernel's bracketing grid, which the refined grid resolves.
+the kernel refines a boundary to ~1e-13 m/s and brentq to 1e-13 m/s, so a larger difference means
+the two routes see different boundaries -- typically two crossings closer together than this
+check's own grid, which the kernel (whose boundaries do not depend on a grid) resolves.
 """
 
 from __future__ import annotations

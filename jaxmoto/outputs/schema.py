@@ -40,7 +40,8 @@ names as words: ``not computed`` -> ``not_computed``)::
     /designs/boundaries/<ctrl>/speed   (D, 8)    float64  m/s, NaN-padded, increasing
     /designs/boundaries/<ctrl>/kind    (D, 8)    int8     1 divergence, 2 oscillatory, 0 none
     /designs/boundaries/<ctrl>/direction (D, 8)  int8     +1 destabilising with speed, -1, 0
-    /designs/boundaries/<ctrl>/count   (D,)      int16    boundaries seen on the grid (> 8: truncated)
+    /designs/boundaries/<ctrl>/count   (D,)      int16    boundaries found in the speed range, whatever
+                                                          the grid (more than stored: truncated; schema >= 6)
     /points/speed                      (S,)      float64  m/s; the coordinate variable of dimension speed
     /points/class/<ctrl>               (D, S)    int8     0 stable, 1 divergent, 2 oscillatory,
                                                           3 both, -1 invalid point, -2 not computed
@@ -142,10 +143,13 @@ __all__ = [
 #: optional ``/designs/gradient/<quantity>/<parameter>`` (``[store] gradients``: derivatives of
 #: per-design quantities with respect to the varied parameters), the ``stable_width`` entry of the
 #: root attribute ``base_results``, and the optional ``/sensitivity/<quantity>`` group (Sobol
-#: indices written by ``python -m jaxmoto sensitivity``).  Files of versions 1-4 still open with
-#: :func:`jaxmoto.open_survey` (NumPy; without the datasets they predate); the xarray view needs
-#: version 4.
-SCHEMA_VERSION = 5
+#: indices written by ``python -m jaxmoto sensitivity``).  6: every boundary in the speed range,
+#: whatever the grid (:mod:`jaxmoto.core.boundaries`), so ``/designs/boundaries/<ctrl>/count``
+#: counts the boundaries found (not the grid's sign changes), and the ``valid`` code 13,
+#: ``equations_undefined`` (a non-finite descriptor); the layout is version 5's.  Files of
+#: versions 1-4 still open with :func:`jaxmoto.open_survey` (NumPy; without the datasets they
+#: predate); the xarray view needs version 4.
+SCHEMA_VERSION = 6
 
 #: The first schema version that is a netCDF-4 file (``open_survey(path, xarray=True)``).
 NETCDF_MIN_SCHEMA = 4
@@ -251,7 +255,8 @@ def layout(spec, model: LinearModel) -> list[DatasetSpec]:
             DatasetSpec(f"designs/boundaries/{c}/direction", (D, MAX_BOUNDARIES), "i1", 0, "1",
                         "+1 destabilising with increasing speed, -1 stabilising", DIRECTION_CODES, db),
             DatasetSpec(f"designs/boundaries/{c}/count", (D,), "i2", -1, "1",
-                        f"boundaries found on the speed grid (more than {MAX_BOUNDARIES}: truncated)", dims=d1),
+                        f"boundaries found in the speed range (more than the {MAX_BOUNDARIES} stored: truncated)",
+                        dims=d1),
             DatasetSpec(f"points/class/{c}", (D, S), "i1", CLASS_UNSET, "1",
                         f"stability class of {c} control", CLASS_CODES, d2),
         ]  # fmt: skip

@@ -18,8 +18,8 @@ Per design and control the kernel computes, on the survey's speed grid: the clas
 (:class:`jaxmoto.StabilityClass`, from Routh and Sturm counts of the characteristic polynomial),
 optionally the eigenvalues (the roots of the same characteristic polynomial, found in XLA by a
 warm-started Aberth-Ehrlich iteration along speed, :mod:`jaxmoto.core.roots`) and
-the steady-state gains; the stability boundaries (bracketed on a fine grid, refined by regula
-falsi to far below 1e-6 m/s), the stable speed intervals and the width of the widest
+the steady-state gains; the stability boundaries (every crossing in the speed range, whatever the
+grid, refined by regula falsi to ~1e-13 m/s), the stable speed intervals and the width of the widest
 (:func:`jaxmoto.core.stability.widest_stable_width`), and the model's named critical speeds; on
 request (``[store] gradients``) the derivatives of these per-design quantities with respect to
 the varied parameters, by forward mode (:func:`_chunk_kernel`).  An invalid
@@ -42,18 +42,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._checks import require_x64
-from ..core.polynomial import charpoly_at_speed, rhp_counts, routh_count
+from ..core.boundaries import find_boundaries, grid_signs
+from ..core.polynomial import boundary_signs, charpoly_at_speed, sturm_positive_roots
 from ..core.protocol import LinearModel
 from ..core.roots import roots_along_speed
-from ..core.stability import (
-    MAX_BOUNDARIES,
-    MAX_INTERVALS,
-    StabilityClass,
-    boundaries_from_poly,
-    class_from_counts,
-    intervals_from_grid,
-    widest_stable_width,
-)
+from ..core.stability import MAX_BOUNDARIES, StabilityClass, class_from_counts, widest_stable_width
 from .exported import call_exported
 from .quantities import quantity_names
 from .registry import get_model
@@ -79,30 +72,33 @@ def _control_outputs(model: LinearModel, p, speeds, bracket, control: str, opts:
     The characteristic polynomial is built once as a polynomial in lambda and U
     (:meth:`LinearModel.charpoly_in_speed`); at each speed its coefficients are a Horner
     evaluation, classified by a Routh count (right-half-plane roots) and a Sturm count
-    (positive real roots).  Boundaries are bracketed where the Routh count changes between
-    neighbouring speeds of ``bracket`` (``None``: the stored grid itself, reusing its counts)
-    and refined by :func:`jaxmoto.core.stability.boundaries_from_poly`.
+    (positive real roots).  Boundaries are every crossing in the speed range
+    (:func:`jaxmoto.core.boundaries.find_boundaries`: isolated in the Bernstein basis, so no
+    grid decides what is found); their refinement starts from the cells of ``bracket``
+    (``None``: the stored grid itself, reusing its Routh arrays).
     """
     Q = model.charpoly_in_speed(p, control)
     # Counts, eigenvalues and gains carry no derivative into the stored gradients (counts are
     # piecewise constant; eigenvalues and gains are not differentiated): stop_gradient keeps
     # forward mode from pushing tangents through them.  A no-op when nothing is differentiated.
     Q0 = jax.lax.stop_gradient(Q)
-    n_rhp, n_real = jax.vmap(lambda U: rhp_counts(charpoly_at_speed(Q0, U)))(speeds)
+    c = jax.vmap(lambda U: charpoly_at_speed(Q0, U))(speeds)
+    signs = jax.vmap(boundary_signs)(c)
+    n_rhp = signs[0]
+    n_real = jnp.minimum(jax.vmap(sturm_positive_roots)(c).astype(n_rhp.dtype), n_rhp)
     out = {"class": class_from_counts(n_real, n_rhp - n_real)}
     if bracket is None:
-        bracket, strict = speeds, n_rhp
+        bracket = speeds
     else:
-        strict = jax.vmap(lambda U: routh_count(charpoly_at_speed(Q0, U)))(bracket)
-    speed, kind, direction = boundaries_from_poly(Q, bracket, n_grid=strict, max_boundaries=MAX_BOUNDARIES)
-    intervals = intervals_from_grid(bracket, strict, speed, MAX_INTERVALS)
+        signs = grid_signs(Q0, bracket)
+    b = find_boundaries(Q, speeds[0], speeds[-1], bracket, signs, max_boundaries=MAX_BOUNDARIES)
     out.update(
-        boundary_speed=speed,
-        boundary_kind=kind,
-        boundary_direction=direction,
-        boundary_count=jnp.sum(strict[1:] != strict[:-1]).astype(jnp.int16),
-        stable_intervals=intervals,
-        stable_width=widest_stable_width(intervals),  # m/s, 0 where none; NaN once masked if invalid
+        boundary_speed=b.speed,
+        boundary_kind=b.kind,
+        boundary_direction=b.direction,
+        boundary_count=b.count,
+        stable_intervals=b.intervals,
+        stable_width=widest_stable_width(b.intervals),  # m/s, 0 where none; NaN once masked if invalid
     )
     if opts.get("eigenvalues"):  # roots of the same polynomial, in XLA (no LAPACK; warm-started along speed)
         out["eigenvalues"] = roots_along_speed(Q0, speeds)
@@ -129,7 +125,7 @@ def _mask_invalid(tree, valid):
 def design_kernel(model: LinearModel, p, base, speeds, bracket, opts: dict):
     """All survey outputs of one design on the speed grid (pure jnp, no LAPACK; vmapped by the engine).
 
-    ``speeds``: the stored grid; ``bracket``: the grid boundaries are bracketed on; ``opts`` is
+    ``speeds``: the stored grid; ``bracket``: the grid whose cells start the boundaries' refinement; ``opts`` is
     static: ``{"eigenvalues": bool, "gains": bool}`` (eigenvalues at every speed, steady-state
     gains).  No LAPACK custom call: XLA's CPU runtime has hung when ``geev`` shared
     a program with a ``while_loop``, and the same program runs on a GPU.
@@ -160,7 +156,7 @@ def design_quantities(model: LinearModel, p, base, speeds, bracket=None) -> dict
     """``{quantity name: scalar}`` of one design ``p`` on the speed grid ``speeds`` (m/s).
 
     ``base``: a valid design substituted for an invalid ``p`` inside the kernel (whose outputs are
-    then NaN); ``bracket``: the grid boundaries are bracketed on (``None``: ``speeds``), as in
+    then NaN); ``bracket``: the grid whose cells start the boundaries' refinement (``None``: ``speeds``), as in
     :func:`jaxmoto.survey.kernel.design_kernel`.
     """
     out = design_kernel(model, p, base, speeds, bracket, {})

@@ -97,9 +97,10 @@ class Axis:
 class Speeds:
     """Speed grid: ``count`` speeds from ``start`` to ``stop`` m/s inclusive.
 
-    Stability boundaries are bracketed on the stored grid if its spacing is at most
-    ``bracket_step`` m/s, else on a grid that fine (crossings closer together than the bracket
-    spacing are not separated), then refined by regula falsi with a bisection fallback.
+    Every stability boundary between ``start`` and ``stop`` is found whatever the grid
+    (:func:`jaxmoto.core.boundaries.find_boundaries`); ``bracket_step`` is a performance hint:
+    the refinement of each starts from a cell of the stored grid if its spacing is at most
+    ``bracket_step`` m/s, else of a grid that fine.
     """
 
     start: float
@@ -270,8 +271,9 @@ class SurveySpec:
         return np.linspace(self.speeds.start, self.speeds.stop, self.speeds.count)
 
     def bracket_grid(self) -> np.ndarray | None:
-        """Grid on which boundaries are bracketed: the stored grid if its spacing is at most
-        ``speeds.bracket_step`` (``None`` is returned: its counts are reused), else a finer one."""
+        """Grid whose cells start the refinement of boundaries: the stored grid if its spacing is at
+        most ``speeds.bracket_step`` (``None`` is returned: its Routh arrays are reused), else a
+        finer one.  It does not decide which boundaries are found."""
         s = self.speeds
         if (s.stop - s.start) / (s.count - 1) <= s.bracket_step * (1 + 1e-12):
             return None

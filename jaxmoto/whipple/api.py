@@ -18,11 +18,11 @@ import jax.numpy as jnp
 
 from .._checks import as_float64, is_traced, require_one_design
 from ..core import analysis
+from ..core.boundaries import boundaries_from_poly
 from ..core.stability import (
     GRID_STEP,
     Boundary,
     StabilityClass,
-    boundaries_from_poly,
     class_from_counts,
     counts_from_eigenvalues,
     sorted_eigenvalues,
@@ -50,7 +50,7 @@ __all__ = [
 
 def boundaries_kernel(p: WhippleParams, grid):
     """Unchecked stability boundaries ``(speed, kind, direction)`` of one design on ``grid`` (m/s):
-    :func:`jaxmoto.core.stability.boundaries_from_poly` of the model's characteristic polynomial."""
+    :func:`jaxmoto.core.boundaries.boundaries_from_poly` of the model's characteristic polynomial."""
     return boundaries_from_poly(WHIPPLE.charpoly_in_speed(p, "free"), grid)
 
 
@@ -181,9 +181,9 @@ def classify(p: WhippleParams, v) -> StabilityClass:
 def stability_boundaries(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = GRID_STEP) -> list[Boundary]:
     """Every stability boundary of one design within ``speed_range``.
 
-    Bracketed on a grid where the Routh count of right-half-plane eigenvalues changes and
-    refined by regula falsi on det A or the Hurwitz determinant
-    (:func:`jaxmoto.core.stability.boundaries_from_poly`).
+    Every root of det A and of the Hurwitz determinant in the range is isolated (no grid
+    decides what is found), refined by regula falsi, and kept where the exact Routh count of
+    right-half-plane eigenvalues changes across it (:func:`jaxmoto.core.boundaries.find_boundaries`).
 
     Parameters
     ----------
@@ -192,7 +192,8 @@ def stability_boundaries(p: WhippleParams, speed_range=SPEED_RANGE, *, step: flo
     speed_range : (float, float)
         Speeds searched, m/s (default 0.5-10); ``0 < low < high``.
     step : float
-        Bracketing grid spacing, m/s; crossings closer than this are not separated.
+        Spacing (m/s) of the grid that starts the refinement: a performance hint; every
+        boundary in the range is found whatever it is.
 
     Returns
     -------
@@ -214,7 +215,8 @@ def stable_intervals(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float =
         Speeds searched, m/s (default 0.5-10); an interval touching an end of the range is
         cut there.
     step : float
-        Bracketing grid spacing, m/s.
+        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
+        what is found).
 
     Returns
     -------
@@ -233,8 +235,8 @@ def critical_speeds(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = 
       half-plane as speed increases (lowest destabilising ``"divergence"`` boundary);
       6.02426201538837 m/s for the benchmark.
 
-    Both are refined by regula falsi (:func:`jaxmoto.core.stability.boundaries_from_poly`) to well
-    below 1e-8 m/s.
+    Both are found whatever ``step`` and refined by regula falsi
+    (:func:`jaxmoto.core.boundaries.find_boundaries`) to well below 1e-8 m/s.
 
     Parameters
     ----------
@@ -243,7 +245,8 @@ def critical_speeds(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = 
     speed_range : (float, float)
         Speeds searched, m/s (default 0.5-10).
     step : float
-        Bracketing grid spacing, m/s.
+        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
+        what is found).
 
     Returns
     -------

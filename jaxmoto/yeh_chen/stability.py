@@ -129,7 +129,8 @@ def stability_boundaries(p: Params, control: str, speed_range=SPEED_RANGE, *, st
     speed_range : (float, float)
         Speeds searched, m/s (default 0.5-60).
     step : float
-        Bracketing grid spacing, m/s; crossings closer than this are not separated.
+        Spacing (m/s) of the grid that starts the refinement: a performance hint; every
+        boundary in the range is found whatever it is.
 
     Returns
     -------
@@ -152,7 +153,8 @@ def stable_intervals(p: Params, control: str, speed_range=SPEED_RANGE, *, step: 
         Speeds searched, m/s (default 0.5-60); an interval touching an end of the range is
         cut there.
     step : float
-        Bracketing grid spacing, m/s.
+        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
+        what is found).
     """
     control = check_choice(control, "control", CONTROLS)
     return analysis.stable_intervals(YEH_CHEN, as_float64_params(p), control, speed_range, step=step)
@@ -174,7 +176,7 @@ def critical_speeds(p: Params, speed_range=SPEED_RANGE, *, step: float = GRID_ST
     speed_range : (float, float)
         Speeds searched, m/s (default 0.5-60).
     step : float
-        Bracketing grid spacing for U_c'', m/s.
+        Spacing (m/s) of the grid that starts the refinement of U_c'' (no effect on what is found).
 
     Returns
     -------
