@@ -45,9 +45,10 @@ from .stability import MAX_BOUNDARIES, MAX_INTERVALS, BoundaryKind
 __all__ = ["N_BISECT_FIRST", "N_REFINE", "BoundarySet", "boundaries_from_poly", "find_boundaries", "grid_signs"]
 
 
-#: Refinement steps of :func:`_refine`: from a grid cell the regula falsi converges to ~1e-13 m/s
-#: in about ten.
-N_REFINE = 20
+#: Refinement steps of :func:`_refine` (3 bisections, then Illinois): from a grid cell the result
+#: no longer changes after ten (2,048 random Yeh & Chen designs, free control: 10 steps within
+#: 7e-15 m/s of 40, 8 steps 7e-11 m/s).
+N_REFINE = 12
 
 
 #: Plain bisections before regula falsi in :func:`_refine` (they tame very unequal end values).

@@ -46,7 +46,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["MAX_DEPTH", "bernstein_matrix", "boundary_polynomials", "elevate", "isolate", "sign_changes"]
+__all__ = ["MAX_DEPTH", "STACK", "bernstein_matrix", "boundary_polynomials", "elevate", "isolate", "sign_changes"]
 
 
 #: Halvings of ``[lo, hi]`` before an interval with ``V >= 2`` is kept as an unresolved cluster:
@@ -172,59 +172,77 @@ def _subdivision(D: int) -> tuple[np.ndarray, np.ndarray]:
     return L, R
 
 
+#: Pending intervals an isolation keeps at once (each still showing two or more sign changes);
+#: past it the rest is counted as unexamined (a recorded truncation, never a silent loss).
+STACK = 8
+
+
 def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: int = 256):
     """Isolating intervals of the roots in ``(lo, hi)`` of the polynomial with Bernstein
-    coefficients ``b`` on ``[lo, hi]`` (depth-first halving; see the module docstring).
+    coefficients ``b`` on ``[lo, hi]`` (Descartes' rule and halving; module docstring).
 
     Returns ``(a, z, sign_a, resolved, n_found, n_open)``: the first ``max_roots`` intervals
-    ``[a, z]`` in increasing order (NaN-padded), each holding exactly one root (``resolved``
-    True) or an unresolved cluster (False: ``MAX_DEPTH`` halvings and still ``V >= 2``);
-    ``sign_a`` the sign of the polynomial at ``a`` (from its first Bernstein coefficient, +1 for
-    0); ``n_found`` the intervals found (more than ``max_roots``: the rest are not returned);
-    ``n_open`` the intervals left unexamined when ``max_iter`` halvings were spent (0 unless the
-    budget ran out).  One polynomial; vmap for more (a ``while_loop``: no LAPACK inside).
+    ``[a, z]`` (NaN-padded, in no particular order), each holding exactly one root (``resolved``
+    True: one sign change) or an unresolved cluster (False: ``max_depth`` halvings and still two
+    or more); ``sign_a`` the sign of the polynomial at ``a`` (its first Bernstein coefficient, +1
+    for 0); ``n_found`` the intervals found (more than ``max_roots``: the rest are not returned);
+    ``n_open`` intervals left unexamined (the stack of ``STACK`` pending intervals overflowed, or
+    ``max_iter`` halvings were spent): 0 unless a truncation happened.
+
+    Only intervals with two or more sign changes are ever pending, and a halving records its
+    halves with one sign change at once, so the common case -- every root already alone in
+    ``[lo, hi]`` or in one of its halves -- takes no or one pass of the ``while_loop`` (which
+    vmap runs for the slowest design of a batch, on a small state).  No LAPACK inside.
     """
     D = b.shape[-1] - 1
     Lm, Rm = _subdivision(D)
-    S = max_depth + 2
     dtype = b.dtype
-    stack_b = jnp.zeros((S, D + 1), dtype).at[0].set(b)
-    stack_lo = jnp.zeros(S, dtype).at[0].set(lo)
-    stack_hi = jnp.zeros(S, dtype).at[0].set(hi)
-    stack_depth = jnp.zeros(S, jnp.int32)
     nan = jnp.full(max_roots, jnp.nan, dtype)
-    state = (stack_b, stack_lo, stack_hi, stack_depth, jnp.int32(1), nan, nan, jnp.ones(max_roots, dtype),
-             jnp.zeros(max_roots, bool), jnp.int32(0), jnp.int32(0))  # fmt: skip
+    slots = jnp.arange(max_roots, dtype=jnp.int32)
 
-    def cond(state):
-        return (state[4] > 0) & (state[10] < max_iter)
+    def record(out, found, c, a, z, ok, want):
+        """Write interval [a, z] (coefficients c) into the next free slot where ``want``."""
+        out_a, out_z, out_s, out_ok = out
+        keep = want & (slots == found)
+        out = (jnp.where(keep, a, out_a), jnp.where(keep, z, out_z),
+               jnp.where(keep, jnp.where(c[0] >= 0, 1.0, -1.0), out_s), jnp.where(keep, ok, out_ok))  # fmt: skip
+        return out, found + want.astype(jnp.int32)
 
-    def body(state):
-        sb, slo, shi, sdep, sp, out_a, out_z, out_s, out_ok, found, it = state
-        top = sp - 1
-        c, a, z, dep = sb[top], slo[top], shi[top], sdep[top]
+    def push(stack, sp, lost, c, a, z, dep, want):
+        sb, slo, shi, sdep = stack
+        fits = want & (sp < STACK)
+        i = jnp.where(fits, sp, STACK)  # out of range: the write is dropped
+        stack = (sb.at[i].set(c, mode="drop"), slo.at[i].set(a, mode="drop"), shi.at[i].set(z, mode="drop"),
+                 sdep.at[i].set(dep, mode="drop"))  # fmt: skip
+        return stack, sp + fits.astype(jnp.int32), lost + (want & ~fits).astype(jnp.int32)
+
+    def visit(stack, sp, out, found, lost, c, a, z, dep):
+        """An interval's fate: no sign change -- dropped; one -- a root, recorded; two or more --
+        pending (or, at ``max_depth``, recorded as an unresolved cluster)."""
         V = sign_changes(c)
         deep = dep >= max_depth
-        record = (V == 1) | ((V >= 2) & deep)
-        split = (V >= 2) & ~deep
-        slot = jnp.arange(max_roots, dtype=jnp.int32) == found
-        keep = record & slot
-        out_a = jnp.where(keep, a, out_a)
-        out_z = jnp.where(keep, z, out_z)
-        out_s = jnp.where(keep, jnp.where(c[0] >= 0, 1.0, -1.0), out_s)
-        out_ok = jnp.where(keep, V == 1, out_ok)
-        found = found + record.astype(jnp.int32)
-        mid = 0.5 * (a + z)
-        left, right = Lm @ c, Rm @ c
-        # Split: the right half goes where the popped interval was, the left half on top of it
-        # (examined next, so that intervals come out in increasing speed).
-        sb = jnp.where(split, sb.at[top].set(right).at[top + 1].set(left), sb)
-        slo = jnp.where(split, slo.at[top].set(mid).at[top + 1].set(a), slo)
-        shi = jnp.where(split, shi.at[top].set(z).at[top + 1].set(mid), shi)
-        sdep = jnp.where(split, sdep.at[top].set(dep + 1).at[top + 1].set(dep + 1), sdep)
-        sp = jnp.where(split, sp + 1, sp - 1)
-        return sb, slo, shi, sdep, sp, out_a, out_z, out_s, out_ok, found, it + 1
+        out, found = record(out, found, c, a, z, V == 1, (V == 1) | ((V >= 2) & deep))
+        stack, sp, lost = push(stack, sp, lost, c, a, z, dep, (V >= 2) & ~deep)
+        return stack, sp, out, found, lost
 
-    state = jax.lax.while_loop(cond, body, state)
-    _, _, _, _, sp, out_a, out_z, out_s, out_ok, found, _ = state
-    return out_a, out_z, out_s, out_ok, found, sp
+    stack = (jnp.zeros((STACK, D + 1), dtype), jnp.zeros(STACK, dtype), jnp.zeros(STACK, dtype),
+             jnp.zeros(STACK, jnp.int32))  # fmt: skip
+    zero = jnp.int32(0)
+    out = (nan, nan, jnp.ones(max_roots, dtype), jnp.zeros(max_roots, bool))
+    state = visit(stack, zero, out, zero, zero, b, jnp.asarray(lo, dtype), jnp.asarray(hi, dtype), zero)
+
+    def cond(state):
+        return (state[0][1] > 0) & (state[1] < max_iter)
+
+    def body(state):
+        (stack, sp, out, found, lost), it = state
+        top = sp - 1
+        c, a, z, dep = stack[0][top], stack[1][top], stack[2][top], stack[3][top]
+        mid = 0.5 * (a + z)
+        carry = visit(stack, top, out, found, lost, Rm @ c, mid, z, dep + 1)  # pops the parent
+        carry = visit(*carry, Lm @ c, a, mid, dep + 1)
+        return carry, it + 1
+
+    (stack, sp, out, found, lost), _ = jax.lax.while_loop(cond, body, (state, zero))
+    out_a, out_z, out_s, out_ok = out
+    return out_a, out_z, out_s, out_ok, found, lost + sp

@@ -330,9 +330,10 @@ class LinearModel:
         """:class:`Validity` code (int8) of a design: the model's own rules, else the generic ones;
         a design that passes them but whose descriptor has a non-finite entry is
         ``EQUATIONS_UNDEFINED`` (its equations do not exist there: never classified)."""
-        code = self.extras["validity"](p) if "validity" in self.extras else generic_validity(self, p)
-        undefined = (code == 0) & ~self.equations_defined(p)
-        return jnp.where(undefined, jnp.int8(Validity.EQUATIONS_UNDEFINED), code)
+        if "validity" not in self.extras:
+            return generic_validity(self, p)
+        code = self.extras["validity"](p)
+        return jnp.where((code == 0) & ~self.equations_defined(p), jnp.int8(Validity.EQUATIONS_UNDEFINED), code)
 
     def describe_undefined(self, p) -> str:
         """The non-finite entries of the descriptor at ``p`` (host-side, one design), in words."""
@@ -353,13 +354,16 @@ _EXTRAS = {"validity", "describe_invalid", "state_space", "design_speeds", "has_
 
 def generic_validity(model: LinearModel, p):
     """Finite values and each parameter in its domain (the lowest failing code), then, for a
-    design that passes those, M positive definite for every control."""
+    design that passes those, a finite descriptor (else ``EQUATIONS_UNDEFINED``) and M positive
+    definite for every control."""
     values = model.as_dict(p)
     code = table_validity(values, model.parameter_info)
     pd = True
     for c in model.controls:
         pd = pd & positive_definite(model.terms(p, c)[0])
-    return jnp.where((code == 0) & ~pd, jnp.int8(Validity.INERTIA_NOT_POSITIVE_DEFINITE), code)
+    code = jnp.where((code == 0) & ~pd, jnp.int8(Validity.INERTIA_NOT_POSITIVE_DEFINITE), code)
+    undefined = (code == 0) | (code == Validity.INERTIA_NOT_POSITIVE_DEFINITE)
+    return jnp.where(undefined & ~model.equations_defined(p), jnp.int8(Validity.EQUATIONS_UNDEFINED), code)
 
 
 @functools.lru_cache(maxsize=64)
