@@ -3,7 +3,8 @@
 ``survey SPEC.toml [--out PATH] [--resume] [--overwrite] [--rerun save|spawn [PORT]|connect [ADDR]]
 [--rerun-bind ADDR] [--chunk N] [--workers N] [--executor local|dask] [--scheduler ADDRESS] [--no-progress]
 [--force]`` runs a survey into HDF5 with a progress bar; Ctrl-C (SIGINT) or SIGTERM stops it after
-the chunks in flight with the file consistent and resumable.  ``inspect FILE.h5`` summarises a
+the chunks in flight with the file consistent and resumable (heard at once, also while the kernel
+compiles; a second one stops without waiting for the chunks in flight).  ``inspect FILE.h5`` summarises a
 result.  ``optimize SPEC.toml [--out PATH] [--overwrite] [--rerun save|spawn [PORT]|connect [URL]]
 [--rerun-bind ADDR] [--no-progress]`` optimises the spec's ``[objective]`` (:func:`jaxmoto.optimize`),
 writes the optimisation file (default ``results/<name>/<name>.optimize.h5``) and prints the best
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import shutil
 import signal
@@ -113,9 +115,18 @@ def main(argv=None) -> int:
     # like Ctrl-C: with a message and status 143, not silently.
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
-        return _main(argv)
+        status = _main(argv)
     finally:
         signal.signal(signal.SIGTERM, previous)
+    from .executors import interruptible
+
+    if argv is None and interruptible.busy():
+        # A command stopped while XLA still compiles (or computes) on a helper thread: end the
+        # process now rather than wait for it, or have the interpreter tear JAX down under it.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    return status
 
 
 class _Terminated(KeyboardInterrupt):
@@ -257,7 +268,8 @@ def _survey(args) -> int:
     was_complete = args.resume and file_stage(out) == "complete"
     try:
         run_survey(spec, out, resume=args.resume, overwrite=args.overwrite, chunk=args.chunk, executor=executor,
-                   progress=not args.no_progress, stream=stream, force=args.force)  # fmt: skip
+                   progress=not args.no_progress, stream=stream, force=args.force,
+                   log=_stderr_line if args.no_progress else None)  # fmt: skip
     except SurveyInterrupted as exc:
         print(f"{exc}; continue with: {_resume_command(args, out)}", file=sys.stderr)
         return exc.exit_status
@@ -269,6 +281,10 @@ def _survey(args) -> int:
     invalid = _invalid_line(out)
     print(f"done: {out}" + (f"; {invalid}" if invalid else ""), file=sys.stderr)
     return 0
+
+
+def _stderr_line(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
 
 
 def _add_sensitivity_parser(sub) -> None:

@@ -272,8 +272,12 @@ def test_ctrl_c_in_a_pool_run_writes_every_chunk_already_in_flight(reference, tm
     _, raw = reference
     path = tmp_path / "pool.h5"
 
+    sent = []
+
     def interrupt(k):
-        os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C does; run_survey's handler sets its stop flag
+        if not sent:  # once: a second Ctrl-C stops without waiting for the chunks in flight (issue 21)
+            sent.append(k)
+            os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C does; run_survey's handler sets its stop flag
 
     # 2 workers keep 2 x 2 chunks in flight; after the interrupt none is submitted, all 4 are written.
     with pytest.raises(SurveyInterrupted, match="6 of 10 chunks left"):

@@ -5,9 +5,11 @@ from __future__ import annotations
 import functools
 import json
 import signal
+import sys
 
 from .._checks import configure_jax
 from ..survey import kernel
+from . import interruptible
 
 __all__ = ["LocalExecutor", "pin_to_core", "worker_compute", "worker_init"]
 
@@ -64,14 +66,18 @@ def _pipelined_chunks(spec, pending, stop):
     it is if dispatching the next one fails (the error is raised after it).
 
     A chunk's ``seconds`` run from its dispatch or the previous chunk's hand-over, whichever is
-    later, to its own: the time the loop waited for it, so that they add up to the loop's."""
+    later, to its own: the time the loop waited for it, so that they add up to the loop's.
+
+    Dispatching and collecting run on a helper thread (:mod:`.interruptible`) so that a signal is
+    handled at once: a dispatch still running after ``stop`` (the first chunk's, compiling the
+    kernel) is abandoned; the chunk in flight is waited for (a second signal's handler raises)."""
     import time
 
     in_flight, handed = None, 0.0
 
     def hand_over(chunk):
         nonlocal handed
-        rows, _ = kernel.collect_chunk(chunk)
+        rows, _ = interruptible.call(kernel.collect_chunk, chunk)
         now = time.perf_counter()
         seconds, handed = now - max(chunk.started, handed), now
         return chunk.k, rows, seconds
@@ -79,11 +85,13 @@ def _pipelined_chunks(spec, pending, stop):
     for k in pending:
         if stop.is_set():  # e.g. Ctrl-C while the first chunk's kernel compiled: start no other
             break
-        try:
-            dispatched = kernel.dispatch_chunk(spec, k)  # looked up here, as collect_chunk: tests wrap them
+        try:  # looked up here, as collect_chunk: tests wrap them
+            dispatched = interruptible.call(kernel.dispatch_chunk, spec, k, stop=stop)
+        except interruptible.Abandoned:  # stopped while it compiled: nothing of it to hand over
+            break
         except BaseException:
-            if in_flight is not None:  # computed work is written before the error propagates
-                yield hand_over(in_flight)
+            if in_flight is not None and not isinstance(sys.exc_info()[1], KeyboardInterrupt):
+                yield hand_over(in_flight)  # computed work is written before the error propagates
             raise
         if in_flight is not None:
             yield hand_over(in_flight)
@@ -99,7 +107,9 @@ def _process_pool_chunks(spec, pending, workers, stop):
     spec_json = spec.to_json()
     ctx = mp.get_context("spawn")  # never fork a process that has imported JAX
     counter = ctx.Value("i", 0)
-    with cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init, initargs=(counter,)) as pool:
+    pool = cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init, initargs=(counter,))
+    finished = False
+    try:
         todo = list(pending)
         running = {}
         while todo or running:
@@ -107,12 +117,17 @@ def _process_pool_chunks(spec, pending, workers, stop):
                 k = todo.pop(0)
                 running[pool.submit(worker_compute, spec_json, k)] = k
             if not running:
-                return
+                break
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
             for fut in done:
                 k = running.pop(fut)
                 rows, seconds = fut.result()
                 yield k, rows, seconds
+        finished = True
+    finally:
+        # After an error or a second Ctrl-C (the generator closed early) the chunks being computed
+        # are not waited for: the command stops at once, and their workers exit after them.
+        pool.shutdown(wait=finished, cancel_futures=not finished)
 
 
 def pin_to_core(index: int) -> None:

@@ -55,7 +55,7 @@ from .schema import SCHEMA_VERSION, global_attributes, invalid_counts, layout
 from .space import FINISHED_SUFFIX, SurveyWriteError
 from .storage import FinishedFile, StagedRows, _GuardedFile, write_layout
 
-__all__ = ["SurveyFileLocked", "SurveyWriter", "writer_lock"]
+__all__ = ["SurveyFileLocked", "SurveyWriter", "check_target", "writer_lock"]
 
 #: The chunk record of the staged file, written after each chunk's rows.
 _RECORD = ("chunks/seconds", "chunks/complete")
@@ -67,6 +67,22 @@ class SurveyFileLocked(RuntimeError):
 
 def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
+def check_target(path: Path, *, resume: bool, overwrite: bool) -> None:
+    """Refuse, before anything is made (a lock file, a folder, a compiled kernel), a survey file
+    path that cannot be one or that the options do not allow: ``ValueError`` or ``FileExistsError``."""
+    path = Path(path)
+    if resume and overwrite:
+        raise ValueError("--resume and --overwrite contradict each other: --resume continues the file, "
+                         "--overwrite replaces it; pass one (run_survey: resume=True or overwrite=True)")  # fmt: skip
+    if path.is_dir():
+        raise ValueError(f"{path} is a directory; --out takes the path of the survey file, e.g. {path / 'survey.h5'}")
+    if path.exists() and not resume and not overwrite:
+        raise FileExistsError(
+            f"{path} exists; pass --resume to continue it, --overwrite to replace it, "
+            "or choose another --out (run_survey: resume=True, overwrite=True or another path)"
+        )
 
 
 @contextlib.contextmanager
@@ -143,11 +159,7 @@ class SurveyWriter:
         self.io: _GuardedFile | None = None  # the staged file, written through StagedRows
         self.finished: FinishedFile | None = None  # built next to it (module docstring)
         self._build = True  # False once a write to the finished file failed: finalize rebuilds it
-        if self.path.exists() and not resume and not overwrite:
-            raise FileExistsError(
-                f"{self.path} exists; pass --resume to continue it, --overwrite to replace it, "
-                "or choose another --out (run_survey: resume=True, overwrite=True or another path)"
-            )
+        check_target(self.path, resume=resume, overwrite=overwrite)
         if self.path.exists() and resume:
             self._reopen()
         else:

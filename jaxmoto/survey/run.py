@@ -8,14 +8,15 @@ stream (:class:`jaxmoto.outputs.rerun.SurveyStream`).
 from __future__ import annotations
 
 import contextlib
-import functools
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 from .._checks import require_x64
+from ..executors import interruptible
 from ..executors.local import STOP_SIGNALS
 from .kernel import base_design_results
 from .sampling import prefetch
@@ -34,8 +35,13 @@ class SurveyInterrupted(KeyboardInterrupt):
 
     def __init__(self, path, chunks_left: int, n_chunks: int, signum: int):
         self.path, self.chunks_left, self.n_chunks, self.signum = Path(path), chunks_left, n_chunks, int(signum)
-        super().__init__(f"interrupted by {signal.Signals(self.signum).name}: {chunks_left} of {n_chunks} chunks "
-                         f"left in {self.path}, which is consistent and resumable")  # fmt: skip
+        self.at_once = False  #: True after a second signal: the chunks in flight were not waited for
+        name = signal.Signals(self.signum).name
+        if self.path.exists():
+            text = f"{chunks_left} of {n_chunks} chunks left in {self.path}, which is consistent and resumable"
+        else:  # stopped while the kernel compiled, before the file was created
+            text = f"stopped before {self.path} was created; nothing was written"
+        super().__init__(f"interrupted by {name}: {text}")
 
     @property
     def exit_status(self) -> int:
@@ -60,6 +66,7 @@ def run_survey(
     force: bool = False,
     workers: int | None = None,
     scheduler: str | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> Path:
     """Run (or resume) a survey into an HDF5 file; returns its path.
 
@@ -87,6 +94,10 @@ def run_survey(
         A rerun stream that receives every chunk.
     on_chunk : callable, optional
         ``on_chunk(k)`` after each chunk is written (used by tests to interrupt).
+    log : callable, optional
+        ``log(line)`` receives what the run says while it runs: that it compiles the kernel (and
+        how long that took), that it is stopping after a signal.  Default: above the progress
+        bar, and nothing without one.
     workers, scheduler : optional
         Deprecated (the keywords of earlier versions, with ``executor="local"`` or ``"dask"``):
         they build ``LocalExecutor(workers)`` or ``DaskExecutor(workers, scheduler)`` and warn.
@@ -103,15 +114,17 @@ def run_survey(
     SurveyInterrupted
         After SIGINT (Ctrl-C) or SIGTERM (what a batch scheduler sends before it kills a job),
         once the chunks in flight are written: the file stays consistent and ``resume=True``
-        continues it.  A subclass of :class:`KeyboardInterrupt`, so ``except Exception`` does
-        not swallow it.
+        continues it.  The signal is heard at once, also while the kernel compiles (the run then
+        stops before creating the file); a second signal stops without waiting for the chunks in
+        flight (``at_once`` is then True), the file still resumable.  A subclass of
+        :class:`KeyboardInterrupt`, so ``except Exception`` does not swallow it.
     jaxmoto.outputs.space.NotEnoughSpace
         Before computing anything, if the output filesystem has less free space than the run needs.
     jaxmoto.outputs.space.SurveyWriteError
         If writing fails (disk full, quota, I/O error); it says which chunks are saved, and
         ``resume=True`` continues once there is space.
     """
-    from ..outputs.hdf5 import SurveyWriter, writer_lock
+    from ..outputs.hdf5 import SurveyWriter, check_target, writer_lock
     from ..outputs.space import check_space
 
     require_x64()
@@ -120,37 +133,57 @@ def run_survey(
         raise TypeError(f"executor must be an executor object (jaxmoto.executors.LocalExecutor or DaskExecutor), "
                         f"got {executor!r}")  # fmt: skip
     out = Path(out) if out is not None else default_output(spec)
+    check_target(out, resume=resume, overwrite=overwrite)  # before a lock file or a compile: a clear refusal
     if chunk is not None:
         spec = spec.replace(chunk=int(chunk))
     elif resume and out.exists():
         spec = spec.replace(chunk=_stored_chunk(out, spec))
     stop = threading.Event()
     received: list[int] = []
+    bar = None
+
+    def say(message: str) -> None:
+        if log is not None:
+            log(message)
+        elif bar is not None:
+            bar.write(message, file=sys.stderr)
 
     def on_signal(signum, frame):
         del frame
+        name = signal.Signals(signum).name
         received.append(signum)
+        if stop.is_set():  # the second one: stop now (the staged file is safe at any moment)
+            raise _StopNow(signum)
         stop.set()
+        say(f"{name}: stopping; what is computed is written and the file stays resumable (again: stop at once)")
 
     in_main = threading.current_thread() is threading.main_thread()
     previous = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS} if in_main else {}
     for sig in previous:
         signal.signal(sig, on_signal)
-    importing = None
+    importing = writer = None
     try:
         with writer_lock(out):
             if not force:
                 check_space(out, spec, spec.model_info, resume=resume)
+            connect = getattr(executor, "connect", None)
+            if callable(connect):  # e.g. Dask: an unreachable scheduler fails before any file exists
+                connect()
             # scipy.stats for the sampler, while the kernel for the base design loads (only where
             # this process samples: worker processes and Dask workers sample for themselves)
             importing = prefetch(spec) if getattr(executor, "workers", None) == 1 else None
-            writer = SurveyWriter(out, spec, spec.model_info, resume=resume, overwrite=overwrite,
-                                  base_results=functools.partial(base_design_results, spec))  # fmt: skip
             try:
+                if resume and out.exists():
+                    writer = SurveyWriter(out, spec, spec.model_info, resume=True)
+                    bar = _progress(spec, len(writer.pending()), progress)
+                else:
+                    bar = _progress(spec, spec.n_chunks, progress)  # at once: compiling comes next
+                    base = _base_results(spec, stop, say, bar)
+                    writer = SurveyWriter(out, spec, spec.model_info, resume=resume, overwrite=overwrite,
+                                          base_results=lambda: base)  # fmt: skip
                 pending = writer.pending()
                 if stream is not None:
                     stream.start(spec, out)
-                bar = _progress(spec, len(pending), progress)
                 t0 = time.perf_counter()
                 chunks = contextlib.closing(executor.chunks(spec, pending, stop))
                 with chunks as computed:  # closed on an error too: nothing left running behind it
@@ -172,18 +205,63 @@ def run_survey(
                     if stream is not None:
                         stream.finish(out)
                 else:
-                    raise SurveyInterrupted(out, int((~writer.done).sum()), spec.n_chunks,
-                                            received[0] if received else signal.SIGINT)  # fmt: skip
+                    raise _interrupted(out, writer, spec, received)
             finally:
-                writer.close()
-                if stream is not None:
-                    stream.close()  # idempotent: after finish() it does nothing
+                if writer is not None:
+                    writer.close()  # under the lock: no other writer opens it before this one has let go
+    except (_StopNow, interruptible.Abandoned) as exc:
+        raise _interrupted(out, writer, spec, received, now=isinstance(exc, _StopNow)) from None
     finally:
+        if bar is not None:
+            bar.close()  # idempotent
+        if stream is not None:
+            stream.close()  # idempotent: after finish() it does nothing
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         if importing is not None:
             importing.join()  # never leave an import half done at interpreter exit (an early error)
     return out
+
+
+class _StopNow(KeyboardInterrupt):
+    """A second stop signal: raised by the handler wherever the main thread is (never inside XLA:
+    long calls run on a helper thread, :mod:`jaxmoto.executors.interruptible`)."""
+
+
+def _interrupted(out: Path, writer, spec: SurveySpec, received: list[int], now: bool = False) -> SurveyInterrupted:
+    left = int((~writer.done).sum()) if writer is not None else spec.n_chunks
+    exc = SurveyInterrupted(out, left, spec.n_chunks, received[0] if received else signal.SIGINT)
+    exc.at_once = now
+    return exc
+
+
+#: Seconds after which the base design's computation is said to be compiling the kernel (a cached
+#: kernel loads in well under this; compiling takes 10-60 s).
+COMPILE_NOTICE_SECONDS = 1.0
+
+
+def _base_results(spec: SurveySpec, stop: threading.Event, say, bar) -> dict:
+    """The base design's results (:func:`base_design_results`: the run's first call of the kernel,
+    which compiles it), computed on a helper thread: a Ctrl-C meanwhile stops the run at once,
+    before any file exists.  Says that it compiles, and how long that took, if it is slow."""
+    t0 = time.perf_counter()
+    noticed = []
+
+    def notice():
+        noticed.append(True)
+        # Not "compiling" alone: with the kernel in the cache, tracing it still takes seconds.
+        say("preparing the survey kernel for this shape (the first run compiles it; later runs load it "
+            "from the cache) ...")
+        if bar is not None:
+            bar.set_description(f"{spec.name} (preparing the kernel)")
+
+    base = interruptible.call(base_design_results, spec, stop=stop, grace=0.0, slow=COMPILE_NOTICE_SECONDS,
+                              on_slow=notice)  # fmt: skip
+    if noticed:
+        say(f"kernel ready in {time.perf_counter() - t0:.1f} s")
+        if bar is not None:
+            bar.set_description(spec.name)
+    return base
 
 
 def _executor(executor, workers, scheduler):

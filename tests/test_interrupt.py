@@ -1,0 +1,108 @@
+"""Ctrl-C as a new user presses it (issue 21): heard at once while the kernel compiles, said so,
+a second one stops without waiting, and nothing is left that --resume cannot use."""
+
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import pytest
+from test_cli import SPEC_TOML
+
+from jaxmoto.executors import interruptible
+
+# Stands in for a long compile: the base design's computation (the run's first call of the
+# kernel) sleeps, in XLA's place, where no signal handler can run.
+SLOW_COMPILE = """
+import sys, time
+import jaxmoto.survey.run as run
+def compiling(spec):
+    print("compiling", flush=True)
+    time.sleep(120)
+run.base_design_results = compiling
+from jaxmoto.cli import main
+sys.exit(main())
+"""
+
+# Chunk 0 never comes back (its collection blocks on stdin): a chunk in flight that a first
+# Ctrl-C waits for and a second does not.  Nothing is compiled: the kernel calls are stand-ins.
+STUCK_CHUNK = """
+import sys
+import jaxmoto.survey.kernel as s
+import jaxmoto.survey.run as run
+run.base_design_results = lambda spec: {"design": {}}
+s.dispatch_chunk = lambda spec, k: k
+def stuck(k):
+    print("chunk", k, flush=True)
+    sys.stdin.readline()
+s.collect_chunk = stuck
+from jaxmoto.cli import main
+sys.exit(main())
+"""
+
+
+@pytest.fixture(scope="module")
+def spec_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("spec") / "cli.toml"
+    path.write_text(SPEC_TOML)
+    return path
+
+
+def _start(driver, spec_file, out):
+    return subprocess.Popen([sys.executable, "-c", driver, "survey", str(spec_file), "--out", str(out),
+                             "--no-progress"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+
+
+def _wait_for(proc, word):
+    for line in proc.stdout:
+        if line.split()[:1] == [word]:
+            return
+    raise AssertionError(proc.communicate(timeout=60))
+
+
+def test_ctrl_c_while_the_kernel_compiles_stops_within_a_second_and_leaves_no_file(spec_file, tmp_path):
+    out = tmp_path / "c.h5"
+    proc = _start(SLOW_COMPILE, spec_file, out)
+    _wait_for(proc, "compiling")
+    time.sleep(1.5)  # past the notice
+    t0 = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=30)
+    took = time.perf_counter() - t0
+    assert proc.returncode == 130, stderr
+    assert took < 3.0, (took, stderr)  # the sleep had two minutes to go; interpreter exit is part of it
+    assert "preparing the survey kernel for this shape" in stderr
+    assert "SIGINT: stopping" in stderr and "nothing was written" in stderr and "--resume" in stderr
+    assert not out.exists() and not (tmp_path / "c.h5.creating").exists()
+
+
+def test_a_second_ctrl_c_stops_without_waiting_for_the_chunk_in_flight(spec_file, tmp_path):
+    out = tmp_path / "s.h5"
+    proc = _start(STUCK_CHUNK, spec_file, out)
+    _wait_for(proc, "chunk")
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)  # chunk 0 still has not come back
+    _, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 130, stderr
+    assert stderr.count("SIGINT: stopping") == 1 and "4 of 4 chunks left" in stderr, stderr
+    with h5py.File(out, "r") as f:  # the staged file, resumable
+        assert f.attrs["stage"] == "running" and f["chunks/complete"][()].tolist() == [0, 0, 0, 0]
+
+
+def test_an_abandoned_call_raises_at_once_and_is_reported_busy():
+    import threading
+
+    stop, release = threading.Event(), threading.Event()
+    stop.set()
+    t0 = time.perf_counter()
+    with pytest.raises(interruptible.Abandoned):
+        interruptible.call(release.wait, 60, stop=stop, grace=0.1)
+    assert time.perf_counter() - t0 < 1.0
+    assert interruptible.busy()
+    release.set()
+    assert interruptible.call(lambda: 7) == 7
+    time.sleep(0.2)
+    assert not interruptible.busy()
