@@ -20,9 +20,13 @@ A full disk: ``survey`` refuses to start when the output filesystem has less fre
 the run needs (``--force`` skips the check), and a write that fails anyway (disk full, quota,
 I/O error) ends with the error, what is saved and the command that continues it.
 
+The output folder is created when it does not exist (the header line says so).
+
 Exit status: 0 done; 2 an error, one line on stderr; 74 (``EXIT_IO_ERROR``, sysexits' EX_IOERR)
-not enough space or a failed write; 128 + the signal's number (130 SIGINT, 143 SIGTERM) after an
-interruption, with the command that continues the run on stderr.
+not enough space, an output folder that cannot be written (read-only, no permission) or a failed
+write; 128 + the signal's number (130 SIGINT, 143 SIGTERM) after an interruption, with the command
+that continues the run on stderr; 141 (128 + SIGPIPE), silently, when the reader of stdout has
+gone (``inspect X.h5 | head -1``).
 """
 
 from __future__ import annotations
@@ -34,12 +38,25 @@ import shlex
 import shutil
 import signal
 import sys
+import warnings
 from pathlib import Path
 
 __all__ = ["EXIT_IO_ERROR", "main"]
 
 #: Exit status when the output cannot be written: not enough free space, or a write failed.
 EXIT_IO_ERROR = 74
+
+
+class _RerunArgs(argparse.Action):
+    """``--rerun MODE [ARG]``, which takes what follows it: a survey definition typed after it
+    (``--rerun save spec.toml``) would be taken as its argument and then reported missing."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        toml = next((v for v in values if v.endswith(".toml")), None)
+        if toml is not None:
+            parser.error(f"{option_string} took {toml!r} as its argument: put the survey definition before "
+                         f"{option_string} (... {toml} {option_string} {' '.join(v for v in values if v != toml)})")
+        setattr(namespace, self.dest, values)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -51,7 +68,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--out", type=Path, help="output HDF5 file (default results/<name>/<name>.h5)")
     s.add_argument("--resume", action="store_true", help="continue an interrupted run from its first incomplete chunk")
     s.add_argument("--overwrite", action="store_true", help="replace an existing output file")
-    s.add_argument("--rerun", nargs="+", metavar="MODE",
+    s.add_argument("--rerun", nargs="+", metavar="MODE", action=_RerunArgs,
                    help="stream to rerun: save | spawn [PORT] (start a viewer listening on --rerun-bind's "
                    "address, port PORT, default 127.0.0.1:9876) "
                    "| connect [URL] (connects out; default rerun+http://127.0.0.1:9876/proxy)")  # fmt: skip
@@ -84,7 +101,7 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("spec", type=Path, help="survey definition with an [objective] table, TOML")
     o.add_argument("--out", type=Path, help="output HDF5 file (default results/<name>/<name>.optimize.h5)")
     o.add_argument("--overwrite", action="store_true", help="replace an existing output file")
-    o.add_argument("--rerun", nargs="+", metavar="MODE",
+    o.add_argument("--rerun", nargs="+", metavar="MODE", action=_RerunArgs,
                    help="stream the convergence to rerun: save (<out>.rrd) | spawn [PORT] (a viewer on "
                    "--rerun-bind's address, default 127.0.0.1:9876) | connect [URL]")  # fmt: skip
     o.add_argument("--rerun-bind", metavar="ADDR", help="IP address the --rerun spawn viewer listens on "
@@ -114,10 +131,12 @@ def main(argv=None) -> int:
     # Until run_survey takes over SIGTERM (stop after the chunks in flight), it ends the command
     # like Ctrl-C: with a message and status 143, not silently.
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    shown = warnings.showwarning
     try:
         status = _main(argv)
     finally:
         signal.signal(signal.SIGTERM, previous)
+        warnings.showwarning = shown
     from .executors import interruptible
 
     if argv is None and interruptible.busy():
@@ -127,6 +146,12 @@ def main(argv=None) -> int:
         sys.stderr.flush()
         os._exit(status)
     return status
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None):
+    """A warning as one ``warning: ...`` line on stderr, as errors are (not Python's file:line form)."""
+    del category, filename, lineno, line
+    print(f"warning: {message}", file=sys.stderr if file is None else file)
 
 
 class _Terminated(KeyboardInterrupt):
@@ -140,10 +165,11 @@ def _raise_terminated(signum, frame):
 
 def _main(argv) -> int:
     from ._checks import configure_jax
-    from .outputs.space import NotEnoughSpace, SurveyWriteError
+    from .outputs.space import NotEnoughSpace, OutputNotWritable, SurveyWriteError
 
     configure_jax()
     args = _parser().parse_args(argv)
+    warnings.showwarning = _warning_line
     try:
         if args.command == "survey":
             return _survey(args)
@@ -155,6 +181,9 @@ def _main(argv) -> int:
             return _bench(args)
         if args.command == "sensitivity":
             return _sensitivity(args)
+    except OutputNotWritable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_IO_ERROR
     except NotEnoughSpace as exc:
         print(f"error: {exc}; --force runs anyway", file=sys.stderr)
         return EXIT_IO_ERROR
@@ -166,6 +195,10 @@ def _main(argv) -> int:
             print(f"{exc.saved}; free space, then run again:\n  {_python()} -m jaxmoto {shlex.join(_argv(argv))}",
                   file=sys.stderr)  # fmt: skip
         return EXIT_IO_ERROR
+    except BrokenPipeError:  # inspect ... | head -1: the reader has gone; end quietly, as Unix tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so the interpreter's final flush does not fail again
+        return 128 + signal.SIGPIPE
     except FileNotFoundError as exc:  # a mistyped spec path: the file's name, not Python's errno text
         print(f"error: no such file: {exc.filename}", file=sys.stderr)
         return 2
@@ -230,10 +263,13 @@ def _resume_command(args, out) -> str:
 
 
 def _survey(args) -> int:
+    from .outputs.hdf5 import check_target
     from .outputs.reader import file_stage
     from .survey.run import SurveyInterrupted, default_output, run_survey
     from .survey.spec import SurveySpec
 
+    if args.workers < 1:
+        raise ValueError(f"--workers takes a positive number of worker processes, got {args.workers}")
     spec = SurveySpec.from_toml(args.spec)
     out = args.out or default_output(spec)
     stream = None
@@ -251,18 +287,22 @@ def _survey(args) -> int:
     if args.executor == "dask":
         from .executors.dask import DaskExecutor
 
-        executor = DaskExecutor(max(1, args.workers), args.scheduler)
+        executor = DaskExecutor(args.workers, args.scheduler)
     else:
         from .executors import LocalExecutor
 
         if args.scheduler:
             raise ValueError("--scheduler needs --executor dask")
-        executor = LocalExecutor(max(1, args.workers))
-    if args.chunk:
-        spec = spec.replace(chunk=int(args.chunk))  # so the chunk count printed below is right
+        executor = LocalExecutor(args.workers)
+    if args.chunk is not None:  # 0 too: refused here, before the header line counts its chunks
+        spec = spec.replace(chunk=int(args.chunk))
+    check_target(out, resume=args.resume, overwrite=args.overwrite)  # so is an output that cannot be one
+    # The output folder is created if it does not exist (results/<name>/ by default), and said so.
+    new_folder = not out.absolute().parent.exists()
     print(
         f"survey {spec.name}: {spec.n_designs} designs x {spec.speeds.count} speeds = {spec.n_points:,} points, "
-        f"{spec.n_chunks} chunks of {spec.chunk} -> {out}",
+        f"{spec.n_chunks} chunks of {spec.chunk} -> {out}"
+        + (f" (creating the folder {out.parent})" if new_folder else ""),
         file=sys.stderr,
     )
     was_complete = args.resume and file_stage(out) == "complete"
@@ -382,8 +422,11 @@ def _invalid_line(path) -> str:
 
 
 def _inspect(args) -> int:
+    from .design.store import is_optimisation_file
     from .outputs.summary import summarise
 
+    if is_optimisation_file(args.file):
+        return _inspect_optimisation(args)
     s = summarise(args.file)
     if args.json:
         print(json.dumps(s))
@@ -393,7 +436,8 @@ def _inspect(args) -> int:
           f"chunks complete {s['chunks_complete']}")  # fmt: skip
     if s["stage"] != "complete":
         print(f"  interrupted: {s['designs'] - s['computed_designs']:,} designs not computed; continue with "
-              f"python -m jaxmoto survey SPEC.toml --out {s['file']} --resume")  # fmt: skip
+              f"python -m jaxmoto survey {s['survey']}.toml --out {shlex.quote(s['file'])} --resume "
+              f"(the definition of survey {s['survey']!r}, unchanged)")  # fmt: skip
     invalid = sum(s["invalid_designs"].values())
     reasons = ", ".join(f"{k.replace('_', ' ')} {v:,}" for k, v in s["invalid_designs"].items())
     print(f"  computed designs {s['computed_designs']:,}: valid {s['valid_designs']:,}, invalid {invalid:,}"
@@ -414,6 +458,24 @@ def _inspect(args) -> int:
         print(f"  critical speed {name}: exists for {d['exists']} computed designs{rng}")
     if "strategy_cases" in s:
         print("  strategy cases: " + ", ".join(f"{k} {v}" for k, v in s["strategy_cases"].items()))
+    return 0
+
+
+def _inspect_optimisation(args) -> int:
+    from .design.store import summarise_result
+
+    s = summarise_result(args.file)
+    if args.json:
+        print(json.dumps(s))
+        return 0
+    print(f"{s['file']}: optimisation of survey {s['survey']} ({s['model']}), {s['bytes'] / 1e6:.2f} MB")
+    print(f"  objective: {s['objective']}")
+    print(f"  best {s['quantity']} = {s['value']:.10g} (independent route {s['independent_value']:.10g}, "
+          f"tolerance {s['tolerance']:g}); {s['n_sampled_feasible']:,} of {s['n_sampled']:,} sampled designs "
+          "feasible")  # fmt: skip
+    if "bounded_by" in s:
+        print(f"  {s['bounded_by']}")
+    print("  best design: " + ", ".join(f"{k} = {v:.6g}" for k, v in s["best"].items()))
     return 0
 
 

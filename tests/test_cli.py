@@ -172,7 +172,8 @@ def test_inspect_of_an_interrupted_file_counts_uncomputed_designs_as_not_compute
 def test_inspect_prints_how_to_continue_an_interrupted_file(interrupted, capsys):
     assert main(["inspect", str(interrupted)]) == 0
     text = capsys.readouterr().out
-    assert "chunks complete 1/4" in text and "9 designs not computed" in text and "--resume" in text
+    assert "chunks complete 1/4" in text and "9 designs not computed" in text
+    assert f"python -m jaxmoto survey cli.toml --out {interrupted} --resume" in text  # the file's own spec name
     assert "invalid 1 (inertia not positive definite 1)" in text
 
 
@@ -213,7 +214,7 @@ def test_inspect_of_a_missing_or_foreign_file_is_one_clear_line(tmp_path, capsys
     foreign = tmp_path / "other.h5"
     with h5py.File(foreign, "w") as f:
         f["x"] = [1.0]
-    cases = [(tmp_path / "nope.h5", "error: no such file: "), (text, "is not an HDF5 file"),
+    cases = [(tmp_path / "nope.h5", f"error: no such file: {tmp_path / 'nope.h5'}"), (text, "is not an HDF5 file"),
              (foreign, "is an HDF5 file but not a jaxmoto survey")]  # fmt: skip
     for path, message in cases:
         assert main(["inspect", str(path)]) == 2
@@ -254,3 +255,25 @@ def test_a_schema_1_file_without_the_new_attributes_still_opens_and_inspects(fin
     s = summarise(old)
     assert "base" not in s and s["invalid_designs"] == {"inertia_not_positive_definite": 4}
     assert main(["inspect", str(old)]) == 0
+
+
+def test_inspect_of_a_truncated_file_says_so_and_names_it(finished, tmp_path, capsys):
+    cut = tmp_path / "cut.h5"
+    data = finished[0].read_bytes()
+    cut.write_bytes(data[: len(data) // 2])  # an interrupted copy
+    assert main(["inspect", str(cut)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: {cut} is truncated (cut short, e.g. by an interrupted copy): HDF5 cannot open it\n", err
+
+
+def test_inspect_into_a_closed_pipe_exits_quietly(finished):
+    import os
+
+    read, write = os.pipe()
+    os.close(read)  # the reader has gone before anything is written: head -1 after its line
+    try:
+        proc = subprocess.run([sys.executable, "-m", "jaxmoto", "inspect", str(finished[0])], stdout=write,
+                              stderr=subprocess.PIPE, text=True, timeout=120)  # fmt: skip
+    finally:
+        os.close(write)
+    assert proc.returncode == 128 + signal.SIGPIPE and proc.stderr == "", proc.stderr

@@ -19,7 +19,7 @@ import numpy as np
 from ..outputs.optimisation_schema import OPTIMISATION_KIND, OPTIMISATION_SCHEMA_VERSION, optimisation_layout
 from .run import OptimizeResult
 
-__all__ = ["read_result", "write_result"]
+__all__ = ["is_optimisation_file", "read_result", "summarise_result", "write_result"]
 
 
 def _column(result: OptimizeResult, path: str) -> np.ndarray:
@@ -88,4 +88,32 @@ def read_result(path) -> dict:
                 out[name] = obj.asstr()[()] if h5py.check_string_dtype(obj.dtype) else obj[()]
 
         f.visititems(visit)
+    return out
+
+
+def is_optimisation_file(path) -> bool:
+    """Whether ``path`` is an optimisation file (False for anything else, readable or not)."""
+    try:
+        with h5py.File(path, "r") as f:
+            return f.attrs.get("file_kind") == OPTIMISATION_KIND
+    except OSError:
+        return False
+
+
+def summarise_result(path) -> dict:
+    """What ``python -m jaxmoto inspect`` reports of an optimisation file: its objective, the best
+    value by both routes, the best design's varied parameters and the sampling counts."""
+    with h5py.File(path, "r") as f:
+        a = dict(f.attrs)
+    survey = json.loads(a["survey"])
+    out = {
+        "file": str(path), "kind": "optimisation", "bytes": os.path.getsize(path), "survey": survey["name"],
+        "model": str(a["model"]), "objective": str(a["objective"]), "quantity": str(a["quantity"]),
+        "value": float(a["value"]), "independent_value": float(a["independent_value"]),
+        "tolerance": float(a["tolerance"]), "best": json.loads(a["best"]), "n_sampled": int(a["n_sampled"]),
+        "n_sampled_feasible": int(a["n_sampled_feasible"]),
+        "speed_range": [float(survey["speeds"]["start"]), float(survey["speeds"]["stop"])],
+    }  # fmt: skip
+    if "bounded_by" in a:  # an optimum at the end of the speed range (design.run: bounded_by)
+        out["bounded_by"] = str(a["bounded_by"])
     return out

@@ -83,7 +83,11 @@ def _client(workers: int, scheduler: str | None):
     except ImportError as exc:
         raise RuntimeError("--executor dask needs Dask: pip install 'jaxmoto[dask]'") from exc
     if scheduler:
-        return Client(scheduler), None
+        try:
+            return Client(scheduler), None
+        except OSError as exc:  # Dask's "Timed out trying to connect ..." names neither option nor cure
+            raise RuntimeError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); check --scheduler, "
+                               "or leave it out for a local cluster") from None  # fmt: skip
     # host: every listener of the cluster (scheduler, workers, nannies) on loopback, whatever
     # Dask's default; anyone who could reach the scheduler could run code in its workers.
     cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True, host=LOOPBACK,
@@ -91,7 +95,7 @@ def _client(workers: int, scheduler: str | None):
     return Client(cluster), cluster
 
 
-def dask_chunks(spec, pending, *, workers: int = 1, scheduler: str | None = None, stop=None):
+def dask_chunks(spec, pending, *, workers: int = 1, scheduler: str | None = None, stop=None, connection=None):
     """Yield ``(k, rows, seconds)`` for each pending chunk, computed on a Dask cluster.
 
     Parameters
@@ -107,12 +111,14 @@ def dask_chunks(spec, pending, *, workers: int = 1, scheduler: str | None = None
         Address of a running scheduler (``tcp://host:8786``).
     stop : threading.Event, optional
         When set, no further chunks are submitted and the generator ends after those in flight.
+    connection : (client, cluster), optional
+        Already connected (:meth:`DaskExecutor.connect`); closed at the end all the same.
     """
     from dask.distributed import as_completed
 
     from .local import worker_compute
 
-    client, cluster = _client(workers, scheduler)
+    client, cluster = connection if connection is not None else _client(workers, scheduler)
     try:
         client.register_plugin(JaxWorker())
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
@@ -162,9 +168,26 @@ class DaskExecutor:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ValueError(f"workers must be a positive integer, got {workers!r}")
         self.workers, self.scheduler = workers, scheduler
+        self._connection = None
 
     def __repr__(self):
         return f"DaskExecutor(workers={self.workers}, scheduler={self.scheduler!r})"
+
+    def connect(self) -> None:
+        """Connect to the scheduler (or start the LocalCluster) now; :func:`jaxmoto.run_survey` calls
+        it before creating the output file, so that an unreachable scheduler leaves no file behind.
+        The next :meth:`chunks` uses this connection and closes it."""
+        if self._connection is None:
+            self._connection = _client(self.workers, self.scheduler)
+
+    def close(self) -> None:
+        """Close a connection that :meth:`chunks` did not take over (the run failed before it)."""
+        connection, self._connection = self._connection, None
+        if connection is not None:
+            client, cluster = connection
+            client.close()
+            if cluster is not None:
+                cluster.close()
 
     def chunks(self, spec, pending, stop):
         """Yield ``(k, rows, seconds)`` for each pending chunk (:func:`dask_chunks`).
@@ -178,4 +201,6 @@ class DaskExecutor:
         stop : threading.Event
             When set, no further chunks are submitted; those in flight are handed over.
         """
-        yield from dask_chunks(spec, pending, workers=self.workers, scheduler=self.scheduler, stop=stop)
+        connection, self._connection = self._connection, None
+        yield from dask_chunks(spec, pending, workers=self.workers, scheduler=self.scheduler, stop=stop,
+                               connection=connection)  # fmt: skip

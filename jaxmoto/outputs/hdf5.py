@@ -43,6 +43,7 @@ if TYPE_CHECKING:
 
 import contextlib
 import datetime as _dt
+import errno
 import json
 import os
 from pathlib import Path
@@ -52,10 +53,13 @@ import h5py
 import numpy as np
 
 from .schema import SCHEMA_VERSION, global_attributes, invalid_counts, layout
-from .space import FINISHED_SUFFIX, SurveyWriteError
+from .space import FINISHED_SUFFIX, OutputNotWritable, SurveyWriteError
 from .storage import FinishedFile, StagedRows, _GuardedFile, write_layout
 
 __all__ = ["SurveyFileLocked", "SurveyWriter", "check_target", "writer_lock"]
+
+#: errno values that say a folder cannot be written at all (not a full disk): read-only, no permission.
+_NOT_WRITABLE = {errno.EROFS, errno.EACCES, errno.EPERM}
 
 #: The chunk record of the staged file, written after each chunk's rows.
 _RECORD = ("chunks/seconds", "chunks/complete")
@@ -92,15 +96,22 @@ def writer_lock(path: Path):
     A :class:`filelock.FileLock` (``flock`` on Unix, released by the OS when the holder dies);
     the holder writes its pid into the lock file so that the error can name it."""
     lock_path = Path(str(path) + ".lock")
-    lock_path.parent.mkdir(parents=True, exist_ok=True)  # the lock is taken before the file exists
     lock = filelock.FileLock(lock_path, timeout=0)
     try:
+        lock_path.parent.mkdir(parents=True, exist_ok=True)  # the lock is taken before the file exists
         lock.acquire()
     except filelock.Timeout:
         raise SurveyFileLocked(
             f"{path} is being written by another process ({_lock_holder(lock_path) or 'pid unknown'}); "
             "two writers on one survey file would corrupt it"
         ) from None
+    except OSError as exc:  # after Timeout, an OSError too
+        if exc.errno not in _NOT_WRITABLE:
+            raise
+        folder = lock_path.parent
+        while not folder.exists() and folder != folder.parent:  # the one that refused a new folder
+            folder = folder.parent
+        raise OutputNotWritable(folder, exc) from None
     try:
         with contextlib.suppress(OSError):  # the pid is for the message only
             lock_path.write_text(f"pid {os.getpid()}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import errno
 import json
 from pathlib import Path
 
@@ -40,11 +41,16 @@ class NotANetCDFSurvey(ValueError):
 @contextlib.contextmanager
 def _open_survey_file(path: Path):
     """``h5py.File(path, "r")`` with one-line errors for a missing, non-HDF5 or foreign file."""
-    if not path.exists():
-        raise FileNotFoundError(f"no such file: {path}")
+    if not path.exists():  # errno and filename set: the CLI's one line names the file
+        raise FileNotFoundError(errno.ENOENT, "no such file", str(path))
     if not h5py.is_hdf5(path):
         raise NotASurveyFile(f"{path} is not an HDF5 file")
-    with h5py.File(path, "r") as f:
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:  # HDF5's own text ("truncated file: eof = ...") names no file
+        what = "truncated (cut short, e.g. by an interrupted copy)" if "truncated" in str(exc) else "damaged"
+        raise NotASurveyFile(f"{path} is {what}: HDF5 cannot open it") from None
+    with f:
         missing = [k for k in ("schema_version", "survey", "stage") if k not in f.attrs]
         missing += [g for g in ("designs", "points", "chunks/complete") if g not in f]
         if missing:

@@ -35,6 +35,7 @@ from .schema import _chunk_shape, layout
 __all__ = [
     "FINISHED_SUFFIX",
     "NotEnoughSpace",
+    "OutputNotWritable",
     "SurveyWriteError",
     "check_space",
     "final_bytes",
@@ -100,6 +101,20 @@ class NotEnoughSpace(OSError):
 
     def __str__(self):
         return self.strerror
+
+
+class OutputNotWritable(OSError):
+    """The output folder cannot be written (read-only filesystem, no permission): nothing was
+    created or computed.  The command line exits 74, as for a failed write."""
+
+    def __init__(self, folder, cause: OSError):
+        self.folder, self.cause = Path(folder), cause
+        super().__init__(cause.errno, cause.strerror or str(cause), str(folder))
+
+    def __str__(self):
+        code = errno.errorcode.get(self.errno)
+        return (f"cannot write in {self.folder}: {self.strerror}" + (f" ({code})" if code else "")
+                + "; nothing was created; choose another --out or make the folder writable")  # fmt: skip
 
 
 def _mb(n: int) -> str:

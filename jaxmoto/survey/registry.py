@@ -54,6 +54,9 @@ def _import_model(path: str) -> LinearModel:
         obj = importlib.import_module(module)
     except ImportError as exc:
         raise ValueError(f"{path!r}: cannot import {module!r} ({exc}); is it on sys.path?") from None
+    except Exception as exc:  # the module exists but its own code fails: say so, not just its message
+        raise ValueError(f"{path!r}: the model module {module!r} failed on import: {type(exc).__name__}: {exc}") \
+            from exc
     for part in attr.split("."):
         try:
             obj = getattr(obj, part)

@@ -212,6 +212,8 @@ def run_survey(
     except (_StopNow, interruptible.Abandoned) as exc:
         raise _interrupted(out, writer, spec, received, now=isinstance(exc, _StopNow)) from None
     finally:
+        if callable(close := getattr(executor, "close", None)):
+            close()  # a connection made for this run and not taken over by its chunks (an early error)
         if bar is not None:
             bar.close()  # idempotent
         if stream is not None:

@@ -39,7 +39,8 @@ dataclass that survey scripts build directly or load from TOML (:meth:`SurveySpe
 
 ``method = "saltelli"`` samples for global (Sobol) sensitivity indices
 (:func:`jaxmoto.sobol_indices`, ``python -m jaxmoto sensitivity``): ``count = N`` is the base
-sample and must be a power of two; the survey has ``N (2D + 2)`` designs (``D`` varied
+sample and must be a power of two (a ``sobol`` count that is not one is accepted with a warning,
+as SciPy gives: the sequence is balanced only at powers of two); the survey has ``N (2D + 2)`` designs (``D`` varied
 parameters, each a ``min``/``max`` range, sampled uniformly) in SALib's fixed order
 (:mod:`jaxmoto.survey.sampling`).  ``N = 1024`` with ``D = 25`` is 53,248 designs.
 
@@ -169,7 +170,9 @@ class SurveySpec:
             data = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as exc:
             raise SpecError(f"{path}: not valid TOML: {exc}") from None
-        return cls.from_dict(data)
+        spec = cls.from_dict(data)
+        _warn_sobol_count(spec)  # here, not in validate: worker processes rebuild the spec from JSON
+        return spec
 
     @classmethod
     def from_dict(cls, data: dict) -> SurveySpec:
@@ -365,6 +368,10 @@ class SurveySpec:
         if self.store.gradients:
             self._validate_gradients(model)
         if self.rerun.map is not None:
+            unknown = [n for n in self.rerun.map if n not in model.parameter_names]
+            if unknown:  # a typo is not a parameter that is merely not varied
+                raise SpecError(f"rerun.map: unknown parameter {unknown[0]}; the {model.name} parameters are "
+                                f"{' '.join(model.parameter_names)}")  # fmt: skip
             if len(self.rerun.map) != 2 or not set(self.rerun.map) <= set(self.varied):
                 raise SpecError(f"rerun.map: needs two varied parameters, got {list(self.rerun.map)}")
         for i in self.rerun.root_loci:
@@ -396,6 +403,19 @@ class SurveySpec:
         if not self.parameters:
             raise SpecError("store.gradients: the survey varies no parameter; gradients are taken with respect to "
                             "the varied parameters")  # fmt: skip
+
+
+def _warn_sobol_count(spec: SurveySpec) -> None:
+    """A warning, as SciPy gives, for a Sobol count that is not a power of two (the sequence is
+    balanced only at powers of two); accepted all the same."""
+    n = spec.sampling.count
+    if spec.sampling.method == "sobol" and n and n & (n - 1):
+        import warnings
+
+        lo = 1 << (n.bit_length() - 1)
+        warnings.warn(f"sampling.count = {n}: Sobol points are balanced only for a power of two "
+                      f"(e.g. {lo} or {2 * lo}); {n} points cover the space less evenly", UserWarning,
+                      stacklevel=3)  # fmt: skip
 
 
 def _check_power_of_two(n: int) -> None:
