@@ -404,6 +404,8 @@ def _optimize(args) -> int:
     print(f"done: {out}; {obj.quantity} = {result.value:.10g} (independent route {result.independent_value:.10g}, "
           f"tolerance {result.tolerance:g} m/s); {sum(d.verified for d in result.top)} of {len(result.top)} "
           f"reported designs verified; {b.note or 'constraints hold'}", file=sys.stderr)  # fmt: skip
+    if result.bounded_by:
+        print(f"warning: {result.bounded_by}", file=sys.stderr)
     print(result.overrides_toml(), end="")
     return 0
 

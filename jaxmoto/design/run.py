@@ -108,6 +108,14 @@ class OptimizeResult:
     def objective(self):
         return self.spec.objective
 
+    @property
+    def bounded_by(self) -> str:
+        """``""``, or why the optimum is set by the speed range (:func:`.bounds.speed_range_bound`)."""
+        from .bounds import speed_range_bound
+
+        b = next(d for d in self.top if d.verified)
+        return speed_range_bound(self.spec, self.objective.quantity, self.value, b.stable_intervals)
+
     def overrides(self) -> dict:
         """The spec's overrides with the best design's varied parameters added."""
         return dict(sorted({**dict(self.spec.overrides), **self.best}.items()))

@@ -61,6 +61,8 @@ def write_result(result: OptimizeResult, path) -> Path:
             "n_sampled": result.n_sampled, "n_sampled_feasible": result.n_sampled_feasible,
             "seconds": json.dumps({k: round(v, 3) for k, v in result.seconds.items()}),
         }  # fmt: skip
+        if result.bounded_by:  # the optimum sits at an end of the speed range: the reader must know
+            attrs["bounded_by"] = result.bounded_by
         f.attrs.update(attrs)
         n_evals, n_runs = len(result.history["value"]), len(next(iter(result.starts.values())))
         layout = optimisation_layout(spec.model_info, spec.varied, obj.quantity, quantities, n_evals, n_runs,

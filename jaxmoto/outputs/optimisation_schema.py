@@ -14,7 +14,9 @@ is a nested group.  Datasets carry ``units`` and ``meaning``::
                                       "target"), target (NaN unless mode is target), varied_parameters
                                       (JSON), best (JSON: varied parameter -> value), value (kernel),
                                       independent_value, tolerance (m/s), n_sampled,
-                                      n_sampled_feasible, seconds (JSON: sampling, descent, check)
+                                      n_sampled_feasible, seconds (JSON: sampling, descent, check),
+                                      bounded_by (only where the optimum sits at an end of the speed
+                                      range: jaxmoto.design.bounds)
     /history/value             (E,)  float64  best feasible objective quantity so far (NaN: none yet)
     /history/feasible_runs     (E,)  int32    runs at a feasible design
     /history/penalty           (E,)  float64  weight of the constraint violations
