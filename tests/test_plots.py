@@ -94,3 +94,84 @@ def test_one_palette_in_hex_for_matplotlib_and_rgb_for_rerun():
     assert palette.critical_speed_colour("someone_elses", 1) != palette.critical_speed_colour("someone_elses", 2)
     with pytest.raises(ValueError, match="rrggbb"):
         palette.rgb("tab:red")
+
+
+# -- issue 21: what a motorcycle engineer reads off the figures ---------------------------------
+
+
+def test_units_per_torque_are_unambiguous(figures):
+    labels = [ax.get_ylabel() for name in ("fig11_free_curvature", "fig14_free_steer") for ax in figures[name].axes]
+    assert any("rad/(N m)" in t for t in labels) and any("1/(m N m)" in t for t in labels), labels
+    assert not any("/N m" in t or "1/m/" in t for t in labels), labels
+
+
+def test_ratio_titles_say_signed_and_the_handling_diagrams_say_what_they_shade(figures):
+    for name in ("fig06_fixed_roll_ratio", "fig07_fixed_lateral_ratio"):
+        assert "Signed ratio" in figures[name]._suptitle.get_text()
+    fixed = [t.get_text() for lg in figures["fig09_fixed_handling_diagram"].legends for t in lg.get_texts()]
+    assert any("steady-state criterion" in t for t in fixed), fixed
+    from matplotlib.colors import to_hex
+
+    ax = figures["fig15_free_handling_diagram"].axes[0]
+    (line,) = [ln for ln in ax.get_lines() if ln.get_label().startswith("turn radius R = 20 m")]
+    assert to_hex(line.get_color()) == "#000000"  # not green, the colour of the stable shading
+
+
+def test_fig_14_names_its_pole_at_u_c_prime_only(figures):
+    crit = jaxmoto.critical_speeds(jaxmoto.weir_125cc())
+    for ax in figures["fig14_free_steer"].axes:
+        poles = [t.get_position()[0] for t in ax.texts if "pole" in t.get_text()]
+        assert poles == [pytest.approx(crit["free_divergence"])], poles
+
+
+def _fake_result(n=4, case=None, speeds_crit=None):
+    """A 2 x 2 grid over rake (rad) and trail, enough for the survey figures (no kernel)."""
+    from types import SimpleNamespace
+
+    eps, t = np.meshgrid([0.4, 0.5], [0.06, 0.08])
+    speeds = np.linspace(1.0, 40.0, 30)
+    lam = np.stack([-1.0 - speeds / 10, -2.0 + speeds / 20]).T[None].repeat(n, 0) + 0j
+    lam[..., 0] += 3j
+    crit = speeds_crit or {"fixed": np.full(n, 26.0), "free_oscillatory": np.array([1.5, np.nan, 1.6, np.nan])}
+    return SimpleNamespace(
+        survey={"model": "yeh_chen_1990"}, points={"speed": speeds, "eigenvalues": {"free": lam}},
+        designs={"eps": eps.ravel(), "t": t.ravel(), "critical_speed": crit,
+                 "strategy_case": np.full(n, case if case is not None else 0, np.int8)},
+    )  # fmt: skip
+
+
+def test_a_uniform_strategy_map_is_one_sentence_and_angles_are_in_degrees():
+    from jaxmoto.outputs.schema import STRATEGY_CODES
+    from jaxmoto.outputs.survey_figures import plot_strategy_map
+
+    a = next(k for k, v in STRATEGY_CODES.items() if v == "A")
+    ax = plot_strategy_map(_fake_result(case=a), "eps", "t").axes[0]
+    assert [t.get_text() for t in ax.texts] == ["every design is case A\n(4 designs)"] and not ax.collections
+    assert ax.get_xlabel() == "eps (deg)" and ax.get_xlim()[0] > 20.0  # 0.4 rad = 22.9 deg
+
+
+def test_critical_speed_maps_explain_the_grey_and_draw_no_colour_bar_for_a_uniform_field():
+    from jaxmoto.outputs.survey_figures import plot_critical_speed_maps
+
+    fig = plot_critical_speed_maps(_fake_result(), "eps", "t")
+    assert len(fig.axes) == 3  # two panels and one colour bar, the varying one's
+    assert "26 m/s everywhere" in fig.axes[0].get_title()
+    assert [t.get_text() for lg in fig.legends for t in lg.get_texts()] == [
+        "none in the speed range, or an invalid design"]
+
+
+def test_survey_real_parts_are_one_colour_with_im_on_its_own_axis_and_labels_inside_the_figure():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from jaxmoto.outputs.survey_figures import plot_survey_real_parts
+
+    fig = plot_survey_real_parts(_fake_result(), design=0)
+    ax, im_ax = fig.axes
+    assert len({ln.get_color() for ln in ax.get_lines() if np.size(ln.get_xdata()) > 2}) == 1
+    assert "|Im" in im_ax.get_ylabel() and "|Im" not in ax.get_ylabel()
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    box = fig.bbox
+    for text in ax.texts:  # the critical-speed labels above the axes (1.5 m/s sits at the left edge)
+        b = text.get_window_extent(renderer)
+        assert b.x0 >= box.x0 and b.x1 <= box.x1, text.get_text()

@@ -89,7 +89,14 @@ def mark_speeds(ax, marks, fontsize=8):
         near_right = k + 1 < len(marks) and marks[k + 1][0] - u < 0.15 * span
         near_left = k > 0 and u - marks[k - 1][0] < 0.15 * span
         ha, text = ("right", f"{text} ") if near_right else ("left", f" {text}") if near_left else ("center", text)
-        ax.text(u, 1.01, text, color=colour, va="bottom", ha=ha, transform=ax.get_xaxis_transform(),
+        where, row = (u - lo) / span, 1.01
+        # Near an edge a label reaching outward would be cut off by the figure: it reaches inward,
+        # a row higher if it was placed beside a close neighbour's label.
+        if where < 0.2 and ha != "left":
+            ha, text, row = "left", f" {text.strip()}", 1.01 if ha == "center" else 1.07
+        elif where > 0.8 and ha != "right":
+            ha, text, row = "right", f"{text.strip()} ", 1.01 if ha == "center" else 1.07
+        ax.text(u, row, text, color=colour, va="bottom", ha=ha, transform=ax.get_xaxis_transform(),
                 fontsize=fontsize, clip_on=False)  # fmt: skip
 
 
@@ -100,6 +107,14 @@ def _break_at_poles(y, lim):
     jump = (np.sign(y[1:]) * np.sign(y[:-1]) < 0) & (np.maximum(np.abs(y[1:]), np.abs(y[:-1])) > lim)
     y[1:][jump] = np.nan
     return y
+
+
+def per_unit(unit: str, per: str) -> str:
+    """``unit`` per ``per`` without ambiguity: ``rad/(N m)``, ``1/(m N m)``, ``1/(m rad)``, ``rad/rad``
+    (``rad/N m`` would read as rad/N times m)."""
+    if unit.startswith("1/"):
+        return f"1/({unit[2:]} {per})"
+    return f"{unit}/({per})" if " " in per else f"{unit}/{per}"
 
 
 def plot_responses(speeds, gains, output, *, critical=None, title=None) -> Figure:
@@ -136,7 +151,14 @@ def plot_responses(speeds, gains, output, *, critical=None, title=None) -> Figur
         ax.set_ylim(-lim, lim)
         ax.set_xlim(0, speeds.max())
         ax.axhline(0, color="0.6", lw=0.5)
-        ax.set_ylabel(f"{symbol} ({unit}/{in_unit})")
+        # A curve can leave the axes well before its pole (Fig. 14 leaves near U_c'', its pole is at
+        # U_c'): name the critical speeds where the response really goes to infinity.
+        for u in critical.values():
+            near = np.abs(speeds - u) < 0.25
+            if np.isfinite(u) and near.any() and max(np.nanmax(np.abs(y[near])) for y in ys) > 20 * lim:
+                ax.text(u, 0.97, " pole: ±∞", color="0.25", fontsize=7, ha="left", va="top",
+                        transform=ax.get_xaxis_transform())  # fmt: skip
+        ax.set_ylabel(f"{symbol} ({per_unit(unit, in_unit)})")
         ax.legend(loc="lower left", fontsize=8)
         _mark_critical(ax, critical, speeds.max())
     axes[-1].set_xlabel("SPEED (m/s)")
@@ -275,7 +297,10 @@ def plot_handling_diagram(hd, *, title=None) -> Figure:
         ax.plot(ay, line, color=colour, ls=style, lw=1.4, zorder=3, label=f"{label} = {speed:.2f} m/s")
     lines = hd.critical_lines
     if hd.control == "fixed" and "fixed" in lines:
-        ax.fill_between(ay, 0, lines["fixed"], color=CLASS_COLOURS[0], alpha=0.12, label="stable")
+        # The diagram's criterion is the steady-state (divergence) one: fixed control also loses
+        # stability by an oscillation (54.14 m/s for Table 1), which no line of the diagram shows.
+        ax.fill_between(ay, 0, lines["fixed"], color=CLASS_COLOURS[0], alpha=0.12,
+                        label="stable by the steady-state criterion only (oscillatory losses not shown)")  # fmt: skip
     elif {"free_divergence", "free_oscillatory"} <= set(lines):
         ax.fill_between(ay, lines["free_divergence"], lines["free_oscillatory"], color=CLASS_COLOURS[0],
                         alpha=0.12, label="stable")  # fmt: skip
@@ -284,13 +309,16 @@ def plot_handling_diagram(hd, *, title=None) -> Figure:
         label += f" (under the {' and '.join(_CRIT_STYLE[n][2] for n in same)} line)"
     ax.plot(ay, hd.characteristic, color="tab:blue", lw=5, alpha=0.45, zorder=2, solid_capstyle="butt", label=label)
     if math.isfinite(hd.curvature):
-        ax.axhline(hd.curvature, color="tab:green", lw=1, label=f"curvature 1/R = {hd.curvature:g} 1/m")
+        # Black dash-dot, not green: it is a path, not a stability region like the green shading.
+        ax.axhline(hd.curvature, color="k", ls="-.", lw=1,
+                   label=f"turn radius R = {1 / hd.curvature:g} m (1/R = {hd.curvature:g} 1/m), met at each speed "
+                   "line's turn of that radius")  # fmt: skip
     ax.set_ylim(0, top)
     ax.set_xlim(0, xmax)
     inp = r"r_1\delta + r_2\theta" if hd.control == "fixed" else r"r_3\tau + r_4\theta"
     ax.set_xlabel(r"LATERAL ACCELERATION $U^2/R$ (m/s²);  grey: constant speed U (m/s)")
     ax.set_ylabel(rf"$1/R - ({inp})$ (1/m)")
-    fig.legend(loc="outside lower center", ncol=2, fontsize=8)
+    fig.legend(loc="outside lower center", ncol=1, fontsize=8)  # one column: long entries fit the width
     fig.suptitle(title or f"Handling diagram of {hd.control} control")
     return fig
 
@@ -351,11 +379,11 @@ def paper_figure_objects(p) -> dict[str, Figure]:
         "fig06_fixed_roll_ratio": plot_ratio(
             U30, gf["theta"]["roll"][:n30] / gf["delta"]["roll"][:n30],
             ylabel=r"$\phi_\theta / \phi_\delta$", critical=fixed_crit, ylim=(-1.0, 1.0),
-            title="Fig. 6. Ratio of magnitude for roll response of fixed control"),
+            title="Fig. 6. Signed ratio of the roll responses (twist / steer) of fixed control"),
         "fig07_fixed_lateral_ratio": plot_ratio(
             U50, gf["theta"]["sideslip"] / gf["delta"]["sideslip"],
             ylabel=r"$\beta_\theta / \beta_\delta$", critical=fixed_crit, ylim=(-1.0, 1.0),
-            title="Fig. 7. Ratio of magnitude for lateral response of fixed control"),
+            title="Fig. 7. Signed ratio of the lateral responses (twist / steer) of fixed control"),
         "fig08_fixed_real_parts": _real_parts_by_mode(
             p, U50, "fixed", critical=fixed_crit,
             title="Fig. 8. Real parts of eigenvalues of fixed control"),

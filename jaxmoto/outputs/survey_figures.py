@@ -16,6 +16,13 @@ from .palette import CLASS_COLOURS, SPEED_COLORMAP, STRATEGY_COLOURS, critical_s
 from .paper_figures import mark_speeds
 from .schema import CLASS_CODES, STRATEGY_CODES
 
+#: Designs without the critical speed (none in the speed range, or invalid): a light grey, not the
+#: figure's white, with a legend entry saying so.
+NO_SPEED_COLOUR = "0.85"
+
+#: The real parts of the survey's eigenvalue plot (all one colour: they are not tracked by mode).
+REAL_PART_COLOUR = "tab:blue"
+
 __all__ = [
     "plot_critical_speed_histograms",
     "plot_critical_speed_maps",
@@ -31,11 +38,18 @@ STRATEGY_NAMES = {code: name.replace("_", " ") for code, name in STRATEGY_CODES.
 
 
 def _grid_axes(result, x, y):
-    """Unique values of two grid parameters and the index of each design in the (y, x) image."""
-    xs, ys = np.unique(result.designs[x]), np.unique(result.designs[y])
-    ix = np.searchsorted(xs, result.designs[x])
-    iy = np.searchsorted(ys, result.designs[y])
-    return xs, ys, ix, iy
+    """Unique values of two grid parameters (angles in degrees, :func:`_shown`) and the index of
+    each design in the (y, x) image."""
+    dx, dy = _shown(result, x), _shown(result, y)
+    xs, ys = np.unique(dx), np.unique(dy)
+    return xs, ys, np.searchsorted(xs, dx), np.searchsorted(ys, dy)
+
+
+def _shown(result, name):
+    """A parameter's values as the axes show them: angles (stored in rad) in degrees, which is
+    what engineers read (rake 0.47 rad is 27 deg); everything else as stored."""
+    v = np.asarray(result.designs[name])
+    return np.degrees(v) if _unit(result, name) == "rad" else v
 
 
 def plot_stability_maps(result, x, y, *, speeds, title=None) -> Figure:
@@ -90,22 +104,35 @@ def plot_critical_speed_maps(result, x, y, *, title=None) -> Figure:
     title : str, optional
         Figure title.
     """
+    import matplotlib
+
     xs, ys, ix, iy = _grid_axes(result, x, y)
     names = list(result.designs["critical_speed"])
-    fig = Figure(figsize=(3.6 * len(names), 3.2), layout="constrained")
+    fig = Figure(figsize=(3.6 * len(names), 3.4), layout="constrained")
     axes = fig.subplots(1, len(names), squeeze=False)[0]
+    cmap = matplotlib.colormaps[SPEED_COLORMAP].with_extremes(bad=NO_SPEED_COLOUR)
+    missing = False
     for ax, name in zip(axes, names, strict=True):
         img = np.full((ys.size, xs.size), np.nan)
         img[iy, ix] = result.designs["critical_speed"][name]
-        m = ax.pcolormesh(xs, ys, img, shading="nearest", cmap=SPEED_COLORMAP)
-        fig.colorbar(m, ax=ax, label="m/s")
         panel = name.replace("_", " ")
         fin = img[np.isfinite(img)]
+        missing |= fin.size < img.size
         if fin.size and np.ptp(fin) <= 1e-9 * max(1.0, abs(fin[0])):
-            panel += f": {fin[0]:.4g} m/s everywhere"  # a constant map says so, not just its colour
+            # A uniform field: its value in the title, one colour, no colour bar pretending a range.
+            ax.pcolormesh(xs, ys, np.where(np.isfinite(img), 0.5, np.nan), shading="nearest", cmap=cmap,
+                          vmin=0.0, vmax=1.0)  # fmt: skip
+            panel += f": {fin[0]:.4g} m/s everywhere" + (" it exists" if fin.size < img.size else "")
+        else:
+            m = ax.pcolormesh(xs, ys, img, shading="nearest", cmap=cmap)
+            if fin.size:
+                fig.colorbar(m, ax=ax, label="m/s")
         ax.set_title(panel, fontsize=9)
         ax.set_xlabel(_label(result, x))
         ax.set_ylabel(_label(result, y))
+    if missing:  # say what the grey is: no boundary of that kind in the speed range, or invalid
+        fig.legend(handles=[_patch(NO_SPEED_COLOUR, "none in the speed range, or an invalid design")],
+                   loc="outside lower center", fontsize=8)  # fmt: skip
     fig.suptitle(title or "Critical speeds")
     return fig
 
@@ -129,10 +156,22 @@ def plot_strategy_map(result, x, y, *, title=None, max_points=50_000) -> Figure:
     take = np.arange(n) if n <= max_points else np.linspace(0, n - 1, max_points).astype(int)
     fig = Figure(figsize=(6.0, 4.6), layout="constrained")
     ax = fig.subplots()
+    codes = np.unique(case)
+    if codes.size == 1:  # thousands of dots of one colour say less than one sentence
+        ax.set_xlim(*_extent(_shown(result, x)))
+        ax.set_ylim(*_extent(_shown(result, y)))
+        name = STRATEGY_NAMES[int(codes[0])]
+        name = f"case {name}" if name in ("A", "B", "C") else name
+        ax.text(0.5, 0.5, f"every design is {name}\n({n:,} designs)", ha="center",
+                va="center", transform=ax.transAxes, fontsize=13, color=STRATEGY_COLOURS.get(int(codes[0]), "k"))
+        ax.set_xlabel(_label(result, x))
+        ax.set_ylabel(_label(result, y))
+        fig.suptitle(title or "Steering strategy case")
+        return fig
     for code, colour in STRATEGY_COLOURS.items():
         sel = take[case[take] == code]
         if sel.size:
-            ax.scatter(result.designs[x][sel], result.designs[y][sel], s=4, color=colour,
+            ax.scatter(_shown(result, x)[sel], _shown(result, y)[sel], s=4, color=colour,
                        label=f"{STRATEGY_NAMES[code]} ({np.mean(case == code):.1%})")  # fmt: skip
     ax.set_xlabel(_label(result, x))
     ax.set_ylabel(_label(result, y))
@@ -220,11 +259,16 @@ def plot_survey_real_parts(result, *, design=0, title=None, ylim=None) -> Figure
     axes = fig.subplots(len(controls), 1, squeeze=False)[:, 0]
     for ax, c in zip(axes, controls, strict=True):
         lam = result.points["eigenvalues"][c][design]
+        # One colour: the stored eigenvalues are sorted at each speed, not tracked along a mode, so a
+        # colour per rank would swap at every crossing and suggest modes that are not there.
         re = np.sort(lam.real, axis=1)
         for k in range(re.shape[1]):
-            ax.plot(speeds, re[:, k], lw=1.1)
-        im = np.abs(lam.imag).max(axis=1)
-        ax.plot(speeds, im, color="0.5", ls=":", lw=1, label="largest |imaginary part|")
+            ax.plot(speeds, re[:, k], lw=1.1, color=REAL_PART_COLOUR)
+        im_ax = ax.twinx()  # |Im| on its own axis: a frequency, not a growth rate on the same scale
+        im_ax.plot(speeds, np.abs(lam.imag).max(axis=1), color="0.5", ls=":", lw=1)
+        im_ax.set_ylabel(r"largest |Im $\lambda$| (rad/s)", color="0.4", fontsize=8)
+        im_ax.set_ylim(bottom=0)
+        im_ax.tick_params(axis="y", colors="0.4", labelsize=7)
         ax.axhline(0, color="k", lw=0.8)
         if ylim:
             ax.set_ylim(*ylim)
@@ -235,14 +279,22 @@ def plot_survey_real_parts(result, *, design=0, title=None, ylim=None) -> Figure
         colour = {n: critical_speed_colour(n, k) for k, n in enumerate(crit)}
         marks = [(float(crit[n][design]), f"{n} {float(crit[n][design]):.4f}", colour[n], "--") for n in names]
         mark_speeds(ax, [m for m in marks if np.isfinite(m[0])], fontsize=7)
-        ax.set_ylabel(f"eigenvalues, {c} (1/s)")
+        ax.set_ylabel(f"Re $\\lambda$, {c} control (1/s)")
         from matplotlib.lines import Line2D
 
-        rank = Line2D([], [], color="tab:blue", lw=1.1, label="real parts: colour = rank, not mode")
-        ax.legend(handles=[rank, *ax.get_legend_handles_labels()[0]], fontsize=7, loc="lower left")
+        handles = [Line2D([], [], color=REAL_PART_COLOUR, lw=1.1, label="real parts (sorted at each speed, not "
+                          "tracked by mode)"),
+                   Line2D([], [], color="0.5", ls=":", lw=1, label="largest |Im λ| (right axis)")]  # fmt: skip
+        ax.legend(handles=handles, fontsize=7, loc="lower left")
     axes[-1].set_xlabel("SPEED (m/s)")
     fig.suptitle(title or "Eigenvalues vs speed")
     return fig
+
+
+def _extent(v):
+    lo, hi = float(np.min(v)), float(np.max(v))
+    pad = 0.02 * (hi - lo) or 0.5 * max(abs(lo), 1e-9)
+    return lo - pad, hi + pad
 
 
 def _patch(colour, label):
@@ -251,9 +303,13 @@ def _patch(colour, label):
     return Patch(color=colour, label=label)
 
 
+def _unit(result, name):
+    return {i.name: i.unit for i in _parameters(result)}.get(name, "")
+
+
 def _label(result, name):
-    units = {i.name: i.unit for i in _parameters(result)}
-    return f"{name} ({units.get(name, '')})"
+    unit = _unit(result, name)
+    return f"{name} ({'deg' if unit == 'rad' else unit})"
 
 
 def _parameters(result):
