@@ -175,3 +175,12 @@ def test_survey_real_parts_are_one_colour_with_im_on_its_own_axis_and_labels_ins
     for text in ax.texts:  # the critical-speed labels above the axes (1.5 m/s sits at the left edge)
         b = text.get_window_extent(renderer)
         assert b.x0 >= box.x0 and b.x1 <= box.x1, text.get_text()
+
+
+def test_fig_8_is_refined_where_real_roots_meet_so_branches_join(figures):
+    # Two real roll roots meet near 26.97 m/s and go on as the roll-yaw pair: on the plain 0.05 m/s
+    # grid the red branch ended a step before the blue one began.
+    xs = np.unique(np.concatenate([np.asarray(ln.get_xdata(), float) for ln in figures["fig08_fixed_real_parts"]
+                                   .axes[0].get_lines()]))  # fmt: skip
+    near = xs[(xs > 26.9) & (xs < 27.05)]
+    assert near.size > 20 and np.diff(near).min() < 0.002

@@ -409,8 +409,20 @@ def paper_figure_objects(p) -> dict[str, Figure]:
     return figs
 
 
+#: Speeds added between two neighbours of the sweep where real roots meet and become a complex
+#: pair (or split): on the plain grid a branch would end one step (0.05 m/s) before the pair it
+#: becomes starts, and look as if it changed colour in mid-air.
+REFINE_POINTS = 60
+
+
 def _real_parts_by_mode(p, speeds, control, **kw):
     lam, names = mode_names(p, speeds, control)
+    n_real = np.sum(np.abs(lam.imag) <= 1e-9 * np.maximum(1.0, np.abs(lam)), axis=1)
+    meet = np.flatnonzero(n_real[1:] != n_real[:-1])
+    if meet.size:
+        fine = [np.linspace(speeds[i], speeds[i + 1], REFINE_POINTS + 2)[1:-1] for i in meet]
+        speeds = np.sort(np.concatenate([np.asarray(speeds, float), *fine]))
+        lam, names = mode_names(p, speeds, control)
     return plot_real_parts(speeds, lam, modes=names, **kw)
 
 
