@@ -92,9 +92,9 @@ def mark_speeds(ax, marks, fontsize=8):
         where, row = (u - lo) / span, 1.01
         # Near an edge a label reaching outward would be cut off by the figure: it reaches inward,
         # a row higher if it was placed beside a close neighbour's label.
-        if where < 0.2 and ha != "left":
+        if where < 0.12 and ha != "left":
             ha, text, row = "left", f" {text.strip()}", 1.01 if ha == "center" else 1.07
-        elif where > 0.8 and ha != "right":
+        elif where > 0.88 and ha != "right":
             ha, text, row = "right", f"{text.strip()} ", 1.01 if ha == "center" else 1.07
         ax.text(u, row, text, color=colour, va="bottom", ha=ha, transform=ax.get_xaxis_transform(),
                 fontsize=fontsize, clip_on=False)  # fmt: skip
