@@ -424,62 +424,10 @@ def _invalid_line(path) -> str:
 
 
 def _inspect(args) -> int:
-    from .design.store import is_optimisation_file
-    from .outputs.summary import summarise
+    from .design.store import is_optimisation_file, summarise_result
+    from .outputs.summary import format_optimisation, format_summary, summarise
 
-    if is_optimisation_file(args.file):
-        return _inspect_optimisation(args)
-    s = summarise(args.file)
-    if args.json:
-        print(json.dumps(s))
-        return 0
-    print(f"{s['file']}: {s['survey']} ({s['model']}), {s['stage']}, {s['bytes'] / 1e6:.2f} MB")
-    print(f"  {s['designs']:,} designs x {s['speeds']} speeds = {s['points']:,} points; "
-          f"chunks complete {s['chunks_complete']}")  # fmt: skip
-    if s["stage"] != "complete":
-        print(f"  interrupted: {s['designs'] - s['computed_designs']:,} designs not computed; continue with "
-              f"python -m jaxmoto survey {s['survey']}.toml --out {shlex.quote(s['file'])} --resume "
-              f"(the definition of survey {s['survey']!r}, unchanged)")  # fmt: skip
-    invalid = sum(s["invalid_designs"].values())
-    reasons = ", ".join(f"{k.replace('_', ' ')} {v:,}" for k, v in s["invalid_designs"].items())
-    print(f"  computed designs {s['computed_designs']:,}: valid {s['valid_designs']:,}, invalid {invalid:,}"
-          + (f" ({reasons})" if reasons else ""))  # fmt: skip
-    print(f"  speeds {s['speed_range'][0]:g}-{s['speed_range'][1]:g} m/s")
-    if "base" in s:
-        b = s["base"]
-        crit = ", ".join(f"{k} {_speed(v)}" for k, v in b["critical_speed"].items())
-        stable = "; ".join(f"{c} " + (", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in iv) or "none")
-                           for c, iv in b["stable_intervals"].items())  # fmt: skip
-        case = f"; strategy case {b['strategy_case']}" if "strategy_case" in b else ""
-        print(f"  base design ({b['set']}, overrides and consistent applied): critical speeds {crit} m/s; "
-              f"stable {stable} m/s{case}")  # fmt: skip
-    for c, fr in s["class_fractions"].items():
-        print(f"  class fractions ({c}): " + ", ".join(f"{k} {v:.4f}" for k, v in fr.items()))
-    for name, d in s["critical_speeds"].items():
-        rng = f", min {d['min']:.4g} / median {d['median']:.4g} / max {d['max']:.4g} m/s" if "min" in d else ""
-        print(f"  critical speed {name}: exists for {d['exists']} computed designs{rng}")
-    if "strategy_cases" in s:
-        print("  strategy cases: " + ", ".join(f"{k} {v}" for k, v in s["strategy_cases"].items()))
+    optimisation = is_optimisation_file(args.file)
+    s = summarise_result(args.file) if optimisation else summarise(args.file)
+    print(json.dumps(s) if args.json else (format_optimisation(s) if optimisation else format_summary(s)))
     return 0
-
-
-def _inspect_optimisation(args) -> int:
-    from .design.store import summarise_result
-
-    s = summarise_result(args.file)
-    if args.json:
-        print(json.dumps(s))
-        return 0
-    print(f"{s['file']}: optimisation of survey {s['survey']} ({s['model']}), {s['bytes'] / 1e6:.2f} MB")
-    print(f"  objective: {s['objective']}")
-    print(f"  best {s['quantity']} = {s['value']:.10g} (independent route {s['independent_value']:.10g}, "
-          f"tolerance {s['tolerance']:g}); {s['n_sampled_feasible']:,} of {s['n_sampled']:,} sampled designs "
-          "feasible")  # fmt: skip
-    if "bounded_by" in s:
-        print(f"  {s['bounded_by']}")
-    print("  best design: " + ", ".join(f"{k} = {v:.6g}" for k, v in s["best"].items()))
-    return 0
-
-
-def _speed(v) -> str:
-    return "none" if v is None else f"{v:.4g}"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 
-__all__ = ["summarise"]
+__all__ = ["format_optimisation", "format_summary", "summarise"]
 
 
 def summarise(path, result=None) -> dict:
@@ -68,3 +68,56 @@ def summarise(path, result=None) -> dict:
         if D > out["computed_designs"]:
             out["strategy_cases"]["not computed"] = D - out["computed_designs"]
     return out
+
+
+def format_summary(s: dict) -> str:
+    """The text ``python -m jaxmoto inspect`` prints for a survey file's :func:`summarise`."""
+    import shlex
+
+    out = []
+    out.append(f"{s['file']}: {s['survey']} ({s['model']}), {s['stage']}, {s['bytes'] / 1e6:.2f} MB")
+    out.append(f"  {s['designs']:,} designs x {s['speeds']} speeds = {s['points']:,} points; "
+               f"chunks complete {s['chunks_complete']}")  # fmt: skip
+    if s["stage"] != "complete":
+        out.append(f"  interrupted: {s['designs'] - s['computed_designs']:,} designs not computed; continue with "
+                   f"python -m jaxmoto survey {s['survey']}.toml --out {shlex.quote(s['file'])} --resume "
+                   f"(the definition of survey {s['survey']!r}, unchanged)")  # fmt: skip
+    invalid = sum(s["invalid_designs"].values())
+    reasons = ", ".join(f"{k.replace('_', ' ')} {v:,}" for k, v in s["invalid_designs"].items())
+    out.append(f"  computed designs {s['computed_designs']:,}: valid {s['valid_designs']:,}, invalid {invalid:,}"
+               + (f" ({reasons})" if reasons else ""))  # fmt: skip
+    out.append(f"  speeds {s['speed_range'][0]:g}-{s['speed_range'][1]:g} m/s")
+    if "base" in s:
+        b = s["base"]
+        crit = ", ".join(f"{k} {_speed(v)}" for k, v in b["critical_speed"].items())
+        stable = "; ".join(f"{c} " + (", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in iv) or "none")
+                           for c, iv in b["stable_intervals"].items())  # fmt: skip
+        case = f"; strategy case {b['strategy_case']}" if "strategy_case" in b else ""
+        out.append(f"  base design ({b['set']}, overrides and consistent applied): critical speeds {crit} m/s; "
+                   f"stable {stable} m/s{case}")  # fmt: skip
+    for c, fr in s["class_fractions"].items():
+        out.append(f"  class fractions ({c}): " + ", ".join(f"{k} {v:.4f}" for k, v in fr.items()))
+    for name, d in s["critical_speeds"].items():
+        rng = f", min {d['min']:.4g} / median {d['median']:.4g} / max {d['max']:.4g} m/s" if "min" in d else ""
+        out.append(f"  critical speed {name}: exists for {d['exists']} computed designs{rng}")
+    if "strategy_cases" in s:
+        out.append("  strategy cases: " + ", ".join(f"{k} {v}" for k, v in s["strategy_cases"].items()))
+    return "\n".join(out)
+
+
+def format_optimisation(s: dict) -> str:
+    """The text ``inspect`` prints for an optimisation file (:func:`jaxmoto.design.store.summarise_result`)."""
+    out = []
+    out.append(f"{s['file']}: optimisation of survey {s['survey']} ({s['model']}), {s['bytes'] / 1e6:.2f} MB")
+    out.append(f"  objective: {s['objective']}")
+    out.append(f"  best {s['quantity']} = {s['value']:.10g} (independent route {s['independent_value']:.10g}, "
+               f"tolerance {s['tolerance']:g}); {s['n_sampled_feasible']:,} of {s['n_sampled']:,} sampled designs "
+               "feasible")  # fmt: skip
+    if "bounded_by" in s:
+        out.append(f"  {s['bounded_by']}")
+    out.append("  best design: " + ", ".join(f"{k} = {v:.6g}" for k, v in s["best"].items()))
+    return "\n".join(out)
+
+
+def _speed(v) -> str:
+    return "none" if v is None else f"{v:.4g}"
