@@ -137,9 +137,9 @@ def main(argv=None) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
         warnings.showwarning = shown
-    from .executors import interruptible
+    from .executors.interruptible import busy
 
-    if argv is None and interruptible.busy():
+    if argv is None and busy():
         # A command stopped while XLA still compiles (or computes) on a helper thread: end the
         # process now rather than wait for it, or have the interpreter tear JAX down under it.
         sys.stdout.flush()

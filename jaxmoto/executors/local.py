@@ -9,7 +9,7 @@ import sys
 
 from .._checks import configure_jax
 from ..survey import kernel
-from . import interruptible
+from .interruptible import Abandoned, call
 
 __all__ = ["LocalExecutor", "pin_to_core", "worker_compute", "worker_init"]
 
@@ -68,7 +68,7 @@ def _pipelined_chunks(spec, pending, stop):
     A chunk's ``seconds`` run from its dispatch or the previous chunk's hand-over, whichever is
     later, to its own: the time the loop waited for it, so that they add up to the loop's.
 
-    Dispatching and collecting run on a helper thread (:mod:`.interruptible`) so that a signal is
+    Dispatching and collecting run on a helper thread (:mod:`jaxmoto.executors.interruptible`) so that a signal is
     handled at once: a dispatch still running after ``stop`` (the first chunk's, compiling the
     kernel) is abandoned; the chunk in flight is waited for (a second signal's handler raises)."""
     import time
@@ -77,7 +77,7 @@ def _pipelined_chunks(spec, pending, stop):
 
     def hand_over(chunk):
         nonlocal handed
-        rows, _ = interruptible.call(kernel.collect_chunk, chunk)
+        rows, _ = call(kernel.collect_chunk, chunk)
         now = time.perf_counter()
         seconds, handed = now - max(chunk.started, handed), now
         return chunk.k, rows, seconds
@@ -86,8 +86,8 @@ def _pipelined_chunks(spec, pending, stop):
         if stop.is_set():  # e.g. Ctrl-C while the first chunk's kernel compiled: start no other
             break
         try:  # looked up here, as collect_chunk: tests wrap them
-            dispatched = interruptible.call(kernel.dispatch_chunk, spec, k, stop=stop)
-        except interruptible.Abandoned:  # stopped while it compiled: nothing of it to hand over
+            dispatched = call(kernel.dispatch_chunk, spec, k, stop=stop)
+        except Abandoned:  # stopped while it compiled: nothing of it to hand over
             break
         except BaseException:
             if in_flight is not None and not isinstance(sys.exc_info()[1], KeyboardInterrupt):

@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .._checks import require_x64
-from ..executors import interruptible
+from ..executors.interruptible import Abandoned, call
 from ..executors.local import STOP_SIGNALS
 from .kernel import base_design_results
 from .sampling import prefetch
@@ -209,7 +209,7 @@ def run_survey(
             finally:
                 if writer is not None:
                     writer.close()  # under the lock: no other writer opens it before this one has let go
-    except (_StopNow, interruptible.Abandoned) as exc:
+    except (_StopNow, Abandoned) as exc:
         raise _interrupted(out, writer, spec, received, now=isinstance(exc, _StopNow)) from None
     finally:
         if callable(close := getattr(executor, "close", None)):
@@ -257,7 +257,7 @@ def _base_results(spec: SurveySpec, stop: threading.Event, say, bar) -> dict:
         if bar is not None:
             bar.set_description(f"{spec.name} (preparing the kernel)")
 
-    base = interruptible.call(base_design_results, spec, stop=stop, grace=0.0, slow=COMPILE_NOTICE_SECONDS,
+    base = call(base_design_results, spec, stop=stop, grace=0.0, slow=COMPILE_NOTICE_SECONDS,
                               on_slow=notice)  # fmt: skip
     if noticed:
         say(f"kernel ready in {time.perf_counter() - t0:.1f} s")
