@@ -106,3 +106,27 @@ def test_an_abandoned_call_raises_at_once_and_is_reported_busy():
     assert interruptible.call(lambda: 7) == 7
     time.sleep(0.2)
     assert not interruptible.busy()
+
+
+def test_a_resumed_run_says_that_it_prepares_the_kernel(spec_file, tmp_path, monkeypatch):
+    from jaxmoto.outputs.hdf5 import SurveyWriter
+    from jaxmoto.survey import kernel
+    from jaxmoto.survey.run import run_survey
+    from jaxmoto.survey.spec import SurveySpec
+
+    spec = SurveySpec.from_toml(spec_file)
+    path = tmp_path / "r.h5"
+    SurveyWriter(path, spec, spec.model_info, resume=False, base_results=lambda: {"design": {}}).close()
+    calls = []
+
+    def dispatch(spec, k):  # the first call stands in for compiling; nothing is computed
+        calls.append(k)
+        time.sleep(1.6 if len(calls) == 1 else 0.0)
+        return kernel.DispatchedChunk(spec, k, 0, time.perf_counter(), ())
+
+    monkeypatch.setattr(kernel, "dispatch_chunk", dispatch)
+    monkeypatch.setattr(kernel, "collect_chunk", lambda chunk: ({}, 0.0))
+    lines = []
+    run_survey(spec, path, resume=True, progress=False, log=lines.append)
+    assert lines[0].startswith("preparing the survey kernel for this shape") and len(lines) == 2, lines
+    assert lines[1].startswith("kernel ready in 1.") and calls == [0, 1, 2, 3]

@@ -85,8 +85,16 @@ def _pipelined_chunks(spec, pending, stop):
     for k in pending:
         if stop.is_set():  # e.g. Ctrl-C while the first chunk's kernel compiled: start no other
             break
+        # The first dispatch of a resumed run compiles the kernel: run_survey may hand a notice
+        # (stop.kernel_notice) that says so if it is slow.
+        notice = getattr(stop, "kernel_notice", None) if in_flight is None and handed == 0.0 else None
         try:  # looked up here, as collect_chunk: tests wrap them
-            dispatched = call(kernel.dispatch_chunk, spec, k, stop=stop)
+            if notice is not None:
+                notice.start()
+            dispatched = call(kernel.dispatch_chunk, spec, k, stop=stop, slow=1.0,
+                              on_slow=notice.slow if notice is not None else None)  # fmt: skip
+            if notice is not None:
+                notice.ready()
         except Abandoned:  # stopped while it compiled: nothing of it to hand over
             break
         except BaseException:

@@ -176,9 +176,10 @@ def run_survey(
                 if resume and out.exists():
                     writer = SurveyWriter(out, spec, spec.model_info, resume=True)
                     bar = _progress(spec, len(writer.pending()), progress)
+                    stop.kernel_notice = _KernelNotice(spec, say, bar)  # its first dispatch compiles
                 else:
                     bar = _progress(spec, spec.n_chunks, progress)  # at once: compiling comes next
-                    base = _base_results(spec, stop, say, bar)
+                    base = _base_results(spec, stop, _KernelNotice(spec, say, bar))
                     writer = SurveyWriter(out, spec, spec.model_info, resume=resume, overwrite=overwrite,
                                           base_results=lambda: base)  # fmt: skip
                 pending = writer.pending()
@@ -242,27 +243,41 @@ def _interrupted(out: Path, writer, spec: SurveySpec, received: list[int], now: 
 COMPILE_NOTICE_SECONDS = 1.0
 
 
-def _base_results(spec: SurveySpec, stop: threading.Event, say, bar) -> dict:
+class _KernelNotice:
+    """Says that the kernel is being prepared when its first call is slow (10-60 s to compile,
+    seconds to trace with a cached one), then how long that took; the progress bar says so too.
+    Handed to the local executor as ``stop.kernel_notice`` for the first dispatch of a resumed
+    run, whose file exists so that no base design is computed before it."""
+
+    def __init__(self, spec: SurveySpec, say, bar):
+        self.spec, self.say, self.bar, self.t0, self.noticed = spec, say, bar, time.perf_counter(), False
+
+    def start(self) -> None:
+        self.t0, self.noticed = time.perf_counter(), False
+
+    def slow(self) -> None:
+        self.noticed = True
+        # Not "compiling" alone: with the kernel in the cache, tracing it still takes seconds.
+        self.say("preparing the survey kernel for this shape (the first run compiles it; later runs load it "
+                 "from the cache) ...")
+        if self.bar is not None:
+            self.bar.set_description(f"{self.spec.name} (preparing the kernel)")
+
+    def ready(self) -> None:
+        if self.noticed:
+            self.say(f"kernel ready in {time.perf_counter() - self.t0:.1f} s")
+            if self.bar is not None:
+                self.bar.set_description(self.spec.name)
+        self.noticed = False
+
+
+def _base_results(spec: SurveySpec, stop: threading.Event, notice: _KernelNotice) -> dict:
     """The base design's results (:func:`base_design_results`: the run's first call of the kernel,
     which compiles it), computed on a helper thread: a Ctrl-C meanwhile stops the run at once,
-    before any file exists.  Says that it compiles, and how long that took, if it is slow."""
-    t0 = time.perf_counter()
-    noticed = []
-
-    def notice():
-        noticed.append(True)
-        # Not "compiling" alone: with the kernel in the cache, tracing it still takes seconds.
-        say("preparing the survey kernel for this shape (the first run compiles it; later runs load it "
-            "from the cache) ...")
-        if bar is not None:
-            bar.set_description(f"{spec.name} (preparing the kernel)")
-
-    base = call(base_design_results, spec, stop=stop, grace=0.0, slow=COMPILE_NOTICE_SECONDS,
-                              on_slow=notice)  # fmt: skip
-    if noticed:
-        say(f"kernel ready in {time.perf_counter() - t0:.1f} s")
-        if bar is not None:
-            bar.set_description(spec.name)
+    before any file exists."""
+    notice.start()
+    base = call(base_design_results, spec, stop=stop, grace=0.0, slow=COMPILE_NOTICE_SECONDS, on_slow=notice.slow)
+    notice.ready()
     return base
 
 
