@@ -130,3 +130,21 @@ def test_a_resumed_run_says_that_it_prepares_the_kernel(spec_file, tmp_path, mon
     run_survey(spec, path, resume=True, progress=False, log=lines.append)
     assert lines[0].startswith("preparing the survey kernel for this shape") and len(lines) == 2, lines
     assert lines[1].startswith("kernel ready in 1.") and calls == [0, 1, 2, 3]
+
+
+def _never_done(spec_json, k):  # a worker's chunk that outlasts the test (pickled by reference)
+    time.sleep(120)
+
+
+def test_a_stop_while_pool_workers_start_and_compile_ends_at_once(spec_file, monkeypatch):
+    import threading
+
+    from jaxmoto.executors import local
+    from jaxmoto.survey.spec import SurveySpec
+
+    monkeypatch.setattr(local, "worker_compute", _never_done)
+    stop = threading.Event()
+    threading.Timer(1.0, stop.set).start()  # Ctrl-C's handler, a second into the run
+    t0 = time.perf_counter()
+    assert list(local._process_pool_chunks(SurveySpec.from_toml(spec_file), [0, 1, 2, 3], 2, stop)) == []
+    assert time.perf_counter() - t0 < 5.0  # not the two minutes of the chunks in flight

@@ -116,7 +116,7 @@ def _process_pool_chunks(spec, pending, workers, stop):
     ctx = mp.get_context("spawn")  # never fork a process that has imported JAX
     counter = ctx.Value("i", 0)
     pool = cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init, initargs=(counter,))
-    finished = False
+    finished, handed = False, 0
     try:
         todo = list(pending)
         running = {}
@@ -126,16 +126,27 @@ def _process_pool_chunks(spec, pending, workers, stop):
                 running[pool.submit(worker_compute, spec_json, k)] = k
             if not running:
                 break
-            done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            done, _ = cf.wait(running, timeout=0.2, return_when=cf.FIRST_COMPLETED)
+            if not done and stop.is_set() and handed == 0:
+                return  # stopped while the workers start and compile: nothing computed to wait for
             for fut in done:
                 k = running.pop(fut)
                 rows, seconds = fut.result()
+                handed += 1
                 yield k, rows, seconds
         finished = True
     finally:
-        # After an error or a second Ctrl-C (the generator closed early) the chunks being computed
-        # are not waited for: the command stops at once, and their workers exit after them.
-        pool.shutdown(wait=finished, cancel_futures=not finished)
+        if not finished:
+            _stop_pool(pool)
+
+
+def _stop_pool(pool) -> None:
+    """After an error, a second Ctrl-C or a stop before any chunk came back: no chunk being computed
+    is waited for (nothing of it would be written), so the command stops at once."""
+    processes = list(getattr(pool, "_processes", {}).values())  # CPython's; 3.14 has terminate_workers
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        proc.terminate()  # the workers ignore SIGINT; a chunk cut short is computed again on resume
 
 
 def pin_to_core(index: int) -> None:
