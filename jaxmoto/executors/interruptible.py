@@ -22,7 +22,34 @@ __all__ = ["Abandoned", "busy", "call"]
 #: Seconds between the main thread's checks of the stop event (and its signal handlers' chances to run).
 _SLICE = 0.05
 
-_threads: set[threading.Thread] = set()
+_lock = threading.Lock()
+_idle: list[_Worker] = []  # helper threads waiting for a call (a thread per call costs ~1 ms on a busy machine)
+_busy: set[_Worker] = set()
+
+
+class _Worker:
+    """A daemon thread that runs one call at a time; back in :data:`_idle` when its call is done."""
+
+    def __init__(self):
+        self.task = None
+        self.ready = threading.Event()  # a task was handed over
+        self.thread = threading.Thread(target=self._loop, name="jaxmoto-call", daemon=True)
+        self.thread.start()
+
+    def _loop(self):
+        while True:
+            self.ready.wait()
+            self.ready.clear()
+            fn, args, box, done = self.task
+            try:
+                box["value"] = fn(*args)
+            except BaseException as exc:  # handed to the waiting thread, re-raised there
+                box["error"] = exc
+            self.task = None
+            with _lock:
+                _busy.discard(self)
+                _idle.append(self)
+            done.set()
 
 
 class Abandoned(Exception):
@@ -31,7 +58,8 @@ class Abandoned(Exception):
 
 def busy() -> bool:
     """Whether a call abandoned by :func:`call` is still running in its thread."""
-    return any(t.is_alive() for t in list(_threads))
+    with _lock:
+        return bool(_busy)
 
 
 def call(fn: Callable, *args, stop: threading.Event | None = None, grace: float = 0.5,
@@ -55,32 +83,25 @@ def call(fn: Callable, *args, stop: threading.Event | None = None, grace: float 
     if threading.current_thread() is not threading.main_thread():
         return fn(*args)
     box: dict = {}
-
-    def target():
-        try:
-            box["value"] = fn(*args)
-        except BaseException as exc:  # handed to the waiting thread, re-raised there
-            box["error"] = exc
-
-    thread = threading.Thread(target=target, name=f"jaxmoto-{getattr(fn, '__name__', 'call')}", daemon=True)
-    _threads.add(thread)
-    thread.start()
+    done = threading.Event()
+    with _lock:
+        worker = _idle.pop() if _idle else None
+    worker = worker or _Worker()
+    with _lock:
+        _busy.add(worker)
+    worker.task = (fn, args, box, done)
+    worker.ready.set()
     t0 = time.perf_counter()
     stopped_at = None
-    try:
-        while thread.is_alive():
-            thread.join(_SLICE)  # a signal interrupts the wait; its handler runs here
-            now = time.perf_counter()
-            if on_slow is not None and slow is not None and now - t0 > slow and thread.is_alive():
-                on_slow()
-                on_slow = None
-            if stop is not None and stop.is_set() and thread.is_alive():
-                stopped_at = now if stopped_at is None else stopped_at
-                if now - stopped_at > grace:
-                    raise Abandoned
-    finally:
-        if not thread.is_alive():
-            _threads.discard(thread)
+    while not done.wait(_SLICE):  # a signal interrupts the wait; its handler runs here
+        now = time.perf_counter()
+        if on_slow is not None and slow is not None and now - t0 > slow:
+            on_slow()
+            on_slow = None
+        if stop is not None and stop.is_set():
+            stopped_at = now if stopped_at is None else stopped_at
+            if now - stopped_at > grace:
+                raise Abandoned
     if "error" in box:
         raise box["error"]
     return box["value"]
