@@ -5,9 +5,11 @@ from __future__ import annotations
 import functools
 import json
 import signal
+import sys
 
 from .._checks import configure_jax
 from ..survey import kernel
+from .interruptible import Abandoned, call
 
 __all__ = ["LocalExecutor", "pin_to_core", "worker_compute", "worker_init"]
 
@@ -64,14 +66,18 @@ def _pipelined_chunks(spec, pending, stop):
     it is if dispatching the next one fails (the error is raised after it).
 
     A chunk's ``seconds`` run from its dispatch or the previous chunk's hand-over, whichever is
-    later, to its own: the time the loop waited for it, so that they add up to the loop's."""
+    later, to its own: the time the loop waited for it, so that they add up to the loop's.
+
+    Dispatching and collecting run on a helper thread (:mod:`jaxmoto.executors.interruptible`) so that a signal is
+    handled at once: a dispatch still running after ``stop`` (the first chunk's, compiling the
+    kernel) is abandoned; the chunk in flight is waited for (a second signal's handler raises)."""
     import time
 
     in_flight, handed = None, 0.0
 
     def hand_over(chunk):
         nonlocal handed
-        rows, _ = kernel.collect_chunk(chunk)
+        rows, _ = call(kernel.collect_chunk, chunk)
         now = time.perf_counter()
         seconds, handed = now - max(chunk.started, handed), now
         return chunk.k, rows, seconds
@@ -79,11 +85,21 @@ def _pipelined_chunks(spec, pending, stop):
     for k in pending:
         if stop.is_set():  # e.g. Ctrl-C while the first chunk's kernel compiled: start no other
             break
-        try:
-            dispatched = kernel.dispatch_chunk(spec, k)  # looked up here, as collect_chunk: tests wrap them
+        # The first dispatch of a resumed run compiles the kernel: run_survey may hand a notice
+        # (stop.kernel_notice) that says so if it is slow.
+        notice = getattr(stop, "kernel_notice", None) if in_flight is None and handed == 0.0 else None
+        try:  # looked up here, as collect_chunk: tests wrap them
+            if notice is not None:
+                notice.start()
+            dispatched = call(kernel.dispatch_chunk, spec, k, stop=stop, slow=1.0,
+                              on_slow=notice.slow if notice is not None else None)  # fmt: skip
+            if notice is not None:
+                notice.ready()
+        except Abandoned:  # stopped while it compiled: nothing of it to hand over
+            break
         except BaseException:
-            if in_flight is not None:  # computed work is written before the error propagates
-                yield hand_over(in_flight)
+            if in_flight is not None and not isinstance(sys.exc_info()[1], KeyboardInterrupt):
+                yield hand_over(in_flight)  # computed work is written before the error propagates
             raise
         if in_flight is not None:
             yield hand_over(in_flight)
@@ -99,7 +115,9 @@ def _process_pool_chunks(spec, pending, workers, stop):
     spec_json = spec.to_json()
     ctx = mp.get_context("spawn")  # never fork a process that has imported JAX
     counter = ctx.Value("i", 0)
-    with cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init, initargs=(counter,)) as pool:
+    pool = cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init, initargs=(counter,))
+    finished, handed = False, 0
+    try:
         todo = list(pending)
         running = {}
         while todo or running:
@@ -107,12 +125,28 @@ def _process_pool_chunks(spec, pending, workers, stop):
                 k = todo.pop(0)
                 running[pool.submit(worker_compute, spec_json, k)] = k
             if not running:
-                return
-            done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                break
+            done, _ = cf.wait(running, timeout=0.2, return_when=cf.FIRST_COMPLETED)
+            if not done and stop.is_set() and handed == 0:
+                return  # stopped while the workers start and compile: nothing computed to wait for
             for fut in done:
                 k = running.pop(fut)
                 rows, seconds = fut.result()
+                handed += 1
                 yield k, rows, seconds
+        finished = True
+    finally:
+        if not finished:
+            _stop_pool(pool)
+
+
+def _stop_pool(pool) -> None:
+    """After an error, a second Ctrl-C or a stop before any chunk came back: no chunk being computed
+    is waited for (nothing of it would be written), so the command stops at once."""
+    processes = list(getattr(pool, "_processes", {}).values())  # CPython's; 3.14 has terminate_workers
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        proc.terminate()  # the workers ignore SIGINT; a chunk cut short is computed again on resume
 
 
 def pin_to_core(index: int) -> None:

@@ -9,7 +9,6 @@ figures of a survey's results are in :mod:`jaxmoto.outputs.survey_figures`.  Imp
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +16,9 @@ from matplotlib.figure import Figure
 
 from ..yeh_chen.modes import mode_names
 from ..yeh_chen.steady import INPUT_UNITS
-from .palette import CLASS_COLOURS, CRITICAL_SPEED_COLOURS, MODE_COLOURS
+from .handling_figures import _CRIT_STYLE as _HANDLING_CRIT_STYLE
+from .handling_figures import plot_handling_diagram
+from .palette import MODE_COLOURS
 
 __all__ = [
     "MODE_COLOURS",
@@ -37,12 +38,8 @@ _OUTPUT_LABEL = {
     "sideslip": ("Lateral response", r"$\beta = v/U$ per unit input", "rad"),
     "steer": ("Steer response", r"$\delta$ per unit input", "rad"),
 }
-# Critical speed -> (colour, line style, symbol) of the lines marking it.
-_CRIT_STYLE = {
-    "fixed": (CRITICAL_SPEED_COLOURS["fixed"], "--", r"$U_c$"),
-    "free_divergence": (CRITICAL_SPEED_COLOURS["free_divergence"], "--", r"$U_c'$"),
-    "free_oscillatory": (CRITICAL_SPEED_COLOURS["free_oscillatory"], ":", r"$U_c''$"),
-}
+# Critical speed -> (colour, line style, symbol) of the lines marking it (shared with the diagrams).
+_CRIT_STYLE = _HANDLING_CRIT_STYLE
 
 
 def _robust_limit(speeds, ys, critical, margin=1.0):
@@ -89,7 +86,14 @@ def mark_speeds(ax, marks, fontsize=8):
         near_right = k + 1 < len(marks) and marks[k + 1][0] - u < 0.15 * span
         near_left = k > 0 and u - marks[k - 1][0] < 0.15 * span
         ha, text = ("right", f"{text} ") if near_right else ("left", f" {text}") if near_left else ("center", text)
-        ax.text(u, 1.01, text, color=colour, va="bottom", ha=ha, transform=ax.get_xaxis_transform(),
+        where, row = (u - lo) / span, 1.01
+        # Near an edge a label reaching outward would be cut off by the figure: it reaches inward,
+        # a row higher if it was placed beside a close neighbour's label.
+        if where < 0.12 and ha != "left":
+            ha, text, row = "left", f" {text.strip()}", 1.01 if ha == "center" else 1.07
+        elif where > 0.88 and ha != "right":
+            ha, text, row = "right", f"{text.strip()} ", 1.01 if ha == "center" else 1.07
+        ax.text(u, row, text, color=colour, va="bottom", ha=ha, transform=ax.get_xaxis_transform(),
                 fontsize=fontsize, clip_on=False)  # fmt: skip
 
 
@@ -100,6 +104,14 @@ def _break_at_poles(y, lim):
     jump = (np.sign(y[1:]) * np.sign(y[:-1]) < 0) & (np.maximum(np.abs(y[1:]), np.abs(y[:-1])) > lim)
     y[1:][jump] = np.nan
     return y
+
+
+def per_unit(unit: str, per: str) -> str:
+    """``unit`` per ``per`` without ambiguity: ``rad/(N m)``, ``1/(m N m)``, ``1/(m rad)``, ``rad/rad``
+    (``rad/N m`` would read as rad/N times m)."""
+    if unit.startswith("1/"):
+        return f"1/({unit[2:]} {per})"
+    return f"{unit}/({per})" if " " in per else f"{unit}/{per}"
 
 
 def plot_responses(speeds, gains, output, *, critical=None, title=None) -> Figure:
@@ -136,7 +148,14 @@ def plot_responses(speeds, gains, output, *, critical=None, title=None) -> Figur
         ax.set_ylim(-lim, lim)
         ax.set_xlim(0, speeds.max())
         ax.axhline(0, color="0.6", lw=0.5)
-        ax.set_ylabel(f"{symbol} ({unit}/{in_unit})")
+        # A curve can leave the axes well before its pole (Fig. 14 leaves near U_c'', its pole is at
+        # U_c'): name the critical speeds where the response really goes to infinity.
+        for u in critical.values():
+            near = np.abs(speeds - u) < 0.25
+            if np.isfinite(u) and near.any() and max(np.nanmax(np.abs(y[near])) for y in ys) > 20 * lim:
+                ax.text(u, 0.97, " pole: ±∞", color="0.25", fontsize=7, ha="left", va="top",
+                        transform=ax.get_xaxis_transform())  # fmt: skip
+        ax.set_ylabel(f"{symbol} ({per_unit(unit, in_unit)})")
         ax.legend(loc="lower left", fontsize=8)
         _mark_critical(ax, critical, speeds.max())
     axes[-1].set_xlabel("SPEED (m/s)")
@@ -237,64 +256,6 @@ def plot_real_parts(speeds, eigenvalues, *, modes=None, critical=None, title=Non
     return fig
 
 
-def plot_handling_diagram(hd, *, title=None) -> Figure:
-    """Handling diagram (Figs 9 and 15) from :func:`jaxmoto.handling_diagram` data.
-
-    The shaded band is where constant-speed lines are stable: below the U_c line for fixed
-    control, between the U_c'' and U_c' lines for free control.  In the linear model the
-    characteristic line coincides with the critical-speed line of its own control.
-
-    Parameters
-    ----------
-    hd : HandlingDiagram
-        Diagram data.
-    title : str, optional
-        Figure title.
-    """
-    fig = Figure(figsize=(6.4, 5.6), layout="constrained")
-    ax = fig.subplots()
-    ay = hd.lateral_acceleration
-    xmax = float(ay.max())
-    top = 1.2 * max(float(np.nanmax(hd.characteristic)), float(np.nanmax(hd.speed_lines[-1])), 1e-3)
-    for u, line in zip(hd.speeds, hd.speed_lines, strict=True):
-        ax.plot(ay, line, color="0.55", lw=0.8)
-        # Label each constant-speed line where it leaves the chart, outside the axes (above the
-        # top or right of the right edge), where no other line can cross the label.
-        if xmax / u**2 > top:
-            ax.text(top * u**2, 1.005 * top, f"U = {u:g} m/s", fontsize=8, color="0.3", ha="center", va="bottom",
-                    clip_on=False)  # fmt: skip
-        else:
-            ax.text(1.005 * xmax, xmax / u**2, f"U = {u:g} m/s", fontsize=8, color="0.3", ha="left",
-                    va="center", clip_on=False)  # fmt: skip
-    # In the linear model the characteristic line coincides with the critical-speed line of its
-    # own control: draw it wide and pale under the (dashed) critical lines so that both show.
-    same = [n for n, line in hd.critical_lines.items() if np.allclose(line, hd.characteristic, rtol=1e-9, atol=0)]
-    for name, line in hd.critical_lines.items():
-        colour, style, label = _CRIT_STYLE[name]
-        speed = hd.critical_speeds[name]
-        ax.plot(ay, line, color=colour, ls=style, lw=1.4, zorder=3, label=f"{label} = {speed:.2f} m/s")
-    lines = hd.critical_lines
-    if hd.control == "fixed" and "fixed" in lines:
-        ax.fill_between(ay, 0, lines["fixed"], color=CLASS_COLOURS[0], alpha=0.12, label="stable")
-    elif {"free_divergence", "free_oscillatory"} <= set(lines):
-        ax.fill_between(ay, lines["free_divergence"], lines["free_oscillatory"], color=CLASS_COLOURS[0],
-                        alpha=0.12, label="stable")  # fmt: skip
-    label = f"characteristic, P = {hd.P:.3g} s²/m²"
-    if same:
-        label += f" (under the {' and '.join(_CRIT_STYLE[n][2] for n in same)} line)"
-    ax.plot(ay, hd.characteristic, color="tab:blue", lw=5, alpha=0.45, zorder=2, solid_capstyle="butt", label=label)
-    if math.isfinite(hd.curvature):
-        ax.axhline(hd.curvature, color="tab:green", lw=1, label=f"curvature 1/R = {hd.curvature:g} 1/m")
-    ax.set_ylim(0, top)
-    ax.set_xlim(0, xmax)
-    inp = r"r_1\delta + r_2\theta" if hd.control == "fixed" else r"r_3\tau + r_4\theta"
-    ax.set_xlabel(r"LATERAL ACCELERATION $U^2/R$ (m/s²);  grey: constant speed U (m/s)")
-    ax.set_ylabel(rf"$1/R - ({inp})$ (1/m)")
-    fig.legend(loc="outside lower center", ncol=2, fontsize=8)
-    fig.suptitle(title or f"Handling diagram of {hd.control} control")
-    return fig
-
-
 def paper_figures(p, outdir, *, dpi: int = 120) -> dict[str, Path]:
     """Regenerate Figs 3-15 of Yeh & Chen (1990) for design ``p`` as PNG files in ``outdir``.
 
@@ -351,11 +312,11 @@ def paper_figure_objects(p) -> dict[str, Figure]:
         "fig06_fixed_roll_ratio": plot_ratio(
             U30, gf["theta"]["roll"][:n30] / gf["delta"]["roll"][:n30],
             ylabel=r"$\phi_\theta / \phi_\delta$", critical=fixed_crit, ylim=(-1.0, 1.0),
-            title="Fig. 6. Ratio of magnitude for roll response of fixed control"),
+            title="Fig. 6. Signed ratio of the roll responses (twist / steer) of fixed control"),
         "fig07_fixed_lateral_ratio": plot_ratio(
             U50, gf["theta"]["sideslip"] / gf["delta"]["sideslip"],
             ylabel=r"$\beta_\theta / \beta_\delta$", critical=fixed_crit, ylim=(-1.0, 1.0),
-            title="Fig. 7. Ratio of magnitude for lateral response of fixed control"),
+            title="Fig. 7. Signed ratio of the lateral responses (twist / steer) of fixed control"),
         "fig08_fixed_real_parts": _real_parts_by_mode(
             p, U50, "fixed", critical=fixed_crit,
             title="Fig. 8. Real parts of eigenvalues of fixed control"),
@@ -381,8 +342,20 @@ def paper_figure_objects(p) -> dict[str, Figure]:
     return figs
 
 
+#: Speeds added between two neighbours of the sweep where real roots meet and become a complex
+#: pair (or split): on the plain grid a branch would end one step (0.05 m/s) before the pair it
+#: becomes starts, and look as if it changed colour in mid-air.
+REFINE_POINTS = 60
+
+
 def _real_parts_by_mode(p, speeds, control, **kw):
     lam, names = mode_names(p, speeds, control)
+    n_real = np.sum(np.abs(lam.imag) <= 1e-9 * np.maximum(1.0, np.abs(lam)), axis=1)
+    meet = np.flatnonzero(n_real[1:] != n_real[:-1])
+    if meet.size:
+        fine = [np.linspace(speeds[i], speeds[i + 1], REFINE_POINTS + 2)[1:-1] for i in meet]
+        speeds = np.sort(np.concatenate([np.asarray(speeds, float), *fine]))
+        lam, names = mode_names(p, speeds, control)
     return plot_real_parts(speeds, lam, modes=names, **kw)
 
 
