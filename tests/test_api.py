@@ -6,6 +6,7 @@ import re
 import pytest
 
 import jaxmoto
+import jaxmoto.core.response
 import jaxmoto.outputs.palette
 import jaxmoto.outputs.paper_figures
 import jaxmoto.outputs.survey_figures
@@ -15,6 +16,7 @@ import jaxmoto.yeh_chen.modes
 
 MODULES = [
     jaxmoto,
+    jaxmoto.core.response,
     jaxmoto.whipple,
     jaxmoto.yeh_chen.modes,
     jaxmoto.outputs.palette,

@@ -125,6 +125,19 @@ class LinearModel:
         ``critical_speed_docs`` and ``has_strategy``, ``steady_state`` ``(p, U, control) -> {input: {output: gain}}``
         with ``gains`` ``{control: {input: outputs}}``, ``make_consistent`` ``(p, fields) -> p``
         with ``consistent_fields``, ``parameter_info`` (a tuple of :class:`ParamInfo`).
+    inputs : callable, optional
+        ``inputs(p, control) -> {name: {k: b_k}}``: the inputs ``u`` of
+        ``M x' = sum_k U^k A_k x + sum_k U^k B_k u`` in the descriptor's speed-power form, one
+        column ``b_k`` (shape (n,), pure jnp of ``p``) per input and power of U; the keys' order
+        is the order of ``u``, and the same names for every design (frequency response and
+        simulation, :mod:`jaxmoto.core.response`).
+    outputs : callable, optional
+        ``outputs(p, control) -> {name: c}``: outputs ``y_i = c_i . x`` (rows of shape (n,));
+        default the states.
+    mode_names : callable, optional
+        ``mode_names(eigenvalues, eigenvectors, U, control) -> sequence of str`` (NumPy, host
+        side, one speed; eigenvector ``i`` is column ``i``): the model's names of its modes for
+        the mode tables of :func:`jaxmoto.modes`.
     """
 
     name: str
@@ -140,6 +153,9 @@ class LinearModel:
     to_params: Callable = _identity
     from_params: Callable = dict
     extras: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    inputs: Callable | None = None
+    outputs: Callable | None = None
+    mode_names: Callable | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.replace("_", "").isalnum():
@@ -175,6 +191,9 @@ class LinearModel:
         for rule in self.extras:
             if rule not in _EXTRAS:
                 raise ValueError(f"{self.name}: unknown extra {rule!r}; known: {', '.join(sorted(_EXTRAS))}")
+        for k in ("inputs", "outputs", "mode_names"):
+            if getattr(self, k) is not None and not callable(getattr(self, k)):
+                raise ValueError(f"{self.name}: {k} must be a function (see LinearModel), got {getattr(self, k)!r}")
 
     # -- metadata ------------------------------------------------------------------------
     @property
@@ -265,6 +284,31 @@ class LinearModel:
         M, A = self.terms(p, control)
         total = sum(U**k * a for k, a in A.items())
         return solve_no_pivot(M, total), None
+
+    def input_terms(self, p, control: str):
+        """``(names, {k: B_k})``: the declared inputs and their (n, m) matrices ``B_k`` (``((), {})``
+        for a model without inputs); a column of the wrong shape is a ``ValueError``."""
+        if self.inputs is None:
+            return (), {}
+        decl, n = dict(self.inputs(p, control)), self.n_states(control)
+        cols = {u: {int(k): jnp.asarray(b) for k, b in dict(terms).items()} for u, terms in decl.items()}
+        bad = [f"{u}[{k}] {b.shape}" for u, t in cols.items() for k, b in t.items() if b.shape != (n,)]
+        if bad:
+            raise ValueError(f"{self.name}: inputs(p, {control!r}) columns must have shape ({n},): {', '.join(bad)}")
+        powers = sorted({k for t in cols.values() for k in t})
+        zero = jnp.zeros((n,), dtype=jnp.result_type(float))
+        return tuple(cols), {k: jnp.stack([t.get(k, zero) for t in cols.values()], axis=1) for k in powers}
+
+    def output_terms(self, p, control: str):
+        """``(names, C)``: the outputs ``y = C x``, C of shape (n_out, n); the states by default."""
+        n = self.n_states(control)
+        if self.outputs is None:
+            return self.states[control], jnp.eye(n, dtype=jnp.result_type(float))
+        decl = {y: jnp.asarray(c) for y, c in dict(self.outputs(p, control)).items()}
+        bad = [f"{y} {c.shape}" for y, c in decl.items() if c.shape != (n,)]
+        if bad:
+            raise ValueError(f"{self.name}: outputs(p, {control!r}) rows must have shape ({n},): {', '.join(bad)}")
+        return tuple(decl), jnp.stack(list(decl.values()))
 
     def poly_matrix(self, p, control: str):
         """``E[i][j] = {(a, b): coefficient of lambda^a U^b}`` of ``U^s (lambda M - sum_k U^k A_k)`` (rows scaled)."""

@@ -12,7 +12,8 @@ import jax.numpy as jnp
 from ..core.protocol import LinearModel
 from ..core.stability import BoundaryKind, lowest_where
 from .closed_forms import closed_form_critical_speeds_kernel, strategy_kernel
-from .equations import INPUTS, STATES, descriptor_kernel, validity_kernel
+from .equations import INPUTS, STATES, descriptor_kernel, speed_terms_kernel, validity_kernel
+from .mode_rules import name_modes
 from .params import PARAMETERS, WEIR_125CC, Params, consistent, describe_invalid, weir_125cc
 from .steady import INPUT_UNITS, OUTPUT_UNITS, OUTPUTS, steady_state_kernel
 
@@ -30,6 +31,21 @@ def _yeh_chen_design_speeds(p, controls, lo, hi):
         "free_oscillatory": lowest_where(free["boundary_speed"], osc),
     }
     return {"critical_speed": crit, "strategy_case": strategy_kernel(Uc, Ucp)}
+
+
+def _inputs(p, control):
+    """The inputs :data:`INPUTS` [control] of eqs (1)-(4) in the descriptor's form (no U dependence):
+    the forcing columns F of the velocity rows (v, r, phi_dot[, delta_dot]), zero in the angle rows.
+
+    Free control: steering torque tau (N m) and twist theta (rad).  Fixed control: steer angle
+    delta (rad) and twist theta, held at the given value; delta enters through its stiffness
+    column (tyre side force, gravity and normal-load moments), not through a steer rate, so a
+    varying delta is read as a sequence of held values (the paper's "fixed control")."""
+    t = speed_terms_kernel(p, control)
+    nq = t.K.shape[1]
+    rows = jnp.array([0, 1] + [3 + 2 * i for i in range(nq)])
+    zero = jnp.zeros((2 + 2 * nq,), dtype=t.F.dtype)
+    return {name: {0: zero.at[rows].set(t.F[:, j])} for j, name in enumerate(INPUTS[control])}
 
 
 YEH_CHEN = LinearModel(
@@ -63,4 +79,6 @@ YEH_CHEN = LinearModel(
         "make_consistent": consistent,
         "consistent_fields": ("H", "j", "Z1", "c1"),
     },
+    inputs=_inputs,
+    mode_names=name_modes,
 )

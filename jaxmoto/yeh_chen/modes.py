@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mode_names"]
+from .mode_rules import name_modes
+
+__all__ = ["mode_names", "name_modes"]
 
 
 def mode_names(p, speeds, control):
@@ -52,22 +54,5 @@ def mode_names(p, speeds, control):
     V = np.take_along_axis(V, order[:, None, :], axis=-1)
     names = np.empty(w.shape, dtype=object)
     for s_, u in enumerate(speeds):
-        scale = max(1.0, float(np.abs(w[s_]).max()))
-        has_capsize = False
-        for i, lam in enumerate(w[s_]):
-            vec = np.abs(V[s_, :, i])
-            complex_ = abs(lam.imag) > 1e-8 * scale
-            phi = vec[2]
-            if control == "free":
-                delta = vec[4]
-                if complex_:
-                    names[s_, i] = "wobble" if delta > 3 * phi and abs(lam.imag) > 2 * np.pi else "weave"
-                elif phi > delta and not has_capsize:
-                    names[s_, i], has_capsize = "capsize", True
-                else:
-                    names[s_, i] = "other real"
-            elif complex_:
-                names[s_, i] = "roll-yaw oscillation"
-            else:
-                names[s_, i] = "roll" if phi > 3 * vec[0] / u else "yaw/sideslip"
+        names[s_] = name_modes(w[s_], V[s_], u, control)
     return w, names
