@@ -66,6 +66,8 @@ _LAZY = {
     "simulate": ("core.response", "simulate"),
     "FrequencyResponse": ("core.response", "FrequencyResponse"),
     "Simulation": ("core.response", "Simulation"),
+    "modes": ("core.modes", "modes"),
+    "Modes": ("core.modes", "Modes"),
 }
 _SUBMODULES = ("analysis", "core", "design", "executors", "outputs", "survey", "whipple", "yeh_chen")
 
@@ -99,6 +101,7 @@ __all__ = [
     "HandlingDiagram",
     "LinearModel",
     "LocalExecutor",
+    "Modes",
     "OptimizeResult",
     "ParamInfo",
     "Params",
@@ -126,6 +129,7 @@ __all__ = [
     "frequency_response",
     "handling_diagram",
     "input_matrix",
+    "modes",
     "open_survey",
     "optimize",
     "response_sweep",

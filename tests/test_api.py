@@ -6,6 +6,7 @@ import re
 import pytest
 
 import jaxmoto
+import jaxmoto.core.modes
 import jaxmoto.core.response
 import jaxmoto.outputs.palette
 import jaxmoto.outputs.paper_figures
@@ -16,6 +17,7 @@ import jaxmoto.yeh_chen.modes
 
 MODULES = [
     jaxmoto,
+    jaxmoto.core.modes,
     jaxmoto.core.response,
     jaxmoto.whipple,
     jaxmoto.yeh_chen.modes,

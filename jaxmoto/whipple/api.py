@@ -70,6 +70,9 @@ _state_space_jit = jax.jit(state_space_kernel)
 _eig_jit = jax.jit(eigenvalues_kernel)
 
 
+_eig_sweep_jit = jax.jit(jax.vmap(eigenvalues_kernel, in_axes=(None, 0)))
+
+
 _classify_jit = jax.jit(classify_kernel)
 
 
@@ -150,13 +153,20 @@ def eigenvalues(p: WhippleParams, v):
     ----------
     p : WhippleParams
         One design (scalar leaves, SI units).
-    v : float
-        Forward speed, m/s (>= 0).
+    v : float or 1-D array
+        Forward speed(s), m/s (>= 0); an array is one compiled call for every speed.
 
     Returns
     -------
-    (4,) complex128 array: for the benchmark, the weave pair, capsize and castering modes.
+    (4,) complex128 array, or (len(v), 4) for an array of speeds: for the benchmark, the weave
+    pair, capsize and castering modes.
     """
+    speeds = as_float64(v, "v")
+    if jnp.ndim(speeds) == 1 and not is_traced(speeds):
+        p, _ = _checked(p)
+        if not bool(jnp.all(jnp.isfinite(speeds) & (speeds >= 0))):
+            raise ValueError(f"non-physical input: every forward speed v must be finite and >= 0 m/s, got {speeds}")
+        return _eig_sweep_jit(p, speeds)
     p, v = _checked(p, v)
     return _eig_jit(p, v)
 
