@@ -65,6 +65,7 @@ MODE_COLOURS = {
     "roll-yaw oscillation": "#1f77b4",
     "yaw/sideslip": "#ff7f0e",
     "other real": "#737373",
+    "caster": "#8c564b",  # the Whipple bicycle's (jaxmoto.whipple.model.name_modes)
 }
 #: Bars of the Sobol-index figure (:mod:`jaxmoto.outputs.sensitivity_figures`).
 SOBOL_COLOURS = {"S1": "#1f77b4", "ST": "#ff7f0e"}

@@ -1,0 +1,303 @@
+r"""One design analysed completely: validity, critical speeds with their uncertainty, stable speed
+intervals per control and mode tables (the computation behind ``python -m jaxmoto analyze``).
+
+Designs (:func:`load_design`) come from a BicycleParameters file (benchmark ``.txt`` or YAML,
+:func:`jaxmoto.whipple.read_bicycleparameters`, with its ``+/-`` standard uncertainties), a
+TOML design, a survey TOML (its base design) or a built-in parameter set by name.  A TOML design::
+
+    name = "my_bike"                  # optional (default: the file's stem)
+    model = "whipple_meijaard_2007"   # a built-in model or an import path "package.module:MODEL"
+    base = "meijaard_2007"            # optional: a parameter set of the model
+    consistent = []                   # optional: derived parameters to recompute (Yeh & Chen)
+    [overrides]
+    c = 0.09
+    [std]                             # optional: standard uncertainties, same units
+    c = 0.005
+
+Critical speeds and stable intervals come from the same engine as surveys
+(:func:`jaxmoto.core.analysis.critical_speeds`, :func:`~jaxmoto.core.analysis.stable_intervals`).
+
+Uncertainty, first order.  With independent parameters :math:`p_i` of standard uncertainty
+:math:`\sigma_i`, a critical speed :math:`U_c(p)` has
+
+.. math::  \sigma_{U_c}^2 \approx \textstyle\sum_i (\partial U_c / \partial p_i)^2 \sigma_i^2,
+
+the exact gradient by ``jax.jacfwd`` of the critical speed (implicit-function theorem at the
+boundary, :mod:`jaxmoto.core.analysis`).  First order means: ``U_c`` is replaced by its tangent
+plane at the nominal design, so the result is right when ``U_c`` is close to linear over a few
+sigma, i.e. ``sigma_Uc`` small against the distance to anything that changes the boundary's
+nature.  It fails near a boundary that appears or disappears within the uncertainty: two
+crossings that merge (the weave and capsize speeds meeting), a crossing leaving the speed range,
+or a design near validity limits; there the gradient is large or undefined while the true
+spread is bounded or bimodal, and some sampled designs have no critical speed at all.
+``--monte-carlo N`` checks this: it samples N Gaussian designs, evaluates their critical speeds in
+one vmapped call and reports the sample standard deviation and how many had no critical speed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..core import analysis
+from ..core.modes import modes
+from ..core.protocol import LinearModel
+from ..core.stability import SPEED_RANGE
+from ..whipple import SPEED_RANGE as WHIPPLE_SPEED_RANGE
+from ..whipple import WHIPPLE, read_bicycleparameters
+from .registry import MODELS, get_model
+
+__all__ = ["Design", "analyze_design", "builtin_sets", "critical_speed_spread", "default_speeds", "load_design"]
+
+_DESIGN_KEYS = ("name", "model", "base", "consistent", "overrides", "std")
+
+
+@dataclasses.dataclass(frozen=True)
+class Design:
+    """One design to analyse: its model, parameters ``p`` and standard uncertainties ``std``
+    (``{name: sigma}``, SI units, only the nonzero ones)."""
+
+    name: str
+    source: str
+    model: LinearModel
+    p: Any
+    std: dict[str, float] = dataclasses.field(default_factory=dict)
+    consistent: tuple[str, ...] = ()
+
+
+def builtin_sets() -> dict[str, LinearModel]:
+    """Cited parameter sets of the built-in models by name (``weir_125cc``, ``meijaard_2007``)."""
+    return {name: m for m in MODELS.values() for name in m.parameter_sets}
+
+
+def _check_std(model: LinearModel, std: dict, where: str) -> dict[str, float]:
+    out = {}
+    for k, v in dict(std).items():
+        if k not in model.parameters:
+            raise ValueError(f"{where}: std.{k}: unknown parameter of {model.name}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"{where}: std.{k} = {v!r} must be a finite number >= 0")
+        if v > 0:
+            out[k] = float(v)
+    return out
+
+
+def _from_toml(path: Path) -> Design:
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    std = data.pop("std", {})
+    if "speeds" in data:  # a survey definition: its base design
+        from .spec import SurveySpec
+
+        spec = SurveySpec.from_dict(data)
+        model = spec.model_info
+        return Design(spec.name, str(path), model, spec.base_params(), _check_std(model, std, str(path)),
+                      spec.consistent)  # fmt: skip
+    unknown = [k for k in data if k not in _DESIGN_KEYS]
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) {', '.join(unknown)}; a design TOML has {', '.join(_DESIGN_KEYS)} "
+                         "(or is a survey definition with [speeds])")  # fmt: skip
+    if "model" not in data:
+        raise ValueError(f"{path}: missing key 'model' (a built-in model name or an import path)")
+    model = get_model(data["model"])
+    base = data.get("base", model.default_base)
+    if base not in model.base_sets:
+        raise ValueError(f"{path}: base: unknown parameter set {base!r} of {model.name}; "
+                         f"known: {', '.join(model.base_sets)}")  # fmt: skip
+    overrides = dict(data.get("overrides", {}))
+    bad = [k for k in overrides if k not in model.parameters]
+    if bad:
+        raise ValueError(f"{path}: overrides: unknown parameter(s) {', '.join(bad)} of {model.name}")
+    p = model.base_sets[base](**{k: float(v) for k, v in overrides.items()})
+    consistent = tuple(data.get("consistent", ()))
+    if consistent:
+        p = model.make_consistent(p, consistent)
+    return Design(str(data.get("name", path.stem)), str(path), model, p, _check_std(model, std, str(path)), consistent)
+
+
+def load_design(text: str) -> Design:
+    """The design named by a command-line INPUT (module docstring): a file, else a built-in set.
+
+    Parameters
+    ----------
+    text : str
+        A path (``.toml``; a BicycleParameters ``.txt``/``.yml``/``.yaml`` or any other file) or
+        the name of a built-in parameter set.
+    """
+    path = Path(text)
+    if path.is_file():
+        if path.suffix.lower() == ".toml":
+            return _from_toml(path)
+        p, unc = read_bicycleparameters(path, with_uncertainties=True)
+        name = path.stem.removesuffix("Benchmark") or path.stem
+        return Design(name, str(path), WHIPPLE, p, {k: v for k, v in unc.items() if v > 0})
+    sets = builtin_sets()
+    if text in sets:
+        model = sets[text]
+        return Design(text, "built-in", model, model.base_sets[text]())
+    raise FileNotFoundError(2, "no such file or built-in parameter set "
+                            f"(built-in: {', '.join(sets)})", text)  # fmt: skip
+
+
+def default_speeds(model: LinearModel) -> tuple[float, float, int]:
+    """``(start, stop, count)`` searched when none is given: 0.5-10 m/s for the Whipple bicycle
+    (BicycleParameters' range), 0.5-60 m/s otherwise, 200 speeds."""
+    lo, hi = WHIPPLE_SPEED_RANGE if model is WHIPPLE else SPEED_RANGE
+    return float(lo), float(hi), 200
+
+
+def _critical(x, base, model, names, consistent, speed_range):
+    values = {**base, **dict(zip(names, x, strict=True))}
+    p = model.to_params(values)
+    if consistent:
+        p = model.make_consistent(p, consistent)
+    out = analysis.critical_speeds(model, p, speed_range)
+    return jnp.stack([out[k] for k in model.critical_speed_names])
+
+
+_STATIC = ("model", "names", "consistent", "speed_range")
+_critical_jacobian = jax.jit(jax.jacfwd(_critical), static_argnames=_STATIC)
+
+
+def _critical_samples(X, base, model, names, consistent, speed_range):
+    return jax.vmap(lambda x: _critical(x, base, model, names, consistent, speed_range))(X)
+
+
+def _validity_samples(X, base, model, names):
+    return jax.vmap(lambda x: model.validity(model.to_params({**base, **dict(zip(names, x, strict=True))})))(X)
+
+
+_critical_batch = jax.jit(_critical_samples, static_argnames=_STATIC)
+_validity_batch = jax.jit(_validity_samples, static_argnames=("model", "names"))
+
+
+def critical_speed_spread(design: Design, speed_range, *, monte_carlo: int = 0, seed: int = 0) -> dict:
+    """First-order standard deviations of the critical speeds (module docstring) and, with
+    ``monte_carlo > 0``, a Monte Carlo check.
+
+    Parameters
+    ----------
+    design : Design
+        The design with its ``std``.
+    speed_range : (float, float)
+        Speeds searched, m/s.
+    monte_carlo : int
+        Number of Gaussian designs sampled (0: none).
+    seed : int
+        Seed of the samples.
+
+    Returns
+    -------
+    dict with ``"std"`` ``{name: m/s or NaN}`` and, with ``monte_carlo``, ``"monte_carlo"``
+    ``{"n", "valid", "std": {name}, "mean": {name}, "missing": {name: count without that speed}}``.
+    """
+    model = design.model
+    values = {k: float(v) for k, v in model.as_dict(design.p).items()}
+    names = tuple(model.parameters)  # every parameter: one compiled program per model, whatever is uncertain
+    sigma = np.array([design.std.get(k, 0.0) for k in names])
+    x0 = jnp.asarray([values[k] for k in names])
+    base = {k: jnp.float64(v) for k, v in values.items()}
+    static = dict(model=model, names=names, consistent=design.consistent, speed_range=tuple(map(float, speed_range)))
+    J = np.asarray(_critical_jacobian(x0, base, **static))  # (n_speeds, n_params)
+    with np.errstate(invalid="ignore"):
+        std = np.sqrt(np.sum((np.where(sigma > 0, J, 0.0) * sigma) ** 2, axis=1))
+    out = {"std": dict(zip(model.critical_speed_names, map(float, std), strict=True))}
+    if monte_carlo:
+        rng = np.random.default_rng(seed)
+        X = x0[None, :] + rng.standard_normal((monte_carlo, len(names))) * sigma
+        ok = np.asarray(_validity_batch(jnp.asarray(X), base, model=model, names=names)) == 0
+        U = np.asarray(_critical_batch(jnp.asarray(X), base, **static))[ok]
+        crit = model.critical_speed_names
+        finite = np.isfinite(U)
+        out["monte_carlo"] = {
+            "n": int(monte_carlo), "valid": int(ok.sum()),
+            "mean": {k: float(np.mean(U[finite[:, i], i])) if finite[:, i].any() else math.nan
+                     for i, k in enumerate(crit)},
+            "std": {k: float(np.std(U[finite[:, i], i], ddof=1)) if finite[:, i].sum() > 1 else math.nan
+                    for i, k in enumerate(crit)},
+            "missing": {k: int((~finite[:, i]).sum()) for i, k in enumerate(crit)},
+        }  # fmt: skip
+    return out
+
+
+def _mode_rows(model: LinearModel, p, at) -> dict[str, list[dict]]:
+    rows: dict[str, list[dict]] = {f"{U:g}": [] for U in at}
+    for control in model.controls:
+        m = modes(model, p, np.asarray(at, dtype=float), control)
+        for s, U in enumerate(at):
+            for i, lam in enumerate(m.eigenvalues[s]):
+                vec = m.eigenvectors[s, :, i]
+                rows[f"{U:g}"].append({
+                    "control": control,
+                    "name": None if m.names is None else str(m.names[s, i]),
+                    "eigenvalue": [float(lam.real), float(lam.imag)],
+                    "frequency_hz": float(m.frequency_hz[s, i]),
+                    "damping_ratio": float(m.damping_ratio[s, i]),
+                    "time_to_double": _num(m.time_to_double[s, i]),
+                    "time_to_halve": _num(m.time_to_halve[s, i]),
+                    "eigenvector": {st: [float(abs(vec[j])), float(np.degrees(np.angle(vec[j])))]
+                                    for j, st in enumerate(m.states)},
+                })  # fmt: skip
+    return rows
+
+
+def _num(x) -> float | None:
+    return float(x) if math.isfinite(float(x)) else None
+
+
+def analyze_design(design: Design, speeds=None, at=(), *, monte_carlo: int = 0, seed: int = 0) -> dict:
+    """Everything ``analyze`` reports for one design, as JSON-ready data (None for a missing speed).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    speeds : (start, stop, count), optional
+        Speeds searched for boundaries, m/s (default :func:`default_speeds`); ``count`` is used by
+        the figures only (boundaries are bracketed on the engine's 0.25 m/s grid and refined).
+    at : sequence of float
+        Speeds of the mode tables, m/s.
+    monte_carlo : int
+        Gaussian designs sampled to check the first-order uncertainty (0: none).
+    seed : int
+        Seed of those samples.
+
+    Returns
+    -------
+    dict with the keys of one entry of ``analyze --json``'s ``"designs"`` (``name``, ``source``,
+    ``model``, ``valid``, ``critical_speeds``, ``critical_speed_std``, ``stable_intervals``,
+    ``modes``, and ``monte_carlo`` when asked for), plus ``validity`` (the reason when invalid).
+    """
+    model = design.model
+    lo, hi, _ = default_speeds(model) if speeds is None else speeds
+    out = {"name": design.name, "source": design.source, "model": model.name}
+    try:
+        analysis.checked(model, design.p, need_control=False)
+    except ValueError as exc:
+        return out | {"valid": False, "validity": str(exc), "critical_speeds": {}, "critical_speed_std": {},
+                      "stable_intervals": {}, "modes": {}}  # fmt: skip
+    crit = analysis.critical_speeds(model, design.p, (lo, hi))
+    out |= {"valid": True, "critical_speeds": {k: _num(v) for k, v in crit.items()}}
+    if design.std:
+        spread = critical_speed_spread(design, (lo, hi), monte_carlo=monte_carlo, seed=seed)
+        out["critical_speed_std"] = {k: (_num(spread["std"][k]) if out["critical_speeds"][k] is not None else None)
+                                     for k in crit}  # fmt: skip
+        if "monte_carlo" in spread:
+            out["monte_carlo"] = spread["monte_carlo"]
+    else:
+        out["critical_speed_std"] = {k: (0.0 if v is not None else None) for k, v in out["critical_speeds"].items()}
+    out["stable_intervals"] = {
+        c: [[float(a), float(b)] for a, b in analysis.stable_intervals(model, design.p, c, (lo, hi))]
+        for c in model.controls
+    }
+    out["modes"] = _mode_rows(model, design.p, list(at)) if len(at) else {}
+    return out
