@@ -34,6 +34,9 @@ import signal
 import sys
 from pathlib import Path
 
+from .analyze_cli import add_parser as add_analyze_parser
+from .analyze_cli import run as run_analyze
+
 __all__ = ["EXIT_IO_ERROR", "main"]
 
 #: Exit status when the output cannot be written: not enough free space, or a write failed.
@@ -78,6 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
     _add_sensitivity_parser(sub)
+    add_analyze_parser(sub)
     o = sub.add_parser("optimize", help="optimise the [objective] of a survey definition over its parameter ranges")
     o.add_argument("spec", type=Path, help="survey definition with an [objective] table, TOML")
     o.add_argument("--out", type=Path, help="output HDF5 file (default results/<name>/<name>.optimize.h5)")
@@ -144,6 +148,8 @@ def _main(argv) -> int:
             return _bench(args)
         if args.command == "sensitivity":
             return _sensitivity(args)
+        if args.command == "analyze":
+            return run_analyze(args)
     except NotEnoughSpace as exc:
         print(f"error: {exc}; --force runs anyway", file=sys.stderr)
         return EXIT_IO_ERROR

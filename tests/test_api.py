@@ -6,18 +6,26 @@ import re
 import pytest
 
 import jaxmoto
+import jaxmoto.analyze_cli
 import jaxmoto.core.modes
 import jaxmoto.core.response
+import jaxmoto.outputs.design_figures
 import jaxmoto.outputs.palette
 import jaxmoto.outputs.paper_figures
 import jaxmoto.outputs.survey_figures
 import jaxmoto.outputs.tally
+import jaxmoto.survey.analyze
+import jaxmoto.survey.design_curves
 import jaxmoto.whipple
 import jaxmoto.yeh_chen.modes
 
 MODULES = [
     jaxmoto,
     jaxmoto.core.modes,
+    jaxmoto.analyze_cli,
+    jaxmoto.survey.analyze,
+    jaxmoto.survey.design_curves,
+    jaxmoto.outputs.design_figures,
     jaxmoto.core.response,
     jaxmoto.whipple,
     jaxmoto.yeh_chen.modes,

@@ -144,13 +144,18 @@ def load_design(text: str) -> Design:
     if text in sets:
         model = sets[text]
         return Design(text, "built-in", model, model.base_sets[text]())
-    raise FileNotFoundError(2, "no such file or built-in parameter set "
-                            f"(built-in: {', '.join(sets)})", text)  # fmt: skip
+    raise ValueError(f"no such file or built-in parameter set: {text} (built-in: {', '.join(sets)})")
 
 
 def default_speeds(model: LinearModel) -> tuple[float, float, int]:
     """``(start, stop, count)`` searched when none is given: 0.5-10 m/s for the Whipple bicycle
-    (BicycleParameters' range), 0.5-60 m/s otherwise, 200 speeds."""
+    (BicycleParameters' range), 0.5-60 m/s otherwise, 200 speeds.
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The design's model.
+    """
     lo, hi = WHIPPLE_SPEED_RANGE if model is WHIPPLE else SPEED_RANGE
     return float(lo), float(hi), 200
 
@@ -165,7 +170,18 @@ def _critical(x, base, model, names, consistent, speed_range):
 
 
 _STATIC = ("model", "names", "consistent", "speed_range")
-_critical_jacobian = jax.jit(jax.jacfwd(_critical), static_argnames=_STATIC)
+def _critical_and_jacobian(x, base, model, names, consistent, speed_range):
+    def f(x):
+        out = _critical(x, base, model, names, consistent, speed_range)
+        return out, out
+
+    J, value = jax.jacfwd(f, has_aux=True)(x)
+    return value, J
+
+
+# One program gives the critical speeds and their gradients (so a command compiles the boundary
+# finder once per model, not twice): the values are analysis.critical_speeds' traced ones.
+_critical_jacobian = jax.jit(_critical_and_jacobian, static_argnames=_STATIC)
 
 
 def _critical_samples(X, base, model, names, consistent, speed_range):
@@ -197,7 +213,7 @@ def critical_speed_spread(design: Design, speed_range, *, monte_carlo: int = 0, 
 
     Returns
     -------
-    dict with ``"std"`` ``{name: m/s or NaN}`` and, with ``monte_carlo``, ``"monte_carlo"``
+    dict with ``"value"`` and ``"std"`` ``{name: m/s or NaN}`` and, with ``monte_carlo``, ``"monte_carlo"``
     ``{"n", "valid", "std": {name}, "mean": {name}, "missing": {name: count without that speed}}``.
     """
     model = design.model
@@ -207,16 +223,17 @@ def critical_speed_spread(design: Design, speed_range, *, monte_carlo: int = 0, 
     x0 = jnp.asarray([values[k] for k in names])
     base = {k: jnp.float64(v) for k, v in values.items()}
     static = dict(model=model, names=names, consistent=design.consistent, speed_range=tuple(map(float, speed_range)))
-    J = np.asarray(_critical_jacobian(x0, base, **static))  # (n_speeds, n_params)
+    value, J = (np.asarray(a) for a in _critical_jacobian(x0, base, **static))  # J: (n_speeds, n_params)
     with np.errstate(invalid="ignore"):
         std = np.sqrt(np.sum((np.where(sigma > 0, J, 0.0) * sigma) ** 2, axis=1))
-    out = {"std": dict(zip(model.critical_speed_names, map(float, std), strict=True))}
+    crit = model.critical_speed_names
+    out = {"value": dict(zip(crit, map(float, value), strict=True)),
+           "std": dict(zip(crit, map(float, std), strict=True))}  # fmt: skip
     if monte_carlo:
         rng = np.random.default_rng(seed)
         X = x0[None, :] + rng.standard_normal((monte_carlo, len(names))) * sigma
         ok = np.asarray(_validity_batch(jnp.asarray(X), base, model=model, names=names)) == 0
         U = np.asarray(_critical_batch(jnp.asarray(X), base, **static))[ok]
-        crit = model.critical_speed_names
         finite = np.isfinite(U)
         out["monte_carlo"] = {
             "n": int(monte_carlo), "valid": int(ok.sum()),
@@ -244,10 +261,17 @@ def _mode_rows(model: LinearModel, p, at) -> dict[str, list[dict]]:
                     "damping_ratio": float(m.damping_ratio[s, i]),
                     "time_to_double": _num(m.time_to_double[s, i]),
                     "time_to_halve": _num(m.time_to_halve[s, i]),
-                    "eigenvector": {st: [float(abs(vec[j])), float(np.degrees(np.angle(vec[j])))]
-                                    for j, st in enumerate(m.states)},
+                    "eigenvector": {st: [float(abs(vec[j])), _degrees(vec[j])] for j, st in enumerate(m.states)},
                 })  # fmt: skip
     return rows
+
+
+def _degrees(z) -> float:
+    """Phase of ``z`` in degrees in (-180, 180], with rounding noise about 0 and 180 removed."""
+    deg = float(np.degrees(np.angle(z)))
+    if abs(deg) < 1e-9:
+        return 0.0
+    return 180.0 if deg <= -180.0 + 1e-9 else deg
 
 
 def _num(x) -> float | None:
@@ -285,16 +309,12 @@ def analyze_design(design: Design, speeds=None, at=(), *, monte_carlo: int = 0, 
     except ValueError as exc:
         return out | {"valid": False, "validity": str(exc), "critical_speeds": {}, "critical_speed_std": {},
                       "stable_intervals": {}, "modes": {}}  # fmt: skip
-    crit = analysis.critical_speeds(model, design.p, (lo, hi))
-    out |= {"valid": True, "critical_speeds": {k: _num(v) for k, v in crit.items()}}
-    if design.std:
-        spread = critical_speed_spread(design, (lo, hi), monte_carlo=monte_carlo, seed=seed)
-        out["critical_speed_std"] = {k: (_num(spread["std"][k]) if out["critical_speeds"][k] is not None else None)
-                                     for k in crit}  # fmt: skip
-        if "monte_carlo" in spread:
-            out["monte_carlo"] = spread["monte_carlo"]
-    else:
-        out["critical_speed_std"] = {k: (0.0 if v is not None else None) for k, v in out["critical_speeds"].items()}
+    spread = critical_speed_spread(design, (lo, hi), monte_carlo=monte_carlo if design.std else 0, seed=seed)
+    out |= {"valid": True, "critical_speeds": {k: _num(v) for k, v in spread["value"].items()}}
+    out["critical_speed_std"] = {k: (_num(spread["std"][k]) if u is not None else None)
+                                 for k, u in out["critical_speeds"].items()}  # fmt: skip
+    if "monte_carlo" in spread:
+        out["monte_carlo"] = spread["monte_carlo"]
     out["stable_intervals"] = {
         c: [[float(a), float(b)] for a, b in analysis.stable_intervals(model, design.p, c, (lo, hi))]
         for c in model.controls
