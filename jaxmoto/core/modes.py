@@ -31,7 +31,7 @@ from .analysis import checked
 from .protocol import LinearModel, speed_ok
 from .stability import sorted_eigenvalues
 
-__all__ = ["Modes", "eigenvalue_sweep", "modes", "state_matrix_sweep", "track_branches"]
+__all__ = ["Modes", "eigenvalue_sweep", "modes", "modes_of_matrices", "state_matrix_sweep", "track_branches"]
 
 
 def _state(p, U, model, control):
@@ -136,7 +136,24 @@ def modes(model: LinearModel, p, speeds, control=None) -> Modes:
     Modes
     """
     p, speeds, control = _checked_speeds(model, p, speeds, control)
-    A = np.asarray(_states_jit(p, speeds, model=model, control=control))
+    return modes_of_matrices(model, _states_jit(p, speeds, model=model, control=control), speeds, control)
+
+
+def modes_of_matrices(model: LinearModel, A, speeds, control: str) -> Modes:
+    """:class:`Modes` from state matrices already computed (host side, NumPy LAPACK).
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model (its ``mode_names`` and states).
+    A : (S, n, n) array
+        State matrices at ``speeds``.
+    speeds : (S,) array
+        Forward speeds, m/s.
+    control : str
+        The control of ``A``.
+    """
+    A = np.asarray(A)
     w, V = np.linalg.eig(A)
     order = np.argsort(-w.real, axis=-1, kind="stable")
     w = np.take_along_axis(w, order, axis=-1)

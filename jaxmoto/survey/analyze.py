@@ -47,14 +47,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..core import analysis
-from ..core.modes import modes
+from ..core.modes import modes_of_matrices, state_matrix_sweep
 from ..core.protocol import LinearModel
 from ..core.stability import SPEED_RANGE
 from ..whipple import SPEED_RANGE as WHIPPLE_SPEED_RANGE
 from ..whipple import WHIPPLE, read_bicycleparameters
 from .registry import MODELS, get_model
 
-__all__ = ["Design", "analyze_design", "builtin_sets", "critical_speed_spread", "default_speeds", "load_design"]
+__all__ = ["Design", "analyze_design", "builtin_sets", "default_speeds", "load_design", "monte_carlo_check"]
 
 _DESIGN_KEYS = ("name", "model", "base", "consistent", "overrides", "std")
 
@@ -160,45 +160,63 @@ def default_speeds(model: LinearModel) -> tuple[float, float, int]:
     return float(lo), float(hi), 200
 
 
+def _params(x, base, model, names, consistent):
+    p = model.to_params({**base, **dict(zip(names, x, strict=True))})
+    return model.make_consistent(p, consistent) if consistent else p
+
+
 def _critical(x, base, model, names, consistent, speed_range):
-    values = {**base, **dict(zip(names, x, strict=True))}
-    p = model.to_params(values)
-    if consistent:
-        p = model.make_consistent(p, consistent)
-    out = analysis.critical_speeds(model, p, speed_range)
+    out = analysis.critical_speeds(model, _params(x, base, model, names, consistent), speed_range)
     return jnp.stack([out[k] for k in model.critical_speed_names])
 
 
-_STATIC = ("model", "names", "consistent", "speed_range")
-def _critical_and_jacobian(x, base, model, names, consistent, speed_range):
+def _report(x, base, model, names, consistent, speed_range):
+    """Validity, critical speeds and their Jacobian in ``x`` and stable intervals per control (the
+    traced route of :func:`jaxmoto.core.analysis.stable_intervals`: Routh counts on the grid, as
+    surveys classify) of one design."""
+
     def f(x):
         out = _critical(x, base, model, names, consistent, speed_range)
         return out, out
 
     J, value = jax.jacfwd(f, has_aux=True)(x)
-    return value, J
+    p = _params(x, base, model, names, consistent)
+    intervals = tuple(analysis.stable_intervals(model, p, c, speed_range) for c in model.controls)
+    return model.validity(p), value, J, intervals
 
 
-# One program gives the critical speeds and their gradients (so a command compiles the boundary
-# finder once per model, not twice): the values are analysis.critical_speeds' traced ones.
-_critical_jacobian = jax.jit(_critical_and_jacobian, static_argnames=_STATIC)
+_STATIC = ("model", "names", "consistent", "speed_range")
+# One program per model and speed range for the boundary work of analyze (tracing it is most of
+# a command's time once the compiled program comes from the persistent cache).
+_report_jit = jax.jit(_report, static_argnames=_STATIC)
 
 
 def _critical_samples(X, base, model, names, consistent, speed_range):
     return jax.vmap(lambda x: _critical(x, base, model, names, consistent, speed_range))(X)
 
 
-def _validity_samples(X, base, model, names):
-    return jax.vmap(lambda x: model.validity(model.to_params({**base, **dict(zip(names, x, strict=True))})))(X)
+def _validity_samples(X, base, model, names, consistent):
+    return jax.vmap(lambda x: model.validity(_params(x, base, model, names, consistent)))(X)
 
 
 _critical_batch = jax.jit(_critical_samples, static_argnames=_STATIC)
-_validity_batch = jax.jit(_validity_samples, static_argnames=("model", "names"))
+_validity_batch = jax.jit(_validity_samples, static_argnames=("model", "names", "consistent"))
 
 
-def critical_speed_spread(design: Design, speed_range, *, monte_carlo: int = 0, seed: int = 0) -> dict:
-    """First-order standard deviations of the critical speeds (module docstring) and, with
-    ``monte_carlo > 0``, a Monte Carlo check.
+def _inputs(design: Design):
+    """``(x0, base, names, sigma)``: every parameter is an input of the programs (one program per
+    model, whatever is uncertain), ``sigma`` their standard uncertainties (0 where exact)."""
+    model = design.model
+    values = {k: float(v) for k, v in model.as_dict(design.p).items()}
+    names = tuple(model.parameters)
+    x0 = jnp.asarray([values[k] for k in names])
+    base = {k: jnp.float64(v) for k, v in values.items()}
+    return x0, base, names, np.array([design.std.get(k, 0.0) for k in names])
+
+
+def monte_carlo_check(design: Design, speed_range, n: int, *, seed: int = 0) -> dict:
+    """Critical speeds of ``n`` designs drawn from independent Gaussians (the design's values and
+    ``std``), in one vmapped call: the check of the first-order spread (module docstring).
 
     Parameters
     ----------
@@ -206,50 +224,36 @@ def critical_speed_spread(design: Design, speed_range, *, monte_carlo: int = 0, 
         The design with its ``std``.
     speed_range : (float, float)
         Speeds searched, m/s.
-    monte_carlo : int
-        Number of Gaussian designs sampled (0: none).
+    n : int
+        Number of designs drawn.
     seed : int
-        Seed of the samples.
+        Seed of the draws.
 
     Returns
     -------
-    dict with ``"value"`` and ``"std"`` ``{name: m/s or NaN}`` and, with ``monte_carlo``, ``"monte_carlo"``
-    ``{"n", "valid", "std": {name}, "mean": {name}, "missing": {name: count without that speed}}``.
+    dict ``{"n", "valid", "mean": {name}, "std": {name}, "missing": {name: valid draws without it}}``.
     """
     model = design.model
-    values = {k: float(v) for k, v in model.as_dict(design.p).items()}
-    names = tuple(model.parameters)  # every parameter: one compiled program per model, whatever is uncertain
-    sigma = np.array([design.std.get(k, 0.0) for k in names])
-    x0 = jnp.asarray([values[k] for k in names])
-    base = {k: jnp.float64(v) for k, v in values.items()}
+    x0, base, names, sigma = _inputs(design)
+    X = jnp.asarray(np.asarray(x0)[None, :] + np.random.default_rng(seed).standard_normal((n, len(names))) * sigma)
     static = dict(model=model, names=names, consistent=design.consistent, speed_range=tuple(map(float, speed_range)))
-    value, J = (np.asarray(a) for a in _critical_jacobian(x0, base, **static))  # J: (n_speeds, n_params)
-    with np.errstate(invalid="ignore"):
-        std = np.sqrt(np.sum((np.where(sigma > 0, J, 0.0) * sigma) ** 2, axis=1))
+    ok = np.asarray(_validity_batch(X, base, model=model, names=names, consistent=design.consistent)) == 0
+    U = np.asarray(_critical_batch(X, base, **static))[ok]
+    finite = np.isfinite(U)
     crit = model.critical_speed_names
-    out = {"value": dict(zip(crit, map(float, value), strict=True)),
-           "std": dict(zip(crit, map(float, std), strict=True))}  # fmt: skip
-    if monte_carlo:
-        rng = np.random.default_rng(seed)
-        X = x0[None, :] + rng.standard_normal((monte_carlo, len(names))) * sigma
-        ok = np.asarray(_validity_batch(jnp.asarray(X), base, model=model, names=names)) == 0
-        U = np.asarray(_critical_batch(jnp.asarray(X), base, **static))[ok]
-        finite = np.isfinite(U)
-        out["monte_carlo"] = {
-            "n": int(monte_carlo), "valid": int(ok.sum()),
-            "mean": {k: float(np.mean(U[finite[:, i], i])) if finite[:, i].any() else math.nan
-                     for i, k in enumerate(crit)},
-            "std": {k: float(np.std(U[finite[:, i], i], ddof=1)) if finite[:, i].sum() > 1 else math.nan
-                    for i, k in enumerate(crit)},
-            "missing": {k: int((~finite[:, i]).sum()) for i, k in enumerate(crit)},
-        }  # fmt: skip
-    return out
+    return {
+        "n": int(n), "valid": int(ok.sum()),
+        "mean": {k: float(np.mean(U[finite[:, i], i])) if finite[:, i].any() else math.nan for i, k in enumerate(crit)},
+        "std": {k: float(np.std(U[finite[:, i], i], ddof=1)) if finite[:, i].sum() > 1 else math.nan
+                for i, k in enumerate(crit)},
+        "missing": {k: int((~finite[:, i]).sum()) for i, k in enumerate(crit)},
+    }  # fmt: skip
 
 
-def _mode_rows(model: LinearModel, p, at) -> dict[str, list[dict]]:
+def _mode_rows(model: LinearModel, matrices, at) -> dict[str, list[dict]]:
     rows: dict[str, list[dict]] = {f"{U:g}": [] for U in at}
-    for control in model.controls:
-        m = modes(model, p, np.asarray(at, dtype=float), control)
+    for control, A in zip(model.controls, matrices, strict=True):
+        m = modes_of_matrices(model, A, np.asarray(at, dtype=float), control)
         for s, U in enumerate(at):
             for i, lam in enumerate(m.eigenvalues[s]):
                 vec = m.eigenvectors[s, :, i]
@@ -303,21 +307,34 @@ def analyze_design(design: Design, speeds=None, at=(), *, monte_carlo: int = 0, 
     """
     model = design.model
     lo, hi, _ = default_speeds(model) if speeds is None else speeds
+    at = [float(u) for u in at]
+    if not all(math.isfinite(u) and (u > 0 or (u == 0 and model.min_speed == "nonnegative")) for u in at):
+        rule = ">= 0" if model.min_speed == "nonnegative" else "> 0"
+        raise ValueError(f"--at speeds must be finite and {rule} m/s for {model.name}, got {at}")
     out = {"name": design.name, "source": design.source, "model": model.name}
-    try:
-        analysis.checked(model, design.p, need_control=False)
-    except ValueError as exc:
-        return out | {"valid": False, "validity": str(exc), "critical_speeds": {}, "critical_speed_std": {},
+    x0, base, names, sigma = _inputs(design)
+    static = dict(model=model, names=names, consistent=design.consistent, speed_range=(float(lo), float(hi)))
+    code, value, J, intervals = jax.device_get(_report_jit(x0, base, **static))
+    if int(code) != 0:
+        try:
+            analysis.checked(model, design.p, need_control=False)
+            reason = f"validity code {int(code)}"
+        except ValueError as exc:
+            reason = str(exc)
+        return out | {"valid": False, "validity": reason, "critical_speeds": {}, "critical_speed_std": {},
                       "stable_intervals": {}, "modes": {}}  # fmt: skip
-    spread = critical_speed_spread(design, (lo, hi), monte_carlo=monte_carlo if design.std else 0, seed=seed)
-    out |= {"valid": True, "critical_speeds": {k: _num(v) for k, v in spread["value"].items()}}
-    out["critical_speed_std"] = {k: (_num(spread["std"][k]) if u is not None else None)
-                                 for k, u in out["critical_speeds"].items()}  # fmt: skip
-    if "monte_carlo" in spread:
-        out["monte_carlo"] = spread["monte_carlo"]
-    out["stable_intervals"] = {
-        c: [[float(a), float(b)] for a, b in analysis.stable_intervals(model, design.p, c, (lo, hi))]
-        for c in model.controls
-    }
-    out["modes"] = _mode_rows(model, design.p, list(at)) if len(at) else {}
+    crit = model.critical_speed_names
+    with np.errstate(invalid="ignore"):
+        std = np.sqrt(np.sum((np.where(sigma > 0, np.asarray(J), 0.0) * sigma) ** 2, axis=1))
+    out |= {"valid": True, "critical_speeds": {k: _num(v) for k, v in zip(crit, value, strict=True)}}
+    out["critical_speed_std"] = {k: (_num(s) if out["critical_speeds"][k] is not None else None)
+                                 for k, s in zip(crit, std, strict=True)}  # fmt: skip
+    if monte_carlo and design.std:
+        out["monte_carlo"] = monte_carlo_check(design, (lo, hi), monte_carlo, seed=seed)
+    out["stable_intervals"] = {c: [[float(a), float(b)] for a, b in np.asarray(iv) if np.isfinite(a)]
+                               for c, iv in zip(model.controls, intervals, strict=True)}  # fmt: skip
+    out["modes"] = {}
+    if at:
+        matrices = [state_matrix_sweep(model, design.p, at, c) for c in model.controls]
+        out["modes"] = _mode_rows(model, matrices, at)
     return out
