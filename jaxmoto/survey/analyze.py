@@ -52,6 +52,7 @@ from ..core.protocol import LinearModel
 from ..core.stability import SPEED_RANGE
 from ..whipple import SPEED_RANGE as WHIPPLE_SPEED_RANGE
 from ..whipple import WHIPPLE, read_bicycleparameters
+from .exported import call_exported_program
 from .registry import MODELS, get_model
 
 __all__ = ["Design", "analyze_design", "builtin_sets", "default_speeds", "load_design", "monte_carlo_check"]
@@ -314,7 +315,8 @@ def analyze_design(design: Design, speeds=None, at=(), *, monte_carlo: int = 0, 
     out = {"name": design.name, "source": design.source, "model": model.name}
     x0, base, names, sigma = _inputs(design)
     static = dict(model=model, names=names, consistent=design.consistent, speed_range=(float(lo), float(hi)))
-    code, value, J, intervals = jax.device_get(_report_jit(x0, base, **static))
+    code, value, J, intervals = jax.device_get(call_exported_program("analyze", _report_jit, (x0, base), static,
+                                                                     model=model))
     if int(code) != 0:
         try:
             analysis.checked(model, design.p, need_control=False)

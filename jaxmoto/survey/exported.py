@@ -31,7 +31,7 @@ from pathlib import Path
 
 import jax
 
-__all__ = ["call_exported"]
+__all__ = ["call_exported", "call_exported_program"]
 
 
 #: Opt-in (``JAXMOTO_EXPORTED_KERNEL=1``), because XLA can crash the process while JAX's persistent
@@ -118,4 +118,42 @@ def call_exported(jitted, varied: dict, base: dict, speeds, bracket, *, model, c
             os.replace(tmp, path)  # atomic: a concurrent reader never sees half a file
         except (OSError, ImportError):
             pass  # a read-only or full cache folder (or no flatbuffers) only costs the tracing next time
+    return exported.call(*args)
+
+
+def call_exported_program(tag: str, jitted, args: tuple, static: dict, *, model):
+    """``jitted(*args, **static)`` through an exported program cached as :func:`call_exported`
+    does (same opt-in, key and atomic write), for programs other than the chunk kernel.
+
+    Parameters
+    ----------
+    tag : str
+        Names the program in its file name and key (e.g. ``"analyze"``).
+    jitted : callable
+        A jitted function whose keyword arguments ``static`` are its static arguments.
+    args : tuple
+        Its array arguments (pytrees of arrays).
+    static : dict
+        Its static arguments, ``model`` among them; their ``repr`` enters the key.
+    model : jaxmoto.LinearModel
+        The model (its source enters the key).
+    """
+    folder = _folder()
+    if folder is None:
+        return jitted(*args, **static)
+    opts = repr(sorted((k, v) for k, v in static.items() if k != "model"))
+    path = folder / f"{tag}-{_key(args, model, tag, opts)}.jaxexport"
+    exported = _load(path) if path.exists() else None
+    if exported is None:
+        from jax import export
+
+        _load.cache_clear()
+        exported = export.export(jitted)(*args, **static)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}-{threading.get_ident()}.tmp")
+            tmp.write_bytes(exported.serialize())
+            os.replace(tmp, path)
+        except (OSError, ImportError):
+            pass
     return exported.call(*args)
