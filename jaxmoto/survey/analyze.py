@@ -47,7 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..core import analysis
-from ..core.modes import modes_of_matrices, state_matrix_sweep
+from ..core.modes import modes_of_matrices
 from ..core.protocol import LinearModel
 from ..core.stability import SPEED_RANGE
 from ..whipple import SPEED_RANGE as WHIPPLE_SPEED_RANGE
@@ -190,6 +190,14 @@ _STATIC = ("model", "names", "consistent", "speed_range")
 # One program per model and speed range for the boundary work of analyze (tracing it is most of
 # a command's time once the compiled program comes from the persistent cache).
 _report_jit = jax.jit(_report, static_argnames=_STATIC)
+
+
+def _mode_matrices(x, base, at, model, names, consistent):
+    p = _params(x, base, model, names, consistent)
+    return tuple(jax.vmap(lambda U, c=c: model.state_space(p, U, c)[0])(at) for c in model.controls)
+
+
+_mode_matrices_jit = jax.jit(_mode_matrices, static_argnames=("model", "names", "consistent"))
 
 
 def _critical_samples(X, base, model, names, consistent, speed_range):
@@ -337,6 +345,7 @@ def analyze_design(design: Design, speeds=None, at=(), *, monte_carlo: int = 0, 
                                for c, iv in zip(model.controls, intervals, strict=True)}  # fmt: skip
     out["modes"] = {}
     if at:
-        matrices = [state_matrix_sweep(model, design.p, at, c) for c in model.controls]
-        out["modes"] = _mode_rows(model, matrices, at)
+        matrices = call_exported_program("analyze-modes", _mode_matrices_jit, (x0, base, jnp.asarray(at)),
+                                         dict(model=model, names=names, consistent=design.consistent), model=model)
+        out["modes"] = _mode_rows(model, jax.device_get(matrices), at)
     return out
