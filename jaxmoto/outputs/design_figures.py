@@ -3,7 +3,8 @@ speed with tracked branches (a colour is a mode) and the critical speeds marked,
 Bode magnitude and phase of every input -> output pair, and the pulse response of each input.
 
 Drawing only: the curves come from :func:`jaxmoto.survey.design_curves.design_curves`.  Uses
-matplotlib's object API (no pyplot state), so figures are safe to make in any thread.
+matplotlib's object API (no pyplot state), so figures are safe to make in any thread; fixed
+margins, not constrained layout, which tripled the time to save a Bode figure.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ def _branch_colour(curves, i):
 
 
 def _eigenvalue_figure(name, curves, critical):
-    fig = Figure(figsize=(7.0, 6.0), layout="constrained")
+    fig = Figure(figsize=(7.0, 6.0))
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.08, top=0.88, hspace=0.08)
     re_ax, im_ax = fig.subplots(2, 1, sharex=True)
     seen = set()
     for i in range(curves.eigenvalues.shape[1]):
@@ -50,7 +52,8 @@ def _eigenvalue_figure(name, curves, critical):
 
 
 def _root_locus_figure(name, curves):
-    fig = Figure(figsize=(6.0, 5.0), layout="constrained")
+    fig = Figure(figsize=(6.0, 5.0))
+    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.1, top=0.92)
     ax = fig.subplots()
     n = curves.eigenvalues.shape[1]
     sc = None
@@ -68,7 +71,9 @@ def _root_locus_figure(name, curves):
 def _bode_figure(name, curves, j):
     fr = curves.bode
     n_out = len(fr.outputs)
-    fig = Figure(figsize=(8.0, 1.9 * n_out + 0.8), layout="constrained")
+    height = 1.9 * n_out + 0.8
+    fig = Figure(figsize=(8.0, height))
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.55 / height, top=1 - 0.5 / height, wspace=0.3, hspace=0.15)
     axes = fig.subplots(n_out, 2, sharex=True, squeeze=False)
     hz = fr.omega / (2 * np.pi)
     mag, phase = fr.magnitude, fr.phase_deg
@@ -89,7 +94,9 @@ def _bode_figure(name, curves, j):
 
 def _pulse_figure(name, curves):
     inputs = list(curves.pulse)
-    fig = Figure(figsize=(7.0, 2.6 * len(inputs) + 0.6), layout="constrained")
+    height = 2.6 * len(inputs) + 0.6
+    fig = Figure(figsize=(7.0, height))
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.5 / height, top=1 - 0.45 / height, hspace=0.25)
     axes = fig.subplots(len(inputs), 1, squeeze=False)[:, 0]
     for ax, u in zip(axes, inputs, strict=True):
         sim = curves.pulse[u]
