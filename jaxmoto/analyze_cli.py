@@ -107,7 +107,7 @@ def run(args) -> int:
 def _fmt(u, s=None):
     if u is None:
         return "none"
-    return f"{u:.4f} ± {s:.4f} m/s" if s else f"{u:.4f} m/s"
+    return f"{u:.4f} ± {s:.4f} m/s" if s is not None else f"{u:.4f} m/s"
 
 
 def _text(design, r, grid, monte_carlo) -> str:
@@ -119,7 +119,8 @@ def _text(design, r, grid, monte_carlo) -> str:
                  + (", ± one standard deviation, first order:" if design.std else ":"))  # fmt: skip
     width = max(map(len, r["critical_speeds"]), default=0)
     for k, u in r["critical_speeds"].items():
-        lines.append(f"    {k:<{width}}  {_fmt(u, r['critical_speed_std'].get(k)):<24}  {docs.get(k, '')}")
+        sigma = r["critical_speed_std"].get(k) if design.std else None
+        lines.append(f"    {k:<{width}}  {_fmt(u, sigma):<24}  {docs.get(k, '')}")
     mc = r.get("monte_carlo")
     if mc:
         lines.append(f"  Monte Carlo check: {mc['n']} Gaussian designs, {mc['valid']} valid:")
