@@ -175,3 +175,11 @@ def test_declared_io_and_errors():
                                     descriptor=lambda p, c: (jnp.eye(1), {0: -jnp.eye(1) * p["a"]}))  # fmt: skip
     with pytest.raises(ValueError, match="declares no inputs"):
         frequency_response(no_inputs, {"a": 1.0}, 1.0, 1.0)
+
+
+def test_a_declared_column_of_the_wrong_shape_is_named():
+    import dataclasses
+
+    bad = dataclasses.replace(SPRING, name="bad_spring", inputs=lambda p, c: {"F": {0: jnp.array([0.0, 1.0, 0.0])}})
+    with pytest.raises(ValueError, match=r"F\[0\] \(3,\)"):
+        frequency_response(bad, bad.reference_values, 5.0, 1.0)
