@@ -91,7 +91,7 @@ def run(args) -> int:
         if args.out is not None:
             folder = args.out / _folder_name(d.name)
             folder.mkdir(parents=True, exist_ok=True)
-            (folder / "analysis.json").write_text(json.dumps(r, indent=1) + "\n")
+            (folder / "analysis.json").write_text(json.dumps(r, indent=1, allow_nan=False) + "\n")
             if r["valid"]:
                 from .outputs.design_figures import write_design_figures
                 from .survey.design_curves import design_curves
@@ -100,7 +100,7 @@ def run(args) -> int:
         if not args.json:
             print(_text(d, r, grid, args.monte_carlo))
     if args.json:
-        print(json.dumps({"designs": reports}))
+        print(json.dumps({"designs": reports}, allow_nan=False))  # strict JSON: a missing value is null
     return 0
 
 
@@ -126,7 +126,8 @@ def _text(design, r, grid, monte_carlo) -> str:
         lines.append(f"  Monte Carlo check: {mc['n']} Gaussian designs, {mc['valid']} valid:")
         for k in r["critical_speeds"]:
             missing = f", {mc['missing'][k]} without it" if mc["missing"][k] else ""
-            lines.append(f"    {k:<{width}}  mean {mc['mean'][k]:.4f}, std {mc['std'][k]:.4f} m/s{missing}")
+            mean, std = (("-" if v is None else f"{v:.4f}") for v in (mc["mean"][k], mc["std"][k]))
+            lines.append(f"    {k:<{width}}  mean {mean}, std {std} m/s{missing}")
     elif monte_carlo and not design.std:
         lines.append("  (no uncertainties in the input: no Monte Carlo check)")
     lines.append("  stable speed intervals:")
@@ -143,7 +144,8 @@ def _text(design, r, grid, monte_carlo) -> str:
                 t = (f"x2 {row['time_to_double']:.3g}" if row["time_to_double"] is not None
                      else f"/2 {row['time_to_halve']:.3g}" if row["time_to_halve"] is not None else "-")  # fmt: skip
                 vec = " ".join(f"{st} {m:.3g}∠{ph:.0f}" for st, (m, ph) in row["eigenvector"].items())
+                zeta = "-" if row["damping_ratio"] is None else f"{row['damping_ratio']:.3f}"
                 lines.append(f"    {row['name'] or '-':<20} {re_:>11.4f} {im:+11.4f}i {row['frequency_hz']:>7.3f} "
-                             f"{row['damping_ratio']:>7.3f} {t:>14}  {vec}")  # fmt: skip
+                             f"{zeta:>7} {t:>14}  {vec}")  # fmt: skip
     return "\n".join(lines)
 

@@ -140,6 +140,9 @@ def test_toml_design_and_survey_base(tmp_path):
     with pytest.raises(ValueError, match=r"std\.q"):
         load_design(str(bad))
     assert load_design("weir_125cc").model is jaxmoto.yeh_chen.model.YEH_CHEN
+    bad.write_text('model = "whipple_meijaard_2007"\n[overrides]\nmB = -85.0\n')
+    r = analyze_design(load_design(str(bad)), at=[5.0])
+    assert not r["valid"] and "mB = -85.0" in r["validity"] and r["critical_speeds"] == {}
 
 
 def test_cli_errors(capsys):

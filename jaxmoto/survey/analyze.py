@@ -240,7 +240,8 @@ def monte_carlo_check(design: Design, speed_range, n: int, *, seed: int = 0) -> 
 
     Returns
     -------
-    dict ``{"n", "valid", "mean": {name}, "std": {name}, "missing": {name: valid draws without it}}``.
+    dict ``{"n", "valid", "mean": {name}, "std": {name}, "missing": {name: valid draws without it}}``
+    (None where too few draws have the speed).
     """
     model = design.model
     x0, base, names, sigma = _inputs(design)
@@ -252,8 +253,8 @@ def monte_carlo_check(design: Design, speed_range, n: int, *, seed: int = 0) -> 
     crit = model.critical_speed_names
     return {
         "n": int(n), "valid": int(ok.sum()),
-        "mean": {k: float(np.mean(U[finite[:, i], i])) if finite[:, i].any() else math.nan for i, k in enumerate(crit)},
-        "std": {k: float(np.std(U[finite[:, i], i], ddof=1)) if finite[:, i].sum() > 1 else math.nan
+        "mean": {k: float(np.mean(U[finite[:, i], i])) if finite[:, i].any() else None for i, k in enumerate(crit)},
+        "std": {k: float(np.std(U[finite[:, i], i], ddof=1)) if finite[:, i].sum() > 1 else None
                 for i, k in enumerate(crit)},
         "missing": {k: int((~finite[:, i]).sum()) for i, k in enumerate(crit)},
     }  # fmt: skip
@@ -271,7 +272,7 @@ def _mode_rows(model: LinearModel, matrices, at) -> dict[str, list[dict]]:
                     "name": None if m.names is None else str(m.names[s, i]),
                     "eigenvalue": [float(lam.real), float(lam.imag)],
                     "frequency_hz": float(m.frequency_hz[s, i]),
-                    "damping_ratio": float(m.damping_ratio[s, i]),
+                    "damping_ratio": _num(m.damping_ratio[s, i]),  # None for a zero eigenvalue
                     "time_to_double": _num(m.time_to_double[s, i]),
                     "time_to_halve": _num(m.time_to_halve[s, i]),
                     "eigenvector": {st: [float(abs(vec[j])), _degrees(vec[j])] for j, st in enumerate(m.states)},
