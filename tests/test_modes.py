@@ -91,3 +91,14 @@ def test_branch_tracking_follows_crossing_branches():
     perm = track_branches(w)
     tracked = np.take_along_axis(w, perm, axis=1)
     np.testing.assert_allclose(tracked[:, 0], b if w[0, 0] == b[0] else a)
+
+
+def test_yeh_chen_eigenvalues_take_an_array_of_speeds():
+    p = jaxmoto.weir_125cc()
+    speeds = np.array([2.0, 10.0, 30.0])
+    got = np.asarray(jaxmoto.eigenvalues(p, speeds, "free"))
+    loop = np.array([np.asarray(jaxmoto.eigenvalues(p, U, "free")) for U in speeds])
+    # batched and unbatched LAPACK on the same matrices: ulps of the spectral radius (~700 1/s at 2 m/s)
+    np.testing.assert_allclose(got, loop, rtol=0, atol=1e-12 * np.abs(loop).max())
+    with pytest.raises(ValueError):
+        jaxmoto.eigenvalues(p, [1.0, -1.0], "free")

@@ -16,8 +16,9 @@ arrays (NaN where a speed does not exist, with NaN derivative); see
 from __future__ import annotations
 
 import jax
+import jax.numpy as jnp
 
-from .._checks import as_float64, check_choice
+from .._checks import as_float64, check_choice, is_traced
 from ..core import analysis
 from ..core.stability import (
     GRID_STEP,
@@ -75,11 +76,14 @@ def eigenvalues(p: Params, U, control: str):
     ----------
     p : Params
         One design.
-    U : float
-        Forward speed, m/s (> 0).
+    U : float or 1-D array
+        Forward speed(s), m/s (> 0); an array is one compiled call for every speed (as
+        :func:`eigenvalue_sweep`), giving a ``(len(U), n)`` array.
     control : {"fixed", "free"}
         Steering control: 4 eigenvalues for fixed, 6 for free.
     """
+    if isinstance(U, (list, tuple)) or (jnp.ndim(U) == 1 and not is_traced(U)):
+        return eigenvalue_sweep(p, U, control)
     p, U, control = _checked(p, U, control)
     return _eig_jit(p, U, control=control)
 
