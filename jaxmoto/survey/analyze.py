@@ -32,6 +32,8 @@ or a design near validity limits; there the gradient is large or undefined while
 spread is bounded or bimodal, and some sampled designs have no critical speed at all.
 ``--monte-carlo N`` checks this: it samples N Gaussian designs, evaluates their critical speeds in
 one vmapped call and reports the sample standard deviation and how many had no critical speed.
+Parameters recomputed by ``consistent`` follow the others, in the gradients and in the samples: an
+uncertainty given for one of them has no effect.
 """
 
 from __future__ import annotations
