@@ -40,6 +40,7 @@ changes (more halving, never a missed root).
 from __future__ import annotations
 
 import functools
+import itertools
 from math import comb
 
 import jax
@@ -92,12 +93,47 @@ def _shift_index(m: int, k: int) -> tuple[np.ndarray, np.ndarray]:
     return np.where(inside, lag, 0), inside
 
 
-def _convolve(f, g):
-    """Coefficients of the product of two polynomials given by coefficient vectors (any basis in
-    which the product is a convolution: the scaled Bernstein basis).  One gather and one dot, so
-    that the Hurwitz expansion traces to few operations (compile time)."""
-    idx, inside = _shift_index(f.shape[-1], g.shape[-1])
-    return f @ jnp.where(inside, g[idx], 0.0)
+@functools.lru_cache(maxsize=32)
+def _hurwitz_levels(n: int) -> tuple:
+    """The Laplace expansion of the Hurwitz determinant Delta_(n-1) along its rows, level by level.
+
+    Level ``r`` holds the minors of rows ``r..k-1`` (``k = n - 1``) over every column subset of
+    size ``k - r``; each is a signed sum of ``H[r, j] = c_(2j - r + 1)`` times a minor of level
+    ``r + 1``.  Per level: ``(m, sub, P)`` -- for each term the coefficient index ``m`` and the
+    index of its sub-minor, and the (subsets x terms) matrix of signs that sums terms into minors.
+    """
+    k = n - 1
+    levels = []
+    below = {(): 0}  # column subsets of the level below -> row index
+    for r in range(k - 1, -1, -1):
+        subsets = [c for c in itertools.combinations(range(k), k - r)]
+        m_idx, sub_idx, rows, signs = [], [], [], []
+        for row, cols in enumerate(subsets):
+            for idx, j in enumerate(cols):
+                m = 2 * j - r + 1
+                if 0 <= m <= n:
+                    m_idx.append(m)
+                    sub_idx.append(below[cols[:idx] + cols[idx + 1 :]])
+                    rows.append(row)
+                    signs.append(-1.0 if idx % 2 else 1.0)
+        P = np.zeros((len(subsets), len(m_idx)))
+        P[rows, np.arange(len(m_idx))] = signs
+        levels.append((np.array(m_idx, dtype=np.int32), np.array(sub_idx, dtype=np.int32), P))
+        below = {c: i for i, c in enumerate(subsets)}
+    return tuple(levels)
+
+
+def _hurwitz_scaled(scaled, n: int, d: int):
+    """Scaled-Bernstein coefficients of Delta_(n-1) from those of ``c_0..c_n`` (``scaled``,
+    ``(n + 1, d + 1)``): a few batched operations per level of :func:`_hurwitz_levels` (one
+    gather of the terms, one batched convolution, one signed sum), so the program stays small."""
+    minors = jnp.ones((1, 1), dtype=scaled.dtype)
+    for m_idx, sub_idx, P in _hurwitz_levels(n):
+        E, G = scaled[m_idx], minors[sub_idx]  # (T, d + 1), (T, L)
+        idx, inside = _shift_index(d + 1, G.shape[-1])
+        shifted = jnp.where(inside, G[:, idx], 0.0)  # (T, d + 1, L + d)
+        minors = P @ jnp.einsum("ti,til->tl", E, shifted)
+    return minors[0]
 
 
 def boundary_polynomials(Q, lo, hi):
@@ -113,25 +149,9 @@ def boundary_polynomials(Q, lo, hi):
     C = Q[::-1] @ bernstein_matrix(lo, hi, d)  # row j: c_j, highest power of lambda first
     C = C / jnp.max(jnp.abs(C))
     D0 = C[n]
-    scaled = [C[j] * _scale(d) for j in range(n + 1)]
-    k = n - 1
-    memo: dict = {}
-
-    def minor(r, cols):  # scaled-Bernstein coefficients of the minor of rows r.. and columns cols
-        if r == k:
-            return jnp.ones(1, dtype=C.dtype)
-        if cols not in memo:
-            total = None
-            for idx, j in enumerate(cols):
-                m = 2 * j - r + 1  # Hurwitz matrix H[r, j] = c_(2j - r + 1), zero outside 0..n
-                if 0 <= m <= n:
-                    term = _convolve(scaled[m], minor(r + 1, cols[:idx] + cols[idx + 1 :]))
-                    term = -term if idx % 2 else term
-                    total = term if total is None else total + term
-            memo[cols] = jnp.zeros((k - r) * d + 1, dtype=C.dtype) if total is None else total
-        return memo[cols]
-
-    D1 = minor(0, tuple(range(k))) / _scale(k * d) if k > 0 else jnp.ones(1, dtype=C.dtype)
+    if n < 2:  # Delta_0 = 1: no complex pair to cross
+        return D0, jnp.ones(1, dtype=C.dtype)
+    D1 = _hurwitz_scaled(C * _scale(d), n, d) / _scale((n - 1) * d)
     return D0, D1
 
 
@@ -197,51 +217,54 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
     D = b.shape[-1] - 1
     Lm, Rm = _subdivision(D)
     dtype = b.dtype
-    nan = jnp.full(max_roots, jnp.nan, dtype)
     slots = jnp.arange(max_roots, dtype=jnp.int32)
 
-    def record(out, found, c, a, z, ok, want):
-        """Write interval [a, z] (coefficients c) into the next free slot where ``want``."""
-        out_a, out_z, out_s, out_ok = out
-        keep = want & (slots == found)
-        out = (jnp.where(keep, a, out_a), jnp.where(keep, z, out_z),
-               jnp.where(keep, jnp.where(c[0] >= 0, 1.0, -1.0), out_s), jnp.where(keep, ok, out_ok))  # fmt: skip
-        return out, found + want.astype(jnp.int32)
-
-    def push(stack, sp, lost, c, a, z, dep, want):
-        sb, slo, shi, sdep = stack
-        fits = want & (sp < STACK)
-        i = jnp.where(fits, sp, STACK)  # out of range: the write is dropped
-        stack = (sb.at[i].set(c, mode="drop"), slo.at[i].set(a, mode="drop"), shi.at[i].set(z, mode="drop"),
-                 sdep.at[i].set(dep, mode="drop"))  # fmt: skip
-        return stack, sp + fits.astype(jnp.int32), lost + (want & ~fits).astype(jnp.int32)
-
     def visit(stack, sp, out, found, lost, c, a, z, dep):
-        """An interval's fate: no sign change -- dropped; one -- a root, recorded; two or more --
-        pending (or, at ``max_depth``, recorded as an unresolved cluster)."""
+        """The fate of intervals ``[a[i], z[i]]`` (coefficients ``c[i]``, depth ``dep``): no sign
+        change -- dropped; one -- a root, recorded; two or more -- pushed (or, at ``max_depth``,
+        recorded as an unresolved cluster).  Vectorised over the intervals, so that a halving
+        traces to one visit of both halves."""
         V = sign_changes(c)
         deep = dep >= max_depth
-        out, found = record(out, found, c, a, z, V == 1, (V == 1) | ((V >= 2) & deep))
-        stack, sp, lost = push(stack, sp, lost, c, a, z, dep, (V >= 2) & ~deep)
-        return stack, sp, out, found, lost
+        rec = (V == 1) | ((V >= 2) & deep)
+        psh = (V >= 2) & ~deep
+        pos = found + jnp.cumsum(rec, dtype=jnp.int32) - rec.astype(jnp.int32)  # slot of each recorded interval
+        keep = rec[:, None] & (slots[None, :] == pos[:, None])  # (intervals, slots)
+        hit = jnp.any(keep, axis=0)
+
+        def put(values, old):
+            picked = jnp.sum(jnp.where(keep, values[:, None].astype(dtype), jnp.zeros((), dtype)), axis=0)
+            return jnp.where(hit, picked.astype(old.dtype), old)
+
+        out_a, out_z, out_s, out_ok = out
+        out = (put(a, out_a), put(z, out_z), put(jnp.where(c[:, 0] >= 0, 1.0, -1.0), out_s), put(V == 1, out_ok))
+        at = sp + jnp.cumsum(psh, dtype=jnp.int32) - psh.astype(jnp.int32)  # stack position of each pushed one
+        fits = psh & (at < STACK)
+        i = jnp.where(fits, at, STACK)  # out of range: the write is dropped
+        sb, slo, shi, sdep = stack
+        stack = (sb.at[i].set(c, mode="drop"), slo.at[i].set(a, mode="drop"), shi.at[i].set(z, mode="drop"),
+                 sdep.at[i].set(jnp.broadcast_to(dep, a.shape), mode="drop"))  # fmt: skip
+        return (stack, sp + jnp.sum(fits, dtype=jnp.int32), out, found + jnp.sum(rec, dtype=jnp.int32),
+                lost + jnp.sum(psh & ~fits, dtype=jnp.int32))  # fmt: skip
 
     stack = (jnp.zeros((STACK, D + 1), dtype), jnp.zeros(STACK, dtype), jnp.zeros(STACK, dtype),
              jnp.zeros(STACK, jnp.int32))  # fmt: skip
     zero = jnp.int32(0)
+    nan = jnp.full(max_roots, jnp.nan, dtype)
     out = (nan, nan, jnp.ones(max_roots, dtype), jnp.zeros(max_roots, bool))
-    state = visit(stack, zero, out, zero, zero, b, jnp.asarray(lo, dtype), jnp.asarray(hi, dtype), zero)
+    lo, hi = jnp.asarray(lo, dtype)[None], jnp.asarray(hi, dtype)[None]
+    state = visit(stack, zero, out, zero, zero, b[None], lo, hi, zero)
 
     def cond(state):
         return (state[0][1] > 0) & (state[1] < max_iter)
 
     def body(state):
         (stack, sp, out, found, lost), it = state
-        top = sp - 1
+        top = sp - 1  # pop the last pending interval and visit both its halves
         c, a, z, dep = stack[0][top], stack[1][top], stack[2][top], stack[3][top]
         mid = 0.5 * (a + z)
-        carry = visit(stack, top, out, found, lost, Rm @ c, mid, z, dep + 1)  # pops the parent
-        carry = visit(*carry, Lm @ c, a, mid, dep + 1)
-        return carry, it + 1
+        halves = jnp.stack([Lm @ c, Rm @ c])
+        return visit(stack, top, out, found, lost, halves, jnp.stack([a, mid]), jnp.stack([mid, z]), dep + 1), it + 1
 
     (stack, sp, out, found, lost), _ = jax.lax.while_loop(cond, body, (state, zero))
     out_a, out_z, out_s, out_ok = out
