@@ -38,11 +38,20 @@ ISSUE_DESIGN = dict(w=1.0200609810107406, c=0.06217159140269635, lam=0.224935099
 ISSUE_WEAVE, ISSUE_CAPSIZE = 4.660253505412936, 4.662376312965126
 
 
-def whipple_A(p, v):
-    """Whipple state matrix from the canonical matrices, assembled here in NumPy."""
+def whipple_A(p):
+    """``v -> A(v)``: the Whipple state matrix from the canonical matrices, assembled here in NumPy
+    (``v`` a scalar or an array of speeds, m/s)."""
     M, C1, K0, K2 = (np.asarray(x) for x in jaxmoto.whipple.canonical_matrices(p))
     Mi = np.linalg.inv(M)
-    return np.block([[np.zeros((2, 2)), np.eye(2)], [-Mi @ (9.81 * K0 + v**2 * K2), -v * Mi @ C1]])
+    g = float(jaxmoto.whipple.WHIPPLE.as_dict(p)["g"])
+
+    def A(v):
+        v = np.asarray(v, float)[..., None, None]
+        lower = np.concatenate([-Mi @ (g * K0 + v**2 * K2), -v * (Mi @ C1)], axis=-1)
+        upper = np.broadcast_to(np.concatenate([np.zeros((2, 2)), np.eye(2)], axis=-1), lower.shape)
+        return np.concatenate([upper, lower], axis=-2)
+
+    return A
 
 
 def _lapack_functions(lam):
@@ -56,7 +65,7 @@ def _lapack_functions(lam):
 def lapack_boundaries(A_of, lo, hi, n_fine=4000):
     """[(speed, kind, destabilising)] from LAPACK eigenvalues of ``A_of(U)`` (see the module docstring)."""
     grid = np.linspace(lo, hi, n_fine)
-    f = [_lapack_functions(np.linalg.eigvals(A_of(U))) for U in grid]
+    f = [_lapack_functions(lam) for lam in np.linalg.eigvals(A_of(grid))]
     out = []
     for k in range(n_fine - 1):
         jump = f[k + 1][0] - f[k][0]
@@ -99,11 +108,13 @@ def test_crossings_of_different_kinds_a_hair_apart_are_both_found_on_a_coarse_gr
 
 
 def _weave(p, lo=4.5, hi=4.8):
-    return brentq(lambda v: _lapack_functions(np.linalg.eigvals(whipple_A(p, v)))[2], lo, hi, xtol=1e-14, rtol=1e-15)
+    A = whipple_A(p)
+    return brentq(lambda v: _lapack_functions(np.linalg.eigvals(A(v)))[2], lo, hi, xtol=1e-14, rtol=1e-15)
 
 
 def _capsize(p, lo=4.5, hi=4.8):
-    return brentq(lambda v: _lapack_functions(np.linalg.eigvals(whipple_A(p, v)))[1], lo, hi, xtol=1e-14, rtol=1e-15)
+    A = whipple_A(p)
+    return brentq(lambda v: _lapack_functions(np.linalg.eigvals(A(v)))[1], lo, hi, xtol=1e-14, rtol=1e-15)
 
 
 @pytest.mark.parametrize("gap", [1e-3, 1e-5, 1e-7])
@@ -128,7 +139,8 @@ def test_yeh_chen_free_control_with_the_oscillatory_boundary_a_hair_below_the_di
     base = jaxmoto.weir_125cc()
 
     def A_of(p):
-        return lambda U: np.asarray(state_matrix_sweep(p, np.array([U]), "yeh_chen_1990", "free"))[0]
+        return lambda U: np.asarray(state_matrix_sweep(p, np.atleast_1d(np.asarray(U, float)), "yeh_chen_1990",
+                                                       "free")).reshape((*np.shape(U), 6, 6))  # fmt: skip
 
     def osc(B):
         f = A_of(base.replace(B=B))
@@ -157,13 +169,24 @@ def test_a_stable_window_narrower_than_the_grid_between_two_oscillatory_crossing
         (pytest.approx(5.0, abs=1e-8), pytest.approx(5.01, abs=1e-8))]  # fmt: skip
 
 
+@pytest.mark.parametrize("at", [5.0, 6.1, 2.7, 7.77])
 @pytest.mark.parametrize(("s", "stable"), [(-1.0, True), (1.0, False)])
-def test_a_tangency_that_changes_no_count_is_not_a_boundary(s, stable):
-    # sigma = s (U - 5)^2 touches zero at 5 m/s and keeps its sign on both sides.
-    p = toy_models.crossings(q=-1.0, Ur=0.01, s=s, Ua=5.0, Ub=5.0)
+def test_a_tangency_that_changes_no_count_is_not_a_boundary(s, stable, at):
+    # sigma = s (U - at)^2 touches zero and keeps its sign on both sides; rounding splits the
+    # double root ~1e-6 m/s apart at some speeds (6.1, 2.7, 7.77), which must not become a window.
+    p = toy_models.crossings(q=-1.0, Ur=0.01, s=s, Ua=at, Ub=at)
     assert analysis.stability_boundaries(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0)) == []
     want = [(0.5, 10.0)] if stable else []
     assert analysis.stable_intervals(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0)) == want
+
+
+@pytest.mark.parametrize("step", [0.25, 0.1])
+def test_a_root_exactly_on_a_halving_point_and_a_grid_point_is_found_there(step):
+    # 5.25 m/s is the midpoint of (0.5, 10) -- the first halving of the isolation -- and a point of
+    # both grids: the boundary function is exactly zero at an end of its bracket.
+    p = toy_models.crossings(Ur=5.25, Ua=0.1)
+    got = analysis.stability_boundaries(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0), step=step)
+    assert_same_boundaries(got, [(5.25, DIV, True)], tol=1e-8)
 
 
 def _random_whipple_spec(n, speeds):
@@ -183,7 +206,7 @@ def test_random_whipple_designs_surveyed_on_20_speeds_have_the_lapack_boundaries
     checked = 0
     for i in np.nonzero(r.designs["valid"] == 0)[0]:
         p = jaxmoto.whipple.meijaard_2007().replace(**{k: float(r.designs[k][i]) for k in names})
-        want = lapack_boundaries(lambda v, p=p: whipple_A(p, v), 0.5, 10.0)
+        want = lapack_boundaries(whipple_A(p), 0.5, 10.0)
         b = r.designs["boundaries"]["free"]
         got = [jaxmoto.Boundary(float(s), BoundaryKind(int(k)).name.lower(), bool(d > 0))
                for s, k, d in zip(b["speed"][i], b["kind"][i], b["direction"][i], strict=True) if math.isfinite(s)]

@@ -17,11 +17,14 @@ zero where a real pair ``+-r`` passes, which changes nothing), with the leading 
    it changes how fast the refinement starts, never which roots are found.
 3. **Refine** each root by a safeguarded Illinois (regula falsi) iteration on ``D0`` or ``D1``
    evaluated directly from the coefficients at ``U`` (:func:`_refine`), to ~1e-13 m/s.
-4. **Verify** by the exact Routh count of the pieces between consecutive candidate roots: a
+4. **Verify** by the Routh count of the pieces between consecutive candidate roots: a
    candidate is a boundary only if ``N`` differs on its two sides; its kind is the parity of
    the change (odd: divergence; even: oscillatory), its direction the sign.  Roots of ``D1``
-   that are ``+-r`` real pairs, and tangencies (double roots that change nothing), drop out.
-   Stable intervals are the pieces with ``N = 0``.
+   that are ``+-r`` real pairs drop out, and so do tangencies (double roots that rounding split
+   into a pair closer than :data:`PAIR_FLOOR`).  Stable intervals are the pieces with ``N = 0``.
+   If a polynomial has more roots than its candidate slots, or the isolation's budget ran out,
+   nothing above the first root left out is verified or reported (``BoundarySet.count`` then
+   exceeds the stored boundaries).
 
 Derivatives: the boundary speeds are differentiable in ``Q`` (so in the parameters) by the
 implicit-function theorem at the root, ``dU* = -(df/dQ . dQ) / (df/dU)`` (:func:`_refine`, a
@@ -61,6 +64,12 @@ N_BISECT_FIRST = 3
 EXTRA_SLOTS = 4
 
 
+#: Two consecutive boundaries of the same kind and opposite directions closer than this
+#: (relative to the speed) are one tangency split by rounding, not a window: a double root of
+#: D1 moves apart by about sqrt(eps * conditioning), measured up to 1.8e-6 m/s at 6.1 m/s.
+PAIR_FLOOR = 1e-6
+
+
 class BoundarySet(NamedTuple):
     """Stability boundaries of one design and control (arrays; vmap adds leading axes)."""
 
@@ -97,7 +106,7 @@ def _narrow(a, z, sign_a, grid, s):
     first = jnp.clip(ia, 0, G - 1)
     differs = s[first] != (sign_a > 0)
     j = next_change[jnp.clip(ia, 0, G - 2)]
-    cell = j + 1 < iz  # the sign changes between two grid points inside
+    cell = (j >= ia) & (j + 1 < iz)  # the sign changes between two grid points inside
     last = grid[jnp.clip(iz - 1, 0, G - 1)]
     lo = jnp.where(inside & ~differs, jnp.where(cell, grid[jnp.clip(j, 0, G - 1)], last), a)
     hi = jnp.where(inside, jnp.where(differs, grid[first], jnp.where(cell, grid[jnp.clip(j + 1, 0, G - 1)], z)), z)
@@ -107,14 +116,16 @@ def _narrow(a, z, sign_a, grid, s):
 @functools.partial(jax.custom_jvp, nondiff_argnums=(6, 7))
 def _refine(Q, a, b, fa, fb, used, odd, n_iter):
     """Root speeds (m/s, NaN where unused) in the brackets ``[a, b]`` (``fa``, ``fb``: the
-    boundary function there): Illinois regula falsi on :func:`_boundary_function` where it
-    changes sign across the bracket, else the bracket's midpoint.  Differentiated implicitly
+    boundary function there): the end where it is exactly zero (a root on a grid point or a
+    halving point), else Illinois regula falsi on :func:`_boundary_function` where it changes
+    sign across the bracket, else the bracket's midpoint.  Differentiated implicitly
     (:func:`_refine_jvp`)."""
 
     def f(U):
         return jax.vmap(_boundary_function, in_axes=(None, 0, None))(Q, U, odd)
 
     ok = fa * fb < 0
+    at_end = jnp.where(fa == 0, a, b)
 
     def step(i, state):
         a, fa, b, fb, best, fbest = state
@@ -132,7 +143,7 @@ def _refine(Q, a, b, fa, fb, used, odd, n_iter):
     first_best = jnp.where(jnp.abs(fa) < jnp.abs(fb), a, b)
     state = (a, fa, b, fb, first_best, jnp.minimum(jnp.abs(fa), jnp.abs(fb)))
     best = jax.lax.fori_loop(0, n_iter, step, state)[4]
-    speed = jnp.where(ok, best, 0.5 * (a + b))
+    speed = jnp.where(ok, best, jnp.where((fa == 0) | (fb == 0), at_end, 0.5 * (a + b)))
     return jnp.where(used, speed, jnp.nan)
 
 
@@ -151,7 +162,7 @@ def _refine_jvp(odd, n_iter, primals, tangents):
     def f(Q, U):
         return jax.vmap(_boundary_function, in_axes=(None, 0, None))(Q, U, odd)
 
-    valid = used & (fa * fb < 0)
+    valid = used & (fa * fb <= 0) & ((fa != 0) | (fb != 0))  # a root there (a sign change or an exact zero)
     U_safe = jax.lax.stop_gradient(jnp.where(valid, U, a))  # finite everywhere: no NaN in the linear map
     df_dU = jax.jvp(lambda U: f(Q, U), (U_safe,), (jnp.ones_like(U_safe),))[1]
     valid = valid & (df_dU != 0)
@@ -170,7 +181,7 @@ def _roots(Q, Q0, a, z, sign_a, resolved, grid, s, odd, n_iter):
     R = a.shape[0]
     f = jax.vmap(_boundary_function, in_axes=(None, 0, None))(Q0, jnp.concatenate([an, zn, a, z]), odd)
     fan, fzn, fa, fz = f[:R], f[R : 2 * R], f[2 * R : 3 * R], f[3 * R :]
-    fine = resolved & (fan * fzn < 0)
+    fine = resolved & (fan * fzn <= 0)  # a sign change, or an exact zero at an end
     return _refine(Q, jnp.where(fine, an, a), jnp.where(fine, zn, z), jnp.where(fine, fan, fa),
                    jnp.where(fine, fzn, fz), used, odd, n_iter)  # fmt: skip
 
@@ -198,30 +209,47 @@ def find_boundaries(Q, lo, hi, grid, signs=None, *, max_boundaries: int = MAX_BO
     R = max_boundaries + EXTRA_SLOTS
     # Both polynomials at one degree (elevation is exact and never adds sign changes), so that
     # one while_loop isolates both.
-    a, z, sa, ok, n_found, n_open = jax.vmap(lambda b: isolate(b, lo, hi, max_roots=R))(_same_degree(D0, D1))
+    a, z, sa, ok, n_found, n_open, cut = jax.vmap(lambda b: isolate(b, lo, hi, max_roots=R))(_same_degree(D0, D1))
+    # Past ``cut`` a root may be missing (more than R of one polynomial, or the isolation's
+    # budget): nothing there is verified or reported, and ``count`` says so.
+    cut = jnp.min(cut)
+    # One slot always unused (NaN, NaN tangent): the fill of the boundary arrays below, so that
+    # their empty slots have NaN tangents in forward mode as the single-point API documents.
+    a1, z1 = jnp.append(a[1], jnp.nan), jnp.append(z[1], jnp.nan)
     speed = jnp.concatenate([_roots(Q, Q0, a[0], z[0], sa[0], ok[0], grid, s0, True, n_iter),
-                             _roots(Q, Q0, a[1], z[1], sa[1], ok[1], grid, s1, False, n_iter)])  # fmt: skip
+                             _roots(Q, Q0, a1, z1, jnp.append(sa[1], 1.0), jnp.append(ok[1], False), grid, s1,
+                                    False, n_iter)])  # fmt: skip
     used = jnp.isfinite(speed)
-    key = jax.lax.stop_gradient(jnp.where(used, speed, jnp.inf))
+    key = jax.lax.stop_gradient(jnp.where(used & (speed < cut), speed, jnp.inf))
     order = jnp.argsort(key)
     speed, key = speed[order], key[order]
-    # The exact count on each piece between consecutive candidates (and the range's ends).
-    edges = jnp.concatenate([jnp.asarray(lo, key.dtype)[None], jnp.minimum(key, hi), jnp.asarray(hi, key.dtype)[None]])
+    # The Routh count on each piece between consecutive candidates (and the range's ends).
+    edges = jnp.concatenate([jnp.asarray(lo, key.dtype)[None], jnp.minimum(key, cut), cut[None]])
     mids = 0.5 * (edges[:-1] + edges[1:])
     N = jax.vmap(lambda U: routh_count(charpoly_at_speed(Q0, U)))(mids)
     jump = N[1:] - N[:-1]
-    is_b = jnp.isfinite(key) & (key > lo) & (key < hi) & (jump != 0)
+    is_b = jnp.isfinite(key) & (key > lo) & (key < jnp.minimum(hi, cut)) & (jump != 0)
     K = key.shape[0]
-    pick = jnp.nonzero(is_b, size=K, fill_value=K)[0]
-    speed_all = jnp.concatenate([speed, jnp.full(1, jnp.nan, speed.dtype)])[pick]
-    jump_all = jnp.concatenate([jump, jnp.zeros(1, jump.dtype)])[pick]
-    after_all = jnp.concatenate([N[1:], jnp.zeros(1, N.dtype)])[pick]
+    # A double root (a tangency) is split by rounding into two roots ~sqrt(eps) apart, with a
+    # count between them that follows the rounding: two consecutive boundaries of the same kind
+    # and opposite directions closer than PAIR_FLOOR (relative) are that, and neither is kept.
+    pick = jnp.nonzero(is_b, size=K, fill_value=K - 1)[0]  # slot K - 1 is unused (key inf)
+    s, j = key[pick], jump[pick]
+    close = (s[1:] - s[:-1] < PAIR_FLOOR * jnp.maximum(1.0, s[:-1])) & (j[1:] == -j[:-1]) & (j[:-1] != 0)
+    drop = jnp.concatenate([close, jnp.zeros(1, bool)]) | jnp.concatenate([jnp.zeros(1, bool), close])
+    real = jnp.arange(K, dtype=jnp.int32) < jnp.sum(is_b, dtype=jnp.int32)  # picked slots holding a boundary
+    is_b = is_b & ~jnp.zeros(K, bool).at[pick].max(drop & real)
+    pick = jnp.nonzero(is_b, size=K, fill_value=K - 1)[0]
     found = jnp.sum(is_b, dtype=jnp.int32)
+    filled = jnp.arange(K, dtype=jnp.int32) < found
+    speed_all = speed[pick]  # past ``found``: the unused slot, NaN with a NaN tangent
+    jump_all = jnp.where(filled, jump[pick], 0)
+    after_all = jnp.where(filled, N[1:][pick], 0)
     kind = jnp.where(jump_all % 2 != 0, BoundaryKind.DIVERGENCE, BoundaryKind.OSCILLATORY)
     kind = jnp.where(jump_all != 0, kind, BoundaryKind.NONE).astype(jnp.int8)
     direction = jnp.sign(jump_all).astype(jnp.int8)
     lost = jnp.sum(jnp.maximum(n_found - R, 0) + n_open, dtype=jnp.int32)
-    intervals = _intervals(lo, hi, speed_all, after_all, N[0], found)
+    intervals = _intervals(lo, cut, speed_all, after_all, N[0], found)
     return BoundarySet(speed_all[:max_boundaries], kind[:max_boundaries], direction[:max_boundaries],
                        (found + lost).astype(jnp.int16), intervals)  # fmt: skip
 

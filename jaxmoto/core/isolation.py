@@ -31,10 +31,11 @@ Sampling either on a speed grid misses two roots that fall in one grid cell.  He
 
 The guarantee is exact in exact arithmetic (Descartes' bound never under-counts).  In floating
 point the Bernstein coefficients carry the rounding of the expansion, a few ulps of the largest
-term summed into each; a sign is wrong only where a coefficient is that small, i.e. where the
-polynomial nearly vanishes on a whole interval, which the count check downstream then sees as
-a root that changes nothing.  Exact zeros are counted as positive, which can only add sign
-changes (more halving, never a missed root).
+term summed into each, so near a double root the signs are rounding (the count check downstream
+and :data:`jaxmoto.core.boundaries.PAIR_FLOOR` deal with what that produces).  Exact zeros are
+counted as positive: inside a coefficient list that can only add sign changes; a zero at an end
+(a root exactly on ``lo``, ``hi`` or a halving point) leaves that root to the interval whose
+other end has the opposite sign, and the refinement returns that end.
 """
 
 from __future__ import annotations
@@ -201,35 +202,41 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
     """Isolating intervals of the roots in ``(lo, hi)`` of the polynomial with Bernstein
     coefficients ``b`` on ``[lo, hi]`` (Descartes' rule and halving; module docstring).
 
-    Returns ``(a, z, sign_a, resolved, n_found, n_open)``: the first ``max_roots`` intervals
-    ``[a, z]`` (NaN-padded, in no particular order), each holding exactly one root (``resolved``
-    True: one sign change) or an unresolved cluster (False: ``max_depth`` halvings and still two
-    or more); ``sign_a`` the sign of the polynomial at ``a`` (its first Bernstein coefficient, +1
-    for 0); ``n_found`` the intervals found (more than ``max_roots``: the rest are not returned);
-    ``n_open`` intervals left unexamined (the stack of ``STACK`` pending intervals overflowed, or
-    ``max_iter`` halvings were spent): 0 unless a truncation happened.
+    Returns ``(a, z, sign_a, resolved, n_found, n_open, cut)``: the first ``max_roots`` intervals
+    ``[a, z]`` in increasing speed (NaN-padded), each holding exactly one root (``resolved`` True:
+    one sign change) or an unresolved cluster (False: ``max_depth`` halvings and still two or
+    more); ``sign_a`` the sign of the polynomial at ``a`` (its first Bernstein coefficient, +1 for
+    0); ``n_found`` the intervals found (more than ``max_roots``: the rest are not returned);
+    ``n_open`` intervals left unexamined (more than ``STACK`` pending, or ``max_iter`` halvings
+    spent); ``cut``: every root below it is among the returned intervals (``hi`` unless
+    something was left out).
 
-    Only intervals with two or more sign changes are ever pending, and a halving records its
-    halves with one sign change at once, so the common case -- every root already alone in
-    ``[lo, hi]`` or in one of its halves -- takes no or one pass of the ``while_loop`` (which
-    vmap runs for the slowest design of a batch, on a small state).  No LAPACK inside.
+    Only intervals with two or more sign changes are halved, and a halving records a half with
+    one sign change at once unless a lower one is still pending (then it waits on the stack, so
+    that intervals come out in increasing speed), so the common case -- every root alone in
+    ``[lo, hi]`` or in one of its halves -- takes no or one pass of the ``while_loop`` (which vmap
+    runs for the slowest design of a batch, on a small state).  No LAPACK inside.
     """
     D = b.shape[-1] - 1
     Lm, Rm = _subdivision(D)
     dtype = b.dtype
     slots = jnp.arange(max_roots, dtype=jnp.int32)
+    inf = jnp.asarray(jnp.inf, dtype)
 
-    def visit(stack, sp, out, found, lost, c, a, z, dep):
-        """The fate of intervals ``[a[i], z[i]]`` (coefficients ``c[i]``, depth ``dep``): no sign
-        change -- dropped; one -- a root, recorded; two or more -- pushed (or, at ``max_depth``,
-        recorded as an unresolved cluster).  Vectorised over the intervals, so that a halving
-        traces to one visit of both halves."""
+    def visit(stack, sp, out, found, lost, cut, c, a, z, dep, live):
+        """The fate of candidate intervals ``[a[i], z[i]]`` (increasing; coefficients ``c[i]``,
+        depths ``dep[i]``, ``live[i]``: a real candidate): no sign change -- dropped; one (or, at
+        ``max_depth``, two or more: a cluster) -- recorded, unless a lower candidate is pending,
+        then pushed after it; two or more -- pushed, the lowest on top."""
         V = sign_changes(c)
         deep = dep >= max_depth
-        rec = (V == 1) | ((V >= 2) & deep)
-        psh = (V >= 2) & ~deep
+        one = live & ((V == 1) | ((V >= 2) & deep))
+        many = live & (V >= 2) & ~deep
+        wait = (jnp.cumsum(many, dtype=jnp.int32) - many.astype(jnp.int32)) > 0  # a lower one is pending
+        rec = one & ~wait
+        psh = many | (one & wait)
         pos = found + jnp.cumsum(rec, dtype=jnp.int32) - rec.astype(jnp.int32)  # slot of each recorded interval
-        keep = rec[:, None] & (slots[None, :] == pos[:, None])  # (intervals, slots)
+        keep = rec[:, None] & (slots[None, :] == pos[:, None])  # (candidates, slots)
         hit = jnp.any(keep, axis=0)
 
         def put(values, old):
@@ -238,34 +245,46 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
 
         out_a, out_z, out_s, out_ok = out
         out = (put(a, out_a), put(z, out_z), put(jnp.where(c[:, 0] >= 0, 1.0, -1.0), out_s), put(V == 1, out_ok))
-        at = sp + jnp.cumsum(psh, dtype=jnp.int32) - psh.astype(jnp.int32)  # stack position of each pushed one
+        cut = jnp.minimum(cut, jnp.min(jnp.where(rec & (pos >= max_roots), a, inf)))
+        # Pushed in reverse, so that the lowest is on top.
+        at = sp + jnp.sum(psh, dtype=jnp.int32) - jnp.cumsum(psh, dtype=jnp.int32)
         fits = psh & (at < STACK)
+        cut = jnp.minimum(cut, jnp.min(jnp.where(psh & ~fits, a, inf)))
         i = jnp.where(fits, at, STACK)  # out of range: the write is dropped
         sb, slo, shi, sdep = stack
         stack = (sb.at[i].set(c, mode="drop"), slo.at[i].set(a, mode="drop"), shi.at[i].set(z, mode="drop"),
-                 sdep.at[i].set(jnp.broadcast_to(dep, a.shape), mode="drop"))  # fmt: skip
+                 sdep.at[i].set(dep, mode="drop"))  # fmt: skip
         return (stack, sp + jnp.sum(fits, dtype=jnp.int32), out, found + jnp.sum(rec, dtype=jnp.int32),
-                lost + jnp.sum(psh & ~fits, dtype=jnp.int32))  # fmt: skip
+                lost + jnp.sum(psh & ~fits, dtype=jnp.int32), cut)  # fmt: skip
 
     stack = (jnp.zeros((STACK, D + 1), dtype), jnp.zeros(STACK, dtype), jnp.zeros(STACK, dtype),
              jnp.zeros(STACK, jnp.int32))  # fmt: skip
     zero = jnp.int32(0)
     nan = jnp.full(max_roots, jnp.nan, dtype)
     out = (nan, nan, jnp.ones(max_roots, dtype), jnp.zeros(max_roots, bool))
-    lo, hi = jnp.asarray(lo, dtype)[None], jnp.asarray(hi, dtype)[None]
-    state = visit(stack, zero, out, zero, zero, b[None], lo, hi, zero)
+    lo, hi = jnp.asarray(lo, dtype), jnp.asarray(hi, dtype)
+    pair = jnp.array([True, False])
+    state = visit(stack, zero, out, zero, zero, hi, jnp.stack([b, b]), jnp.stack([lo, lo]), jnp.stack([hi, hi]),
+                  jnp.zeros(2, jnp.int32), pair)  # fmt: skip
 
     def cond(state):
         return (state[0][1] > 0) & (state[1] < max_iter)
 
     def body(state):
-        (stack, sp, out, found, lost), it = state
-        top = sp - 1  # pop the last pending interval and visit both its halves
+        (stack, sp, out, found, lost, cut), it = state
+        top = sp - 1  # pop the lowest pending interval: record it, or visit both its halves
         c, a, z, dep = stack[0][top], stack[1][top], stack[2][top], stack[3][top]
+        split = (sign_changes(c) >= 2) & (dep < max_depth)
         mid = 0.5 * (a + z)
-        halves = jnp.stack([Lm @ c, Rm @ c])
-        return visit(stack, top, out, found, lost, halves, jnp.stack([a, mid]), jnp.stack([mid, z]), dep + 1), it + 1
+        cands = jnp.where(split, jnp.stack([Lm @ c, Rm @ c]), jnp.stack([c, c]))
+        a2 = jnp.where(split, jnp.stack([a, mid]), jnp.stack([a, a]))
+        z2 = jnp.where(split, jnp.stack([mid, z]), jnp.stack([z, z]))
+        dep2 = jnp.where(split, dep + 1, dep) + jnp.zeros(2, jnp.int32)
+        live = jnp.stack([jnp.asarray(True), split])
+        return visit(stack, top, out, found, lost, cut, cands, a2, z2, dep2, live), it + 1
 
-    (stack, sp, out, found, lost), _ = jax.lax.while_loop(cond, body, (state, zero))
+    (stack, sp, out, found, lost, cut), _ = jax.lax.while_loop(cond, body, (state, zero))
+    pending = jnp.arange(STACK, dtype=jnp.int32) < sp  # left when the halving budget ran out
+    cut = jnp.minimum(cut, jnp.min(jnp.where(pending, stack[1], inf)))
     out_a, out_z, out_s, out_ok = out
-    return out_a, out_z, out_s, out_ok, found, lost + sp
+    return out_a, out_z, out_s, out_ok, found, lost + sp, cut

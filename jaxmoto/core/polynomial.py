@@ -126,8 +126,10 @@ def routh_first_column(c):
 
 def routh_count(c):
     """Number of roots of ``c[0] s^n + ... + c[n]`` (``c[0] > 0``) with positive real part:
-    sign changes in the first column of the Routh array (:func:`routh_first_column`)."""
-    s = jnp.stack([x > 0 for x in routh_first_column(c)])
+    sign changes in the first column of the Routh array (:func:`routh_first_column`; an entry
+    exactly 0 counts as positive, so that a root on the imaginary axis -- a structural zero
+    eigenvalue, say -- is counted as stable)."""
+    s = jnp.stack([x >= 0 for x in routh_first_column(c)])
     return jnp.sum(s[1:] != s[:-1])
 
 
@@ -137,7 +139,7 @@ def boundary_signs(c):
     the Hurwitz determinant ``Delta_(n-1)`` -- from the same Routh array (``Delta_(n-1)``'s sign is
     that of the product of first-column entries ``1..n-1``: no determinant is evaluated)."""
     first = routh_first_column(c)
-    s = jnp.stack([x > 0 for x in first])
+    s = jnp.stack([x >= 0 for x in first])
     n = c.shape[-1] - 1
     negative = jnp.stack([x < 0 for x in first[1:n]] or [jnp.bool_(False)])
     return jnp.sum(s[1:] != s[:-1]), c[-1] >= 0, jnp.sum(negative) % 2 == 0
