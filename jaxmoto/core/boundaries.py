@@ -85,27 +85,29 @@ def grid_signs(Q, grid):
     return jax.vmap(lambda U: boundary_signs(charpoly_at_speed(Q, U)))(grid)
 
 
-def _boundary_function(Q, U, odd: bool):
-    """``D0(U)`` (the constant coefficient) if ``odd``, else ``D1(U)`` (Delta_(n-1)), evaluated
-    from the coefficients at ``U``."""
+def _boundary_function(Q, U, odd):
+    """``D0(U)`` (the constant coefficient) where ``odd``, else ``D1(U)`` (Delta_(n-1)), evaluated
+    from the coefficients at ``U``.  Both are computed (one program for both polynomials' roots:
+    half the compile time of two, for a few more flops)."""
     c = charpoly_at_speed(Q, U)
-    return c[-1] if odd else hurwitz_determinant(c, Q.shape[0] - 2)
+    return jnp.where(odd, c[-1], hurwitz_determinant(c, Q.shape[0] - 2))
 
 
-def _narrow(a, z, sign_a, grid, s):
+def _narrow(a, z, sign_a, grid, S, which):
     """The grid cell (cut to ``[a, z]``) where a function with one root in ``[a, z]`` and sign
-    ``sign_a`` at ``a`` changes sign, from its signs ``s`` (bool, >= 0) on ``grid``; ``[a, z]``
-    itself where no grid point lies inside.  O(grid) once, then a search per interval."""
+    ``sign_a`` at ``a`` changes sign, from its signs on ``grid`` (``S[which]``, bool, >= 0; one
+    row per boundary function); ``[a, z]`` itself where no grid point lies inside.  O(grid) once
+    per function, then a search per interval."""
     G = grid.shape[0]
-    change = s[:-1] != s[1:]
+    change = S[:, :-1] != S[:, 1:]
     idx = jnp.arange(G - 1, dtype=jnp.int32)
-    next_change = jax.lax.cummin(jnp.where(change, idx, jnp.int32(G)), reverse=True)
+    next_change = jax.lax.cummin(jnp.where(change, idx, jnp.int32(G)), axis=1, reverse=True)
     ia = jnp.searchsorted(grid, a, side="right").astype(jnp.int32)  # first grid point above a
     iz = jnp.searchsorted(grid, z, side="left").astype(jnp.int32)  # grid points inside: ia .. iz - 1
     inside = ia < iz
     first = jnp.clip(ia, 0, G - 1)
-    differs = s[first] != (sign_a > 0)
-    j = next_change[jnp.clip(ia, 0, G - 2)]
+    differs = S[which, first] != (sign_a > 0)
+    j = next_change[which, jnp.clip(ia, 0, G - 2)]
     cell = (j >= ia) & (j + 1 < iz)  # the sign changes between two grid points inside
     last = grid[jnp.clip(iz - 1, 0, G - 1)]
     lo = jnp.where(inside & ~differs, jnp.where(cell, grid[jnp.clip(j, 0, G - 1)], last), a)
@@ -113,7 +115,7 @@ def _narrow(a, z, sign_a, grid, s):
     return lo, hi
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(6, 7))
+@functools.partial(jax.custom_jvp, nondiff_argnums=(7,))
 def _refine(Q, a, b, fa, fb, used, odd, n_iter):
     """Root speeds (m/s, NaN where unused) in the brackets ``[a, b]`` (``fa``, ``fb``: the
     boundary function there): the end where it is exactly zero (a root on a grid point or a
@@ -122,7 +124,7 @@ def _refine(Q, a, b, fa, fb, used, odd, n_iter):
     (:func:`_refine_jvp`)."""
 
     def f(U):
-        return jax.vmap(_boundary_function, in_axes=(None, 0, None))(Q, U, odd)
+        return jax.vmap(_boundary_function, in_axes=(None, 0, 0))(Q, U, odd)
 
     ok = fa * fb < 0
     at_end = jnp.where(fa == 0, a, b)
@@ -148,19 +150,19 @@ def _refine(Q, a, b, fa, fb, used, odd, n_iter):
 
 
 @_refine.defjvp
-def _refine_jvp(odd, n_iter, primals, tangents):
+def _refine_jvp(n_iter, primals, tangents):
     """Implicit-function theorem at the root: ``dU* = -(df/dQ . dQ) / (df/dU)``.
 
     Only ``f`` is differentiated, at ``U*``; the brackets and kinds carry no derivative.  Slots
     without a smooth root get NaN by a select, not a product, so that in reverse mode their
     zero cotangents stay zero.
     """
-    Q, a, b, fa, fb, used = primals
+    Q, a, b, fa, fb, used, odd = primals
     dQ = tangents[0]
     U = _refine(Q, a, b, fa, fb, used, odd, n_iter)
 
     def f(Q, U):
-        return jax.vmap(_boundary_function, in_axes=(None, 0, None))(Q, U, odd)
+        return jax.vmap(_boundary_function, in_axes=(None, 0, 0))(Q, U, odd)
 
     valid = used & (fa * fb <= 0) & ((fa != 0) | (fb != 0))  # a root there (a sign change or an exact zero)
     U_safe = jax.lax.stop_gradient(jnp.where(valid, U, a))  # finite everywhere: no NaN in the linear map
@@ -171,15 +173,15 @@ def _refine_jvp(odd, n_iter, primals, tangents):
     return U, jnp.where(valid, df * scale, jnp.nan)
 
 
-def _roots(Q, Q0, a, z, sign_a, resolved, grid, s, odd, n_iter):
-    """Refined roots of one boundary function from its isolating intervals: the refinement starts
-    from the narrowed grid cell where the function, evaluated directly, changes sign across it,
-    else from the isolating interval itself (one evaluation of the function for all four ends)."""
+def _roots(Q, Q0, a, z, sign_a, resolved, grid, S, odd, n_iter):
+    """Refined roots from isolating intervals (``odd``: a root of D0, else of D1): the refinement
+    starts from the narrowed grid cell where the function, evaluated directly, changes sign
+    across it, else from the isolating interval itself (one evaluation for all four ends)."""
     used = jnp.isfinite(a)
     a, z = jnp.where(used, a, 1.0), jnp.where(used, z, 2.0)  # unused slots: any finite bracket
-    an, zn = _narrow(a, z, sign_a, grid, s)
+    an, zn = _narrow(a, z, sign_a, grid, S, jnp.where(odd, 0, 1))
     R = a.shape[0]
-    f = jax.vmap(_boundary_function, in_axes=(None, 0, None))(Q0, jnp.concatenate([an, zn, a, z]), odd)
+    f = jax.vmap(_boundary_function, in_axes=(None, 0, 0))(Q0, jnp.concatenate([an, zn, a, z]), jnp.tile(odd, 4))
     fan, fzn, fa, fz = f[:R], f[R : 2 * R], f[2 * R : 3 * R], f[3 * R :]
     fine = resolved & (fan * fzn <= 0)  # a sign change, or an exact zero at an end
     return _refine(Q, jnp.where(fine, an, a), jnp.where(fine, zn, z), jnp.where(fine, fan, fa),
@@ -215,10 +217,12 @@ def find_boundaries(Q, lo, hi, grid, signs=None, *, max_boundaries: int = MAX_BO
     cut = jnp.min(cut)
     # One slot always unused (NaN, NaN tangent): the fill of the boundary arrays below, so that
     # their empty slots have NaN tangents in forward mode as the single-point API documents.
-    a1, z1 = jnp.append(a[1], jnp.nan), jnp.append(z[1], jnp.nan)
-    speed = jnp.concatenate([_roots(Q, Q0, a[0], z[0], sa[0], ok[0], grid, s0, True, n_iter),
-                             _roots(Q, Q0, a1, z1, jnp.append(sa[1], 1.0), jnp.append(ok[1], False), grid, s1,
-                                    False, n_iter)])  # fmt: skip
+    nan = jnp.full(1, jnp.nan, a.dtype)
+    odd = jnp.concatenate([jnp.ones(R, bool), jnp.zeros(R + 1, bool)])  # D0's roots, D1's, the spare
+    sign_a = jnp.concatenate([sa[0], sa[1], jnp.ones(1, sa.dtype)])
+    resolved = jnp.concatenate([ok[0], ok[1], jnp.zeros(1, bool)])
+    speed = _roots(Q, Q0, jnp.concatenate([a[0], a[1], nan]), jnp.concatenate([z[0], z[1], nan]), sign_a, resolved,
+                   grid, jnp.stack([s0, s1]), odd, n_iter)  # fmt: skip
     used = jnp.isfinite(speed)
     key = jax.lax.stop_gradient(jnp.where(used & (speed < cut), speed, jnp.inf))
     order = jnp.argsort(key)
