@@ -11,7 +11,23 @@ jax.config.update("jax_enable_x64", True)
 # for each session (a cache that outlives a run would hide compile-time regressions).
 os.environ.setdefault("JAXMOTO_CACHE_DIR", tempfile.mkdtemp(prefix="jaxmoto-test-xla-"))
 jax.config.update("jax_compilation_cache_dir", os.environ["JAXMOTO_CACHE_DIR"])
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+# The pytest process reads that cache but never writes to it: XLA's executable serialisation has
+# aborted the process (SIGABRT in compilation_cache.put_executable_and_time, jax 0.10.2) after a
+# few hundred compilations in one long session -- in a full run of this suite, inside
+# test_sensitivity, and in an earlier session's after ~650 tests -- while short CLI processes never
+# did.  Subprocesses (CLI runs, worker processes) still write it, so kernels are shared across them.
+NEVER = 1e9
+jax.config.update("jax_persistent_cache_min_compile_time_secs", NEVER)
+
+
+@pytest.fixture(autouse=True)
+def _no_cache_writes_in_the_test_process(monkeypatch):
+    """In-process entry points (``cli.main``, ``configure_jax`` at a test module's import) would
+    lower the threshold to jaxmoto's own (``CACHE_MIN_COMPILE_SECONDS``): keep it at NEVER here."""
+    import jaxmoto._checks
+
+    monkeypatch.setattr(jaxmoto._checks, "CACHE_MIN_COMPILE_SECONDS", NEVER)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", NEVER)
 # Strict promotion makes an accidental float32 (or weak-type) mix an error in the tests.
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 
