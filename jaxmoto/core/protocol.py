@@ -289,7 +289,13 @@ class LinearModel:
         return M, A
 
     def equations_defined(self, p):
-        """Whether every entry of ``M`` and every ``A_k`` of every control is finite (bool, vmap-able)."""
+        """Whether every entry of ``M`` and every ``A_k`` of every control is finite (bool, vmap-able;
+        parameters given as arrays get one answer per design, like the validity rules)."""
+        values = self.as_dict(p)
+        shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in values.values()))
+        if shape:  # a batch evaluated eagerly: descriptors are written for one design
+            flat = {k: jnp.broadcast_to(jnp.asarray(v), shape).reshape(-1) for k, v in values.items()}
+            return jax.vmap(lambda v: self.equations_defined(self.to_params(v)))(flat).reshape(shape)
         ok = True
         for c in self.controls:
             M, A = self.terms(p, c)
