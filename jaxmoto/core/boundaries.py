@@ -274,9 +274,7 @@ def _intervals(lo, hi, speed, after, first, found):
     return jnp.where(stable[order][:, None], rows, jnp.nan)
 
 
-def boundaries_from_poly(Q, grid, *, n_grid=None, max_boundaries: int = MAX_BOUNDARIES, n_iter: int = N_REFINE):
-    """``(speed, kind, direction)`` of :func:`find_boundaries` on ``[grid[0], grid[-1]]``
-    (``n_grid`` is ignored: kept for callers that pass the grid's counts)."""
-    del n_grid
+def boundaries_from_poly(Q, grid, *, max_boundaries: int = MAX_BOUNDARIES, n_iter: int = N_REFINE):
+    """``(speed, kind, direction)`` of :func:`find_boundaries` on ``[grid[0], grid[-1]]``."""
     b = find_boundaries(Q, grid[0], grid[-1], grid, max_boundaries=max_boundaries, n_iter=n_iter)
     return b.speed, b.kind, b.direction
