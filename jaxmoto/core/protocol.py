@@ -426,10 +426,8 @@ def _structure(model: LinearModel, control: str):
         v = model.reference_values[k]
         u, w = rng.uniform(-1.0, 1.0, (2, 2))  # two designs
         draws[k] = np.asarray(v * (1.0 + 0.3 * u) + (0.1 * w if v == 0.0 else 0.0), np.float64)
-    # One compiled program for both designs, not the descriptor op by op: eager dispatch (also
-    # what jit does under ensure_compile_time_eval) compiled every jnp operation on its own, ~4.6 s
-    # of each survey's start-up.  A Compiled object runs on concrete arrays even when this is
-    # first reached inside the kernel's trace.
+    # One compiled program for both designs: eager dispatch compiled each jnp op on its own (~4.6 s
+    # of start-up).  A Compiled object runs on concrete arrays even inside the kernel's trace.
     f = jax.jit(jax.vmap(lambda values: model.terms(model.to_params(values), control)))
     M, A = f.lower(draws).compile()(draws)
     nz = {"M": np.any(np.asarray(M) != 0, axis=0)} | {k: np.any(np.asarray(a) != 0, axis=0) for k, a in A.items()}
