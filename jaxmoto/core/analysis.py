@@ -4,7 +4,9 @@ boundaries, stable intervals and named critical speeds of one design.
 Every function takes the :class:`jaxmoto.LinearModel` first, then one design ``p`` (the model's
 parameter pytree, or a mapping ``name -> value``), checks it (float64, one design, physical:
 a ``ValueError`` naming what is wrong) and calls a kernel jitted once here, at module level,
-per model and control.  The model-specific APIs (:mod:`jaxmoto.yeh_chen`, :mod:`jaxmoto.whipple`)
+per model and control; :func:`critical_speeds` checks validity in the same program as the speeds,
+whose compiled executable is kept across processes (:mod:`jaxmoto.core.programs`).
+:func:`eigenvalues` takes a 1-D array of speeds as one compiled call.  The model-specific APIs (:mod:`jaxmoto.yeh_chen`, :mod:`jaxmoto.whipple`)
 are thin wrappers over these, so boundaries and critical speeds have one route for every model:
 the characteristic polynomial in lambda and U (:meth:`LinearModel.charpoly_in_speed`), whose
 boundary polynomials' roots are isolated in the whole speed range, refined by regula falsi from
@@ -43,9 +45,11 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._checks import as_float64, is_traced, require_one_design
 from .boundaries import boundaries_from_poly, find_boundaries
+from .programs import call_compiled
 from .protocol import LinearModel, speed_ok
 from .stability import (
     GRID_STEP,
@@ -97,7 +101,17 @@ def _design_speeds(p, grid, model):
     return model.design_speeds(p, controls, grid[0], grid[-1])["critical_speed"]
 
 
+def _eigs(p, speeds, model, control):
+    return jax.vmap(lambda U: _eig(p, U, model, control))(speeds)
+
+
+def _checked_design_speeds(p, grid, model):
+    return model.validity(p), _design_speeds(p, grid, model)
+
+
 _validity_jit = jax.jit(_validity, static_argnames="model")
+_eigs_jit = jax.jit(_eigs, static_argnames=("model", "control"))
+_checked_design_speeds_jit = jax.jit(_checked_design_speeds, static_argnames="model")
 _state_jit = jax.jit(_state, static_argnames=("model", "control"))
 _eig_jit = jax.jit(_eig, static_argnames=("model", "control"))
 _classify_jit = jax.jit(_classify, static_argnames=("model", "control"))
@@ -146,7 +160,8 @@ def _control(model: LinearModel, control):
     return control
 
 
-def checked(model: LinearModel, p, U=None, control=None, *, need_control: bool = True):
+def checked(model: LinearModel, p, U=None, control=None, *, need_control: bool = True, validity: bool = True,
+            speeds: bool = False):  # fmt: skip
     """``(p, U, control)`` after the checks of the single-point API (see the module docstring).
 
     Parameters
@@ -161,6 +176,11 @@ def checked(model: LinearModel, p, U=None, control=None, *, need_control: bool =
         A control of the model (may be left out if it has only one).
     need_control : bool
         Whether to resolve ``control`` (False for per-design functions).
+    validity : bool
+        Whether to run the validity program (False where the caller's own program returns the
+        validity code, as :func:`critical_speeds`'s does).
+    speeds : bool
+        Whether ``U`` may be a 1-D array of speeds (every one checked).
     """
     if not isinstance(model, LinearModel):
         raise TypeError(f"model must be a jaxmoto.LinearModel, got {type(model).__name__}")
@@ -179,17 +199,19 @@ def checked(model: LinearModel, p, U=None, control=None, *, need_control: bool =
     p = model.to_params(values)
     if not any(is_traced(x) for x in values.values()):
         require_one_design(values)
-        code = int(_validity_jit(p, model=model))
+        code = int(_validity_jit(p, model=model)) if validity else 0
         if code != 0:
             raise ValueError(f"non-physical input: {_describe(model, p, code)}")
     if U is not None:
         U = as_float64(U, "U")
         if not is_traced(U):
-            if jnp.ndim(U) != 0:
-                raise ValueError(f"one speed expected (a scalar; use jax.vmap for batches), got shape {U.shape}")
-            if not bool(speed_ok(model, U)):
+            if jnp.ndim(U) != 0 and not (speeds and jnp.ndim(U) == 1):
+                what = "a scalar or a 1-D array of speeds" if speeds else "a scalar; use jax.vmap for batches"
+                raise ValueError(f"one speed expected ({what}), got shape {U.shape}")
+            if not bool(jnp.all(speed_ok(model, U))):
                 rule = ">= 0" if model.min_speed == "nonnegative" else "> 0"
-                raise ValueError(f"non-physical input: forward speed U = {float(U)} m/s must be finite and {rule}")
+                shown = float(U) if jnp.ndim(U) == 0 else np.asarray(U)
+                raise ValueError(f"non-physical input: forward speed U = {shown} m/s must be finite and {rule}")
     return p, U, (_control(model, control) if need_control else None)
 
 
@@ -234,12 +256,18 @@ def eigenvalues(model: LinearModel, p, U, control=None):
         The model.
     p : pytree or mapping
         One design.
-    U : float
-        Forward speed, m/s.
+    U : float or 1-D array
+        Forward speed(s), m/s; an array is one compiled call for every speed.
     control : str, optional
         A control of the model.
+
+    Returns
+    -------
+    (n,) complex128 array, or (len(U), n) for an array of speeds.
     """
-    p, U, control = checked(model, p, U, control)
+    p, U, control = checked(model, p, U, control, speeds=True)
+    if jnp.ndim(U) == 1:
+        return _eigs_jit(p, U, model=model, control=control)
     return _eig_jit(p, U, model=model, control=control)
 
 
@@ -348,9 +376,14 @@ def critical_speeds(model: LinearModel, p, speed_range=SPEED_RANGE, *, step: flo
     dict name -> float; under a JAX transformation name -> scalar array, whose derivative is NaN
     where the speed is (module docstring: Derivatives).
     """
-    p, _, _ = checked(model, p, need_control=False)
+    p, _, _ = checked(model, p, need_control=False, validity=False)
     grid = jnp.asarray(speed_grid(speed_range, step))
-    out = _design_speeds_jit(p, grid, model=model)
     if _is_traced(model, p):
+        out = _design_speeds_jit(p, grid, model=model)
         return {k: _nan_with_nan_derivative(model, p, out[k]) for k in model.critical_speed_names}
+    # One program for the validity check and the speeds, kept across processes (core.programs).
+    code, out = jax.device_get(call_compiled("critical-speeds", _checked_design_speeds_jit, (p, grid),
+                                             {"model": model}, model=model))  # fmt: skip
+    if int(code) != 0:
+        raise ValueError(f"non-physical input: {_describe(model, p, int(code))}")
     return {k: (float(out[k]) if math.isfinite(float(out[k])) else math.nan) for k in model.critical_speed_names}
