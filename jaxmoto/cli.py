@@ -158,6 +158,10 @@ def _warning_line(message, category, filename, lineno, file=None, line=None):
     print(f"warning: {message}", file=sys.stderr if file is None else file)
 
 
+class _NeverRaised(Exception):
+    """Stands for the HDF5 output errors where a command writes no HDF5 file."""
+
+
 class _Terminated(KeyboardInterrupt):
     signum = signal.SIGTERM
 
@@ -169,10 +173,13 @@ def _raise_terminated(signum, frame):
 
 def _main(argv) -> int:
     from ._checks import configure_jax
-    from .outputs.space import NotEnoughSpace, OutputNotWritable, SurveyWriteError
 
     configure_jax()
     args = _parser().parse_args(argv)
+    if args.command == "analyze":  # writes no HDF5: spare it h5py's import
+        NotEnoughSpace = OutputNotWritable = SurveyWriteError = _NeverRaised
+    else:
+        from .outputs.space import NotEnoughSpace, OutputNotWritable, SurveyWriteError
     warnings.showwarning = _warning_line
     try:
         if args.command == "survey":

@@ -51,7 +51,8 @@ import numpy as np
 from ..core import analysis
 from ..core.modes import modes_of_matrices
 from ..core.protocol import LinearModel
-from ..core.stability import SPEED_RANGE
+from ..core.boundaries import find_boundaries
+from ..core.stability import GRID_STEP, SPEED_RANGE, speed_grid
 from ..whipple import SPEED_RANGE as WHIPPLE_SPEED_RANGE
 from ..whipple import WHIPPLE, read_bicycleparameters
 from .exported import call_exported_program
@@ -175,17 +176,24 @@ def _critical(x, base, model, names, consistent, speed_range):
 
 def _report(x, base, model, names, consistent, speed_range):
     """Validity, critical speeds and their Jacobian in ``x`` and stable intervals per control (the
-    traced route of :func:`jaxmoto.core.analysis.stable_intervals`: Routh counts on the grid, as
-    surveys classify) of one design."""
+    traced route of :func:`jaxmoto.core.analysis.stable_intervals`: Routh counts between the
+    boundaries, as surveys classify) of one design.  One boundary search per control serves the
+    speeds and the intervals (the search is most of the compiled program, and of loading it)."""
+    grid = jnp.asarray(speed_grid(speed_range, GRID_STEP))
 
     def f(x):
-        out = _critical(x, base, model, names, consistent, speed_range)
-        return out, out
+        p = _params(x, base, model, names, consistent)
+        controls, intervals = {}, []
+        for c in model.controls:
+            b = find_boundaries(model.charpoly_in_speed(p, c), grid[0], grid[-1], grid)
+            controls[c] = {"boundary_speed": b.speed, "boundary_kind": b.kind, "boundary_direction": b.direction}
+            intervals.append(b.intervals)
+        speeds = model.design_speeds(p, controls, grid[0], grid[-1])["critical_speed"]
+        out = jnp.stack([speeds[k] for k in model.critical_speed_names])
+        return out, (out, model.validity(p), tuple(intervals))
 
-    J, value = jax.jacfwd(f, has_aux=True)(x)
-    p = _params(x, base, model, names, consistent)
-    intervals = tuple(analysis.stable_intervals(model, p, c, speed_range) for c in model.controls)
-    return model.validity(p), value, J, intervals
+    J, (value, code, intervals) = jax.jacfwd(f, has_aux=True)(x)
+    return code, value, J, intervals
 
 
 _STATIC = ("model", "names", "consistent", "speed_range")
@@ -220,8 +228,8 @@ def _inputs(design: Design):
     model = design.model
     values = {k: float(v) for k, v in model.as_dict(design.p).items()}
     names = tuple(model.parameters)
-    x0 = jnp.asarray([values[k] for k in names])
-    base = {k: jnp.float64(v) for k, v in values.items()}
+    x0 = np.asarray([values[k] for k in names], dtype=np.float64)  # NumPy: no eager JAX op per value
+    base = {k: np.float64(v) for k, v in values.items()}
     return x0, base, names, np.array([design.std.get(k, 0.0) for k in names])
 
 

@@ -1,22 +1,19 @@
-"""The chunk kernel, traced once and kept across processes as a serialised :mod:`jax.export` module.
+"""Programs kept across processes for the survey's chunk kernel and ``analyze``.
 
-Why: XLA's persistent compilation cache saves compiling, but every process still traces the
-kernel -- Python running every jnp call of the model, the polynomial determinant, the Routh and
-Sturm recurrences and the boundary refinement -- which takes about 1.2 s with lowering, most
-of a small survey's fixed cost beyond the interpreter's start-up.  The traced program is
-exported (StableHLO, with its pytree structure and shapes), serialised next to the compilation
-cache, and on the next run deserialised and called: no tracing, and the compilation cache then
-supplies the executable.
+By default (:func:`call_exported_program`) the compiled executable is kept
+(:func:`jaxmoto.core.programs.call_compiled`): a later process neither traces, lowers nor looks
+the program up in XLA's compilation cache.  With ``JAXMOTO_EXPORTED_KERNEL=1`` the *traced*
+program is kept instead, as a serialised :mod:`jax.export` module: a later process skips the
+tracing, still lowers the deserialised module and gets the executable from the compilation cache.
 
-The file name is a hash of what the traced program depends on: JAX's version and the backend,
-the source of every module of the jaxmoto package (so that a changed checkout, an editable
-install or a branch switch never reuses a program of other code), the model (its import path
-and the source of every module that defines one of its callables: descriptor, parameter
+The exported module's file name is a hash of what the traced program depends on: JAX's version and
+the backend, the source of every module of the jaxmoto package (so that a changed checkout, an
+editable install or a branch switch never reuses a program of other code), the model (its import
+path and the source of every module that defines one of its callables: descriptor, parameter
 conversions, extras), the static options and the shapes and dtypes of the arguments.  A file that
 cannot be read is ignored and rewritten.  Without a compilation cache
 (``jax_compilation_cache_dir`` unset, or ``configure_jax("off")``) nothing is kept and the
-kernel is traced as usual.  It is opt-in: set ``JAXMOTO_EXPORTED_KERNEL=1`` (see :data:`ENV` for
-why).
+kernel is traced as usual.
 """
 
 from __future__ import annotations
@@ -31,16 +28,19 @@ from pathlib import Path
 
 import jax
 
+from ..core.programs import call_compiled
+from ..core.programs import package_source_hash as _package_source_hash
+
 __all__ = ["call_exported", "call_exported_program"]
 
 
-#: Opt-in (``JAXMOTO_EXPORTED_KERNEL=1``), because XLA can crash the process while JAX's persistent
-#: compilation cache writes the executable compiled from a deserialised program: a segmentation
-#: fault (once, earlier, SIGABRT) inside ``executable.serialize()`` in ``put_executable_and_time``,
-#: called from ``Exported.call``.  Seen twice in full test sessions (the second time with this on
-#: by default, in ``tests/test_write_path.py`` after ~650 tests in one process), never in 77
-#: short CLI runs on fresh caches, three of every four at once.  With it on, a 65,536-point
-#: survey took 2.35 s instead of 3.50 s (``python -m jaxmoto bench``: tracing is the difference).
+#: ``JAXMOTO_EXPORTED_KERNEL=1`` keeps the exported (traced) module instead of the compiled
+#: executable.  It was opt-in for a crash: XLA aborted (SIGABRT, once a segmentation fault) inside
+#: ``executable.serialize()`` in JAX's ``put_executable_and_time`` in long test sessions.  The
+#: suspect, deserialised ``Exported`` objects evicted from :func:`_load`'s ``lru_cache``, is not it:
+#: JAX's own dispatch cache holds every ``Exported`` it has called, so an eviction frees nothing, and
+#: ``benchmarks/exported_stress.py`` (80 programs in one process, 40 loaded back after eviction)
+#: ran clean; the same abort came in a full test run with this route off (commit 83672a5).
 ENV = "JAXMOTO_EXPORTED_KERNEL"
 
 
@@ -49,16 +49,6 @@ def _folder() -> Path | None:
     if os.environ.get(ENV) != "1" or not base:
         return None
     return Path(base) / "jaxmoto-exported"
-
-
-@functools.lru_cache(maxsize=1)
-def _package_source_hash() -> str:
-    """Hash of every ``.py`` file of the installed jaxmoto package (read once per process)."""
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
-    return h.hexdigest()
 
 
 @functools.lru_cache(maxsize=32)
@@ -97,38 +87,22 @@ def _load(path: Path):
 
 
 def call_exported(jitted, varied: dict, base: dict, speeds, bracket, *, model, consistent_fields, opts):
-    """``jitted(varied, base, speeds, bracket, **static)`` (the chunk kernel on plain dicts), through the
-    exported program when one is cached (see the module docstring); the same values as tracing it."""
-    folder = _folder()
-    kw = {"model": model, "consistent_fields": consistent_fields, "opts": opts}
-    args = (varied, base, speeds, bracket)
-    if folder is None:
-        return jitted(*args, **kw)
-    path = folder / f"chunk-{_key(args, model, consistent_fields, opts)}.jaxexport"
-    exported = _load(path) if path.exists() else None
-    if exported is None:
-        from jax import export
-
-        _load.cache_clear()
-        exported = export.export(jitted)(*args, **kw)
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}-{threading.get_ident()}.tmp")  # threads share a pid
-            tmp.write_bytes(exported.serialize())
-            os.replace(tmp, path)  # atomic: a concurrent reader never sees half a file
-        except (OSError, ImportError):
-            pass  # a read-only or full cache folder (or no flatbuffers) only costs the tracing next time
-    return exported.call(*args)
+    """``jitted(varied, base, speeds, bracket, **static)`` (the chunk kernel on plain dicts) through
+    :func:`call_exported_program` (tag ``"chunk"``); the same values as tracing it."""
+    static = {"model": model, "consistent_fields": consistent_fields, "opts": opts}
+    return call_exported_program("chunk", jitted, (varied, base, speeds, bracket), static, model=model)
 
 
 def call_exported_program(tag: str, jitted, args: tuple, static: dict, *, model):
-    """``jitted(*args, **static)`` through an exported program cached as :func:`call_exported`
-    does (same opt-in, key and atomic write), for programs other than the chunk kernel.
+    """``jitted(*args, **static)`` through a program kept across processes: by default the compiled
+    executable (:func:`jaxmoto.core.programs.call_compiled`), with ``JAXMOTO_EXPORTED_KERNEL=1``
+    the serialised exported module of this module's docstring (atomic write, a damaged file
+    replaced).
 
     Parameters
     ----------
     tag : str
-        Names the program in its file name and key (e.g. ``"analyze"``).
+        Names the program in its file name and key (``"chunk"``, ``"analyze"``).
     jitted : callable
         A jitted function whose keyword arguments ``static`` are its static arguments.
     args : tuple
@@ -140,7 +114,7 @@ def call_exported_program(tag: str, jitted, args: tuple, static: dict, *, model)
     """
     folder = _folder()
     if folder is None:
-        return jitted(*args, **static)
+        return call_compiled(tag, jitted, args, static, model=model)
     opts = repr(sorted((k, v) for k, v in static.items() if k != "model"))
     path = folder / f"{tag}-{_key(args, model, tag, opts)}.jaxexport"
     exported = _load(path) if path.exists() else None
@@ -151,9 +125,9 @@ def call_exported_program(tag: str, jitted, args: tuple, static: dict, *, model)
         exported = export.export(jitted)(*args, **static)
         try:
             folder.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}-{threading.get_ident()}.tmp")
+            tmp = path.with_suffix(f".{os.getpid()}-{threading.get_ident()}.tmp")  # threads share a pid
             tmp.write_bytes(exported.serialize())
-            os.replace(tmp, path)
+            os.replace(tmp, path)  # atomic: a concurrent reader never sees half a file
         except (OSError, ImportError):
-            pass
+            pass  # a read-only or full cache folder (or no flatbuffers) only costs the tracing next time
     return exported.call(*args)
