@@ -248,7 +248,7 @@ def _critical_vs_classification(spec):
     import jax
     import jax.numpy as jnp
 
-    from jaxmoto.core.boundaries import find_boundaries, grid_signs
+    from jaxmoto.core.boundaries import find_boundaries
     from jaxmoto.core.polynomial import charpoly_at_speed, rhp_counts
     from jaxmoto.core.stability import MAX_BOUNDARIES, class_from_counts
     from jaxmoto.yeh_chen.closed_forms import closed_form_critical_speeds_kernel
@@ -270,8 +270,8 @@ def _critical_vs_classification(spec):
         out = [closed_form_critical_speeds_kernel(q)]
         for c in ("fixed", "free"):
             Q = YEH_CHEN.charpoly_in_speed(q, c)
-            signs = grid_signs(Q, U)  # the grid's Routh arrays, as the survey kernel reuses them
-            out.append(find_boundaries(Q, U[0], U[-1], U, signs, max_boundaries=MAX_BOUNDARIES))
+            out.append(find_boundaries(Q, U[0], U[-1], support=YEH_CHEN.charpoly_support(c),
+                                       max_boundaries=MAX_BOUNDARIES))
         return out
 
     times = {}

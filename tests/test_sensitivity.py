@@ -239,8 +239,9 @@ def test_refinement_values_are_unchanged_under_differentiation():
     # The polynomial is only the input here: built by one compiled program (eagerly it is hundreds of
     # small dispatches, ~2.5 s); the refinement itself runs eagerly, plain and under jvp.
     Q = jax.jit(jaxmoto.yeh_chen.YEH_CHEN.charpoly_in_speed, static_argnums=1)(YC, "free")
-    plain = boundaries_from_poly(Q, grid)[0]
-    primal, _ = jax.jvp(lambda Q: boundaries_from_poly(Q, grid)[0], (Q,), (jnp.ones_like(Q),))
+    support = jaxmoto.yeh_chen.YEH_CHEN.charpoly_support("free")
+    plain = boundaries_from_poly(Q, grid, support=support)[0]
+    primal, _ = jax.jvp(lambda Q: boundaries_from_poly(Q, grid, support=support)[0], (Q,), (jnp.ones_like(Q),))
     assert np.array_equal(np.asarray(plain), np.asarray(primal), equal_nan=True)
     assert list(jaxmoto.critical_speeds(YC).values()) == pytest.approx([26.0731, 8.14784, 5.86601], abs=1e-4)
 

@@ -86,11 +86,12 @@ def _classify(p, U, model, control):
 
 
 def _boundaries(p, grid, model, control):
-    return boundaries_from_poly(model.charpoly_in_speed(p, control), grid)
+    return boundaries_from_poly(model.charpoly_in_speed(p, control), grid, support=model.charpoly_support(control))
 
 
 def _intervals(p, grid, model, control):
-    return find_boundaries(model.charpoly_in_speed(p, control), grid[0], grid[-1], grid).intervals
+    Q = model.charpoly_in_speed(p, control)
+    return find_boundaries(Q, grid[0], grid[-1], support=model.charpoly_support(control)).intervals
 
 
 def _design_speeds(p, grid, model):

@@ -7,17 +7,18 @@ zero where a real pair ``+-r`` passes, which changes nothing), with the leading 
 ``c_0 > 0`` throughout (``det M > 0``).  So, for one design and control on ``[lo, hi]``
 (:func:`find_boundaries`):
 
-1. **Isolate** every root of ``D0`` and ``D1`` in ``(lo, hi)`` -- Descartes' rule of signs on
-   their Bernstein coefficients with de Casteljau halving (:mod:`jaxmoto.core.isolation`).
-   This uses no grid: two roots 1e-7 m/s apart are separated, a window narrower than any grid
-   is seen.
-2. **Narrow** each isolating interval to the cell of the speed grid where the boundary
-   function changes sign (the grid's signs come free with its Routh counts,
-   :func:`jaxmoto.core.polynomial.boundary_signs`); the grid is only a starting bracket here, so
-   it changes how fast the refinement starts, never which roots are found.
-3. **Refine** each root by a safeguarded Illinois (regula falsi) iteration on ``D0`` or ``D1``
-   evaluated directly from the coefficients at ``U`` (:func:`_refine`), to ~1e-13 m/s.
-4. **Verify** by the Routh count of the pieces between consecutive candidate roots: a
+1. **Reduce** both to ``U^s P(v)`` with ``v = (U / hi)^g`` (:func:`~jaxmoto.core.isolation.reduced_polynomials`:
+   the powers of U that the model's structure allows, so the Yeh & Chen free control's D1 has
+   degree 20 in v, not 35 in U), and isolate every root of ``P0`` and ``P1`` in the range --
+   Descartes' rule of signs on their Bernstein coefficients with de Casteljau halving
+   (:mod:`jaxmoto.core.isolation`).  No grid is used: two roots 1e-7 m/s apart are separated, a
+   window narrower than any grid is seen.
+2. **Refine** each root on its polynomial in v by a Newton iteration kept inside the isolating
+   interval (:func:`_solve`: bisection wherever Newton would leave it or stall), ``N_REFINE``
+   steps, then map it to ``U = hi v^(1/g)``: within 4e-13 m/s of the roots of D0 and D1
+   evaluated directly from the coefficients at U (2,048 random Yeh & Chen designs, both
+   controls).
+3. **Verify** by the Routh count of the pieces between consecutive candidate roots: a
    candidate is a boundary only if ``N`` differs on its two sides; its kind is the parity of
    the change (odd: divergence; even: oscillatory), its direction the sign.  Roots of ``D1``
    that are ``+-r`` real pairs drop out, and so do tangencies (double roots that rounding split
@@ -27,35 +28,31 @@ zero where a real pair ``+-r`` passes, which changes nothing), with the leading 
    exceeds the stored boundaries).
 
 Derivatives: the boundary speeds are differentiable in ``Q`` (so in the parameters) by the
-implicit-function theorem at the root, ``dU* = -(df/dQ . dQ) / (df/dU)`` (:func:`_refine`, a
-``jax.custom_jvp``), never through the iterations.  NaN in forward mode where a slot is unused,
-where the refinement had no sign change to work on, or where ``df/dU = 0``; in reverse mode
-those slots contribute nothing.
+implicit-function theorem at the root, ``dU* = -(df/dQ . dQ) / (df/dU)`` with D0 or D1
+evaluated directly from ``Q`` at U (:func:`_at_root`, a ``jax.custom_jvp``), never through the
+iterations.  NaN in forward mode where a slot is unused, where the refinement had no sign change
+to work on, or where ``df/dU = 0``; in reverse mode those slots contribute nothing.
 """
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from .isolation import boundary_polynomials, elevate, isolate
-from .polynomial import boundary_signs, charpoly_at_speed, hurwitz_determinant, routh_count
+from .isolation import Reduced, boundary_structure, elevate, isolate, reduced_polynomials, to_bernstein
+from .polynomial import charpoly_at_speed, hurwitz_determinant, routh_count
 from .stability import MAX_BOUNDARIES, MAX_INTERVALS, BoundaryKind
 
-__all__ = ["N_BISECT_FIRST", "N_REFINE", "BoundarySet", "boundaries_from_poly", "find_boundaries", "grid_signs"]
+__all__ = ["N_REFINE", "BoundarySet", "boundaries_from_poly", "find_boundaries"]
 
 
-#: Refinement steps of :func:`_refine` (3 bisections, then Illinois): from a grid cell the result
-#: no longer changes after ten (2,048 random Yeh & Chen designs, free control: 10 steps within
-#: 7e-15 m/s of 40, 8 steps 7e-11 m/s).
-N_REFINE = 12
-
-
-#: Plain bisections before regula falsi in :func:`_refine` (they tame very unequal end values).
-N_BISECT_FIRST = 3
+#: Newton steps of :func:`_solve` from the isolating interval's midpoint: on 2,048 random Yeh &
+#: Chen designs (free control, P1 of degree 20) 16 give the same boundaries as 30 Illinois steps
+#: to 4e-13 m/s, 12 still miss 5 of 4,415 by up to 1.4e-4 m/s.
+N_REFINE = 16
 
 
 #: Candidate roots kept per boundary function beyond ``max_boundaries``: D1 also vanishes where a
@@ -80,11 +77,6 @@ class BoundarySet(NamedTuple):
     intervals: jax.Array  #: (MAX_INTERVALS, 2) m/s, stable [low, high] rows, NaN-padded
 
 
-def grid_signs(Q, grid):
-    """``(count, D0 >= 0, D1 >= 0)`` on each speed of ``grid`` (:func:`~jaxmoto.core.polynomial.boundary_signs`)."""
-    return jax.vmap(lambda U: boundary_signs(charpoly_at_speed(Q, U)))(grid)
-
-
 def _boundary_function(Q, U, odd):
     """``D0(U)`` (the constant coefficient) where ``odd``, else ``D1(U)`` (Delta_(n-1)), evaluated
     from the coefficients at ``U``.  Both are computed (one program for both polynomials' roots:
@@ -93,79 +85,73 @@ def _boundary_function(Q, U, odd):
     return jnp.where(odd, c[-1], hurwitz_determinant(c, Q.shape[0] - 2))
 
 
-def _narrow(a, z, sign_a, grid, S, which):
-    """The grid cell (cut to ``[a, z]``) where a function with one root in ``[a, z]`` and sign
-    ``sign_a`` at ``a`` changes sign, from its signs on ``grid`` (``S[which]``, bool, >= 0; one
-    row per boundary function); ``[a, z]`` itself where no grid point lies inside.  O(grid) once
-    per function, then a search per interval."""
-    G = grid.shape[0]
-    change = S[:, :-1] != S[:, 1:]
-    idx = jnp.arange(G - 1, dtype=jnp.int32)
-    next_change = jax.lax.cummin(jnp.where(change, idx, jnp.int32(G)), axis=1, reverse=True)
-    ia = jnp.searchsorted(grid, a, side="right").astype(jnp.int32)  # first grid point above a
-    iz = jnp.searchsorted(grid, z, side="left").astype(jnp.int32)  # grid points inside: ia .. iz - 1
-    inside = ia < iz
-    first = jnp.clip(ia, 0, G - 1)
-    differs = S[which, first] != (sign_a > 0)
-    j = next_change[which, jnp.clip(ia, 0, G - 2)]
-    cell = (j >= ia) & (j + 1 < iz)  # the sign changes between two grid points inside
-    last = grid[jnp.clip(iz - 1, 0, G - 1)]
-    lo = jnp.where(inside & ~differs, jnp.where(cell, grid[jnp.clip(j, 0, G - 1)], last), a)
-    hi = jnp.where(inside, jnp.where(differs, grid[first], jnp.where(cell, grid[jnp.clip(j + 1, 0, G - 1)], z)), z)
-    return lo, hi
+def _horner(P, v):
+    """``(p, dp/dv)`` of ``p(v) = sum_i P[..., i] v^i`` (lowest power first), in one pass."""
+    p, dp = P[..., -1], jnp.zeros_like(v)
+    for i in range(P.shape[-1] - 2, -1, -1):
+        dp = dp * v + p
+        p = p * v + P[..., i]
+    return p, dp
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(7,))
-def _refine(Q, a, b, fa, fb, used, odd, n_iter):
-    """Root speeds (m/s, NaN where unused) in the brackets ``[a, b]`` (``fa``, ``fb``: the
-    boundary function there): the end where it is exactly zero (a root on a grid point or a
-    halving point), else Illinois regula falsi on :func:`_boundary_function` where it changes
-    sign across the bracket, else the bracket's midpoint.  Differentiated implicitly
-    (:func:`_refine_jvp`)."""
+def _solve(P, a, z, n_iter: int):
+    """Roots of the polynomials ``P`` (one row of monomial coefficients per slot) in their
+    brackets ``[a, z]``: the end where one is exactly zero (a root on a halving point), else a
+    Newton iteration kept inside the bracket where it changes sign across it (a bisection
+    wherever the Newton step would leave the bracket or shrink it less than halving would:
+    never slower than bisection, quadratic near a simple root), else the bracket's midpoint.
+    Returns ``(root, found)``, ``found`` where a sign change or an exact zero was there."""
+    fa, fz = _horner(P, a)[0], _horner(P, z)[0]
+    ok = fa * fz < 0
+    neg, pos = jnp.where(fa < 0, a, z), jnp.where(fa < 0, z, a)  # the ends where p < 0 and p > 0
 
-    def f(U):
-        return jax.vmap(_boundary_function, in_axes=(None, 0, 0))(Q, U, odd)
+    def step(_, state):
+        neg, pos, x, dx_old, f, df, best, fbest = state
+        newton = x - f / jnp.where(df != 0, df, 1.0)
+        inside = (df != 0) & ((newton - neg) * (newton - pos) < 0)
+        fast = jnp.abs(2.0 * f) <= jnp.abs(dx_old * df)
+        take = inside & fast
+        x_new = jnp.where(take, newton, 0.5 * (neg + pos))
+        dx_old = jnp.where(take, x - newton, 0.5 * (pos - neg))
+        f, df = _horner(P, x_new)
+        neg, pos = jnp.where(f < 0, x_new, neg), jnp.where(f > 0, x_new, pos)
+        # The best iterate is kept: once converged, a rounding-sized step can fail the test
+        # above and the next iterate is a bisection of a bracket with a far end.
+        better = jnp.abs(f) < fbest
+        return neg, pos, x_new, dx_old, f, df, jnp.where(better, x_new, best), jnp.where(better, jnp.abs(f), fbest)
 
-    ok = fa * fb < 0
-    at_end = jnp.where(fa == 0, a, b)
-
-    def step(i, state):
-        a, fa, b, fb, best, fbest = state
-        den = jnp.where(fb != fa, fb - fa, 1.0)
-        secant = jnp.where(fb != fa, b - fb * (b - a) / den, 0.5 * (a + b))
-        x = jnp.where(i < N_BISECT_FIRST, 0.5 * (a + b), secant)
-        x = jnp.clip(x, jnp.minimum(a, b), jnp.maximum(a, b))
-        fx = f(x)
-        swap = fx * fb < 0
-        a, fa = jnp.where(swap, b, a), jnp.where(swap, fb, jnp.where(i < N_BISECT_FIRST, fa, 0.5 * fa))
-        b, fb = x, fx
-        better = jnp.abs(fx) < jnp.abs(fbest)
-        return a, fa, b, fb, jnp.where(better, x, best), jnp.where(better, fx, fbest)
-
-    first_best = jnp.where(jnp.abs(fa) < jnp.abs(fb), a, b)
-    state = (a, fa, b, fb, first_best, jnp.minimum(jnp.abs(fa), jnp.abs(fb)))
-    best = jax.lax.fori_loop(0, n_iter, step, state)[4]
-    speed = jnp.where(ok, best, jnp.where((fa == 0) | (fb == 0), at_end, 0.5 * (a + b)))
-    return jnp.where(used, speed, jnp.nan)
+    x0 = 0.5 * (a + z)
+    f0, df0 = _horner(P, x0)
+    neg, pos = jnp.where(f0 < 0, x0, neg), jnp.where(f0 > 0, x0, pos)
+    best = jax.lax.fori_loop(0, n_iter, step, (neg, pos, x0, z - a, f0, df0, x0, jnp.abs(f0)))[6]
+    zero_end = (fa == 0) | (fz == 0)
+    root = jnp.where(ok, best, jnp.where(zero_end, jnp.where(fa == 0, a, z), 0.5 * (a + z)))
+    return root, ok | zero_end
 
 
-@_refine.defjvp
-def _refine_jvp(n_iter, primals, tangents):
-    """Implicit-function theorem at the root: ``dU* = -(df/dQ . dQ) / (df/dU)``.
+@jax.custom_jvp
+def _at_root(Q, U, found, odd):
+    """``U`` (m/s), a root of the boundary function (``odd``: D0, else D1) where ``found``:
+    differentiated implicitly in ``Q`` (:func:`_at_root_jvp`), never through the iterations."""
+    return U
 
-    Only ``f`` is differentiated, at ``U*``; the brackets and kinds carry no derivative.  Slots
-    without a smooth root get NaN by a select, not a product, so that in reverse mode their
+
+@_at_root.defjvp
+def _at_root_jvp(primals, tangents):
+    """Implicit-function theorem at the root: ``dU* = -(df/dQ . dQ) / (df/dU)``, with ``f``
+    evaluated directly from ``Q`` at ``U*`` (:func:`_boundary_function`).
+
+    Slots without a smooth root get NaN by a select, not a product, so that in reverse mode their
     zero cotangents stay zero.
     """
-    Q, a, b, fa, fb, used, odd = primals
+    Q, U, found, odd = primals
     dQ = tangents[0]
-    U = _refine(Q, a, b, fa, fb, used, odd, n_iter)
 
     def f(Q, U):
         return jax.vmap(_boundary_function, in_axes=(None, 0, 0))(Q, U, odd)
 
-    valid = used & (fa * fb <= 0) & ((fa != 0) | (fb != 0))  # a root there (a sign change or an exact zero)
-    U_safe = jax.lax.stop_gradient(jnp.where(valid, U, a))  # finite everywhere: no NaN in the linear map
+    valid = found & jnp.isfinite(U)
+    U_safe = jax.lax.stop_gradient(jnp.where(valid, U, 1.0))  # finite everywhere: no NaN in the linear map
     df_dU = jax.jvp(lambda U: f(Q, U), (U_safe,), (jnp.ones_like(U_safe),))[1]
     valid = valid & (df_dU != 0)
     scale = jnp.where(valid, -1.0 / jnp.where(valid, df_dU, 1.0), 0.0)
@@ -173,56 +159,55 @@ def _refine_jvp(n_iter, primals, tangents):
     return U, jnp.where(valid, df * scale, jnp.nan)
 
 
-def _roots(Q, Q0, a, z, sign_a, resolved, grid, S, odd, n_iter):
-    """Refined roots from isolating intervals (``odd``: a root of D0, else of D1): the refinement
-    starts from the narrowed grid cell where the function, evaluated directly, changes sign
-    across it, else from the isolating interval itself (one evaluation for all four ends)."""
-    used = jnp.isfinite(a)
-    a, z = jnp.where(used, a, 1.0), jnp.where(used, z, 2.0)  # unused slots: any finite bracket
-    an, zn = _narrow(a, z, sign_a, grid, S, jnp.where(odd, 0, 1))
-    R = a.shape[0]
-    f = jax.vmap(_boundary_function, in_axes=(None, 0, 0))(Q0, jnp.concatenate([an, zn, a, z]), jnp.tile(odd, 4))
-    fan, fzn, fa, fz = f[:R], f[R : 2 * R], f[2 * R : 3 * R], f[3 * R :]
-    fine = resolved & (fan * fzn <= 0)  # a sign change, or an exact zero at an end
-    return _refine(Q, jnp.where(fine, an, a), jnp.where(fine, zn, z), jnp.where(fine, fan, fa),
-                   jnp.where(fine, fzn, fz), used, odd, n_iter)  # fmt: skip
+def _to_speed(v, r: Reduced, hi):
+    """Speed ``U = hi v^(1/g)`` of a point ``v`` of a :class:`Reduced` polynomial's variable."""
+    return hi * (v if r.g == 1 else jnp.sqrt(v) if r.g == 2 else v ** (1.0 / r.g))
 
 
-def _same_degree(D0, D1):
-    """``D0`` and ``D1`` (Bernstein coefficients) stacked at their common (the higher) degree."""
-    D = max(D0.shape[-1], D1.shape[-1]) - 1
-    return jnp.stack([elevate(D0, D), elevate(D1, D)])
-
-
-def find_boundaries(Q, lo, hi, grid, signs=None, *, max_boundaries: int = MAX_BOUNDARIES,
+def find_boundaries(Q, lo, hi, *, support=None, max_boundaries: int = MAX_BOUNDARIES,
                     n_iter: int = N_REFINE) -> BoundarySet:  # fmt: skip
-    """Every stability boundary in ``(lo, hi)`` m/s of one design and control (module docstring).
+    """Every stability boundary in ``(lo, hi)`` m/s (``0 <= lo < hi``) of one design and control
+    (module docstring).
 
     ``Q[a, b]``: the characteristic polynomial's coefficient of ``lambda^a U^b``
-    (:meth:`jaxmoto.LinearModel.charpoly_in_speed`); ``grid``: increasing speeds in ``[lo, hi]``
-    that start the refinement (any grid: what is found does not depend on it); ``signs``:
-    :func:`grid_signs` on ``grid`` if the caller has them.  Differentiable in ``Q``.
+    (:meth:`jaxmoto.LinearModel.charpoly_in_speed`); ``support``: where ``Q`` may be nonzero
+    (:meth:`jaxmoto.LinearModel.charpoly_support`; default all of it, which is correct but
+    slower: higher degrees).  Differentiable in ``Q``.
     """
     Q0 = jax.lax.stop_gradient(Q)
-    D0, D1 = boundary_polynomials(Q0, lo, hi)
-    if signs is None:
-        signs = grid_signs(Q0, grid)
-    _, s0, s1 = signs
+    support = np.ones(Q.shape, bool) if support is None else np.asarray(support, bool)
+    r0, r1 = boundary_structure(support)
+    P0, P1 = reduced_polynomials(Q0, hi, support)
+    # Candidate slots per polynomial: no more than its degree (then nothing can be left out).
     R = max_boundaries + EXTRA_SLOTS
+    R0, R1 = min(R, r0.m), min(R, r1.m)
     # Both polynomials at one degree (elevation is exact and never adds sign changes), so that
-    # one while_loop isolates both.
-    a, z, sa, ok, n_found, n_open, cut = jax.vmap(lambda b: isolate(b, lo, hi, max_roots=R))(_same_degree(D0, D1))
+    # one while_loop isolates both, each on its own interval of v.
+    D = max(r0.m, r1.m)
+    one = jnp.ones((), Q0.dtype)
+    starts = jnp.stack([(lo / hi) ** r0.g * one, (lo / hi) ** r1.g * one])
+    bern = [elevate(to_bernstein(P, v0), D) for P, v0 in ((P0, starts[0]), (P1, starts[1]))]
+    a, z, sa, ok, n_found, n_open, cut = jax.vmap(lambda b, v0: isolate(b, v0, one, max_roots=max(R0, R1, 1)))(
+        jnp.stack(bern), starts)  # fmt: skip
     # Past ``cut`` a root may be missing (more than R of one polynomial, or the isolation's
     # budget): nothing there is verified or reported, and ``count`` says so.
-    cut = jnp.min(cut)
+    cut = jnp.minimum(_to_speed(cut[0], r0, hi), _to_speed(cut[1], r1, hi))
+    # Each root refined in v on its polynomial (a Horner evaluation: cheap), then mapped to speed.
+    pad = [jnp.pad(x, (0, D + 1 - x.shape[0])) for x in (P0, P1)]
+    odd = jnp.concatenate([jnp.ones(R0, bool), jnp.zeros(R1, bool)])  # D0's roots, then D1's
+    coeff = jnp.where(odd[:, None], pad[0][None, :], pad[1][None, :])
+    va, vz = jnp.concatenate([a[0][:R0], a[1][:R1]]), jnp.concatenate([z[0][:R0], z[1][:R1]])
+    used = jnp.isfinite(va)
+    resolved = jnp.concatenate([ok[0][:R0], ok[1][:R1]]) & used
+    va, vz = jnp.where(used, va, starts[1]), jnp.where(used, vz, 1.0)  # unused slots: any finite bracket
+    v, found = _solve(coeff, va, vz, n_iter)
+    found = found & resolved  # a cluster's interval (two or more roots, unresolved) has no single root
+    U = jnp.where(odd, _to_speed(v, r0, hi), _to_speed(v, r1, hi))
+    U = jnp.clip(U, lo, hi)
     # One slot always unused (NaN, NaN tangent): the fill of the boundary arrays below, so that
     # their empty slots have NaN tangents in forward mode as the single-point API documents.
-    nan = jnp.full(1, jnp.nan, a.dtype)
-    odd = jnp.concatenate([jnp.ones(R, bool), jnp.zeros(R + 1, bool)])  # D0's roots, D1's, the spare
-    sign_a = jnp.concatenate([sa[0], sa[1], jnp.ones(1, sa.dtype)])
-    resolved = jnp.concatenate([ok[0], ok[1], jnp.zeros(1, bool)])
-    speed = _roots(Q, Q0, jnp.concatenate([a[0], a[1], nan]), jnp.concatenate([z[0], z[1], nan]), sign_a, resolved,
-                   grid, jnp.stack([s0, s1]), odd, n_iter)  # fmt: skip
+    speed = _at_root(Q, jnp.concatenate([jnp.where(used, U, jnp.nan), jnp.full(1, jnp.nan, U.dtype)]),
+                     jnp.concatenate([found, jnp.zeros(1, bool)]), jnp.concatenate([odd, jnp.zeros(1, bool)]))  # fmt: skip
     used = jnp.isfinite(speed)
     key = jax.lax.stop_gradient(jnp.where(used & (speed < cut), speed, jnp.inf))
     order = jnp.argsort(key)
@@ -243,16 +228,17 @@ def find_boundaries(Q, lo, hi, grid, signs=None, *, max_boundaries: int = MAX_BO
     drop = jnp.concatenate([close, jnp.zeros(1, bool)]) | jnp.concatenate([jnp.zeros(1, bool), close])
     real = jnp.arange(K, dtype=jnp.int32) < jnp.sum(is_b, dtype=jnp.int32)  # picked slots holding a boundary
     is_b = is_b & ~jnp.zeros(K, bool).at[pick].max(drop & real)
-    pick = jnp.nonzero(is_b, size=K, fill_value=K - 1)[0]
+    Kout = max(K, max_boundaries)  # fewer candidates than stored boundaries: the spare fills the rest
+    pick = jnp.nonzero(is_b, size=Kout, fill_value=K - 1)[0]
     found = jnp.sum(is_b, dtype=jnp.int32)
-    filled = jnp.arange(K, dtype=jnp.int32) < found
+    filled = jnp.arange(Kout, dtype=jnp.int32) < found
     speed_all = speed[pick]  # past ``found``: the unused slot, NaN with a NaN tangent
     jump_all = jnp.where(filled, jump[pick], 0)
     after_all = jnp.where(filled, N[1:][pick], 0)
     kind = jnp.where(jump_all % 2 != 0, BoundaryKind.DIVERGENCE, BoundaryKind.OSCILLATORY)
     kind = jnp.where(jump_all != 0, kind, BoundaryKind.NONE).astype(jnp.int8)
     direction = jnp.sign(jump_all).astype(jnp.int8)
-    lost = jnp.sum(jnp.maximum(n_found - R, 0) + n_open, dtype=jnp.int32)
+    lost = jnp.sum(jnp.maximum(n_found - jnp.array([R0, R1], jnp.int32), 0) + n_open, dtype=jnp.int32)
     intervals = _intervals(lo, cut, speed_all, after_all, N[0], found)
     return BoundarySet(speed_all[:max_boundaries], kind[:max_boundaries], direction[:max_boundaries],
                        (found + lost).astype(jnp.int16), intervals)  # fmt: skip
@@ -274,7 +260,8 @@ def _intervals(lo, hi, speed, after, first, found):
     return jnp.where(stable[order][:, None], rows, jnp.nan)
 
 
-def boundaries_from_poly(Q, grid, *, max_boundaries: int = MAX_BOUNDARIES, n_iter: int = N_REFINE):
-    """``(speed, kind, direction)`` of :func:`find_boundaries` on ``[grid[0], grid[-1]]``."""
-    b = find_boundaries(Q, grid[0], grid[-1], grid, max_boundaries=max_boundaries, n_iter=n_iter)
+def boundaries_from_poly(Q, grid, *, support=None, max_boundaries: int = MAX_BOUNDARIES, n_iter: int = N_REFINE):
+    """``(speed, kind, direction)`` of :func:`find_boundaries` on ``[grid[0], grid[-1]]`` (only the
+    grid's ends are used)."""
+    b = find_boundaries(Q, grid[0], grid[-1], support=support, max_boundaries=max_boundaries, n_iter=n_iter)
     return b.speed, b.kind, b.direction

@@ -41,14 +41,17 @@ other end has the opposite sign, and the refinement returns that end.
 from __future__ import annotations
 
 import functools
-import itertools
-from math import comb
+from math import comb, gcd
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["MAX_DEPTH", "STACK", "bernstein_matrix", "boundary_polynomials", "elevate", "isolate", "sign_changes"]
+from .polynomial import poly_det, poly_det_support
+
+__all__ = ["MAX_DEPTH", "STACK", "Reduced", "bernstein_matrix", "boundary_polynomials", "boundary_structure", "elevate",
+           "isolate", "reduced_polynomials", "sign_changes", "to_bernstein"]  # fmt: skip
 
 
 #: Halvings of ``[lo, hi]`` before an interval with ``V >= 2`` is kept as an unresolved cluster:
@@ -82,78 +85,100 @@ def bernstein_matrix(lo, hi, d: int):
     return jnp.einsum("bik,bk->bi", _blossom_weights(d), P)
 
 
-def _scale(d: int) -> np.ndarray:
-    return np.array([comb(d, i) for i in range(d + 1)], dtype=np.float64)
+class Reduced(NamedTuple):
+    """A boundary polynomial written as ``D(U) = U^s P((U / hi)^g)``: ``s`` and ``g`` static, from
+    the structural support, ``P`` of degree ``m`` (:func:`boundary_structure`)."""
+
+    s: int  #: power of U factored out (a root at U = 0 only, outside every speed range)
+    g: int  #: the gcd of the remaining powers: P is a polynomial in v = (U / hi)^g
+    m: int  #: degree of P: at most m roots, so at most m boundaries of this kind
 
 
-@functools.lru_cache(maxsize=256)
-def _shift_index(m: int, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Static gather for a convolution: row ``i`` of ``g`` shifted right by ``i`` (length ``m + k - 1``)."""
-    lag = np.arange(m + k - 1)[None, :] - np.arange(m)[:, None]
-    inside = (lag >= 0) & (lag < k)
-    return np.where(inside, lag, 0), inside
+def _reduce(powers) -> Reduced:
+    powers = sorted(int(b) for b in powers)
+    if len(powers) < 2:
+        return Reduced(powers[0] if powers else 0, 1, 0)
+    s = powers[0]
+    g = functools.reduce(gcd, (b - s for b in powers[1:]))
+    return Reduced(s, g, (powers[-1] - s) // g)
 
 
-@functools.lru_cache(maxsize=32)
-def _hurwitz_levels(n: int) -> tuple:
-    """The Laplace expansion of the Hurwitz determinant Delta_(n-1) along its rows, level by level.
-
-    Level ``r`` holds the minors of rows ``r..k-1`` (``k = n - 1``) over every column subset of
-    size ``k - r``; each is a signed sum of ``H[r, j] = c_(2j - r + 1)`` times a minor of level
-    ``r + 1``.  Per level: ``(m, sub, P)`` -- for each term the coefficient index ``m`` and the
-    index of its sub-minor, and the (subsets x terms) matrix of signs that sums terms into minors.
-    """
+def _hurwitz_entries(n: int):
+    """``(r, j, m)`` of the nonzero entries ``H[r, j] = c_m`` (``m = 2 j - r + 1``) of the Hurwitz
+    matrix whose determinant is Delta_(n-1)."""
     k = n - 1
-    levels = []
-    below = {(): 0}  # column subsets of the level below -> row index
-    for r in range(k - 1, -1, -1):
-        subsets = [c for c in itertools.combinations(range(k), k - r)]
-        m_idx, sub_idx, rows, signs = [], [], [], []
-        for row, cols in enumerate(subsets):
-            for idx, j in enumerate(cols):
-                m = 2 * j - r + 1
-                if 0 <= m <= n:
-                    m_idx.append(m)
-                    sub_idx.append(below[cols[:idx] + cols[idx + 1 :]])
-                    rows.append(row)
-                    signs.append(-1.0 if idx % 2 else 1.0)
-        P = np.zeros((len(subsets), len(m_idx)))
-        P[rows, np.arange(len(m_idx))] = signs
-        levels.append((np.array(m_idx, dtype=np.int32), np.array(sub_idx, dtype=np.int32), P))
-        below = {c: i for i, c in enumerate(subsets)}
-    return tuple(levels)
+    return [(r, j, 2 * j - r + 1) for r in range(k) for j in range(k) if 0 <= 2 * j - r + 1 <= n]
 
 
-def _hurwitz_scaled(scaled, n: int, d: int):
-    """Scaled-Bernstein coefficients of Delta_(n-1) from those of ``c_0..c_n`` (``scaled``,
-    ``(n + 1, d + 1)``): a few batched operations per level of :func:`_hurwitz_levels` (one
-    gather of the terms, one batched convolution, one signed sum), so the program stays small."""
-    minors = jnp.ones((1, 1), dtype=scaled.dtype)
-    for m_idx, sub_idx, P in _hurwitz_levels(n):
-        E, G = scaled[m_idx], minors[sub_idx]  # (T, d + 1), (T, L)
-        idx, inside = _shift_index(d + 1, G.shape[-1])
-        shifted = jnp.where(inside, G[:, idx], 0.0)  # (T, d + 1, L + d)
-        minors = P @ jnp.einsum("ti,til->tl", E, shifted)
-    return minors[0]
+@functools.lru_cache(maxsize=64)
+def _structure(shape: tuple, packed: bytes):
+    support = np.unpackbits(np.frombuffer(packed, np.uint8), count=shape[0] * shape[1]).reshape(shape).astype(bool)
+    n = shape[0] - 1
+    powers = [tuple(np.nonzero(support[n - j])[0]) for j in range(n + 1)]  # of c_j
+    d0 = _reduce(powers[n])
+    if n < 2:
+        return powers, d0, Reduced(0, 1, 0), ()
+    K = [[set() for _ in range(n - 1)] for _ in range(n - 1)]
+    for r, j, m in _hurwitz_entries(n):
+        K[r][j] = {(0, b) for b in powers[m]}
+    d1_powers = np.nonzero(poly_det_support(K, 0, n * shape[1])[0])[0]
+    return powers, d0, _reduce(d1_powers), tuple(d1_powers)
 
 
-def boundary_polynomials(Q, lo, hi):
-    """Bernstein coefficients on ``[lo, hi]`` of ``D0(U) = c_n(U)`` (degree ``d``) and of the
-    Hurwitz determinant ``D1(U) = Delta_(n-1)(c(U))`` (degree ``(n - 1) d``).
+def boundary_structure(support) -> tuple[Reduced, Reduced]:
+    """``(D0, D1)`` as :class:`Reduced` forms, from the structural support of ``Q`` (bool, its
+    shape; :meth:`jaxmoto.LinearModel.charpoly_support`).  Host-side, static, cached."""
+    support = np.asarray(support, bool)
+    return _structure(support.shape, np.packbits(support).tobytes())[1:3]
+
+
+def reduced_polynomials(Q, hi, support=None):
+    """Monomial coefficients (lowest power first) of ``P0`` and ``P1`` in ``v = (U / hi)^g``, where
+    ``D0 = c_n = U^s0 P0`` and ``D1 = Delta_(n-1) = U^s1 P1`` (:class:`Reduced`,
+    :func:`boundary_structure`), each up to a positive factor: for ``U > 0`` each has the sign of
+    its boundary function, and its roots are the function's at ``U = hi v^(1/g)``.
 
     ``Q[a, b]``: coefficient of ``lambda^a U^b`` (:func:`jaxmoto.core.polynomial.poly_det`), so
-    ``c_j(U) = sum_b Q[n - j, b] U^b``.  The coefficients are divided by the largest Bernstein
-    coefficient of any ``c_j`` first (a positive factor: signs unchanged, magnitudes kept far
-    from overflow).  One design; vmap for more.
+    ``c_j(U) = sum_b Q[n - j, b] U^b``; ``support``: where ``Q`` may be nonzero (default: all of
+    it).  The expansion of Delta_(n-1) runs on the scalar coefficients that the support allows
+    (Laplace, each minor once: a few hundred multiply-adds for the models here, fused by XLA into
+    elementwise loops), after ``U = hi u`` and a division by the largest ``|Q[a, b] hi^b|``
+    (positive factors: signs unchanged, magnitudes far from overflow).  One design; vmap for more.
     """
-    n, d = Q.shape[0] - 1, Q.shape[1] - 1
-    C = Q[::-1] @ bernstein_matrix(lo, hi, d)  # row j: c_j, highest power of lambda first
-    C = C / jnp.max(jnp.abs(C))
-    D0 = C[n]
+    support = np.ones(Q.shape, bool) if support is None else np.asarray(support, bool)
+    powers, r0, r1, d1_powers = _structure(support.shape, np.packbits(support).tobytes())
+    n = Q.shape[0] - 1
+    Qs = Q * hi ** jnp.arange(Q.shape[1], dtype=Q.dtype)
+    Qs = Qs / jnp.max(jnp.abs(Qs))
+    c = [{b: Qs[n - j, b] for b in powers[j]} for j in range(n + 1)]
+    zero = jnp.zeros((), Qs.dtype)
+
+    def reduce(coeff: dict, r: Reduced):
+        return jnp.stack([coeff.get(r.s + r.g * i, zero) for i in range(r.m + 1)])
+
     if n < 2:  # Delta_0 = 1: no complex pair to cross
-        return D0, jnp.ones(1, dtype=C.dtype)
-    D1 = _hurwitz_scaled(C * _scale(d), n, d) / _scale((n - 1) * d)
-    return D0, D1
+        return reduce(c[n], r0), jnp.ones(1, dtype=Qs.dtype)
+    E = [[{} for _ in range(n - 1)] for _ in range(n - 1)]
+    for row, j, m in _hurwitz_entries(n):
+        E[row][j] = {(0, b): x for b, x in c[m].items()}
+    D1 = poly_det(E, 0, int(max(d1_powers)))[0]
+    return reduce(c[n], r0), reduce(dict(enumerate(D1)), r1)
+
+
+def to_bernstein(P, v0):
+    """Bernstein coefficients on ``[v0, 1]`` of the polynomial with monomial coefficients ``P``
+    (a positive conversion, :func:`bernstein_matrix`), divided by the largest in magnitude."""
+    b = P @ bernstein_matrix(v0, jnp.ones((), P.dtype), P.shape[-1] - 1)
+    scale = jnp.max(jnp.abs(b))
+    return b / jnp.where(scale > 0, scale, 1.0)
+
+
+def boundary_polynomials(Q, lo, hi, support=None):
+    """Bernstein coefficients of :func:`reduced_polynomials`' ``P0`` and ``P1``, each on its
+    ``[(lo / hi)^g, 1]``."""
+    r0, r1 = boundary_structure(np.ones(Q.shape, bool) if support is None else support)
+    P0, P1 = reduced_polynomials(Q, hi, support)
+    return to_bernstein(P0, (lo / hi) ** r0.g), to_bernstein(P1, (lo / hi) ** r1.g)
 
 
 @functools.lru_cache(maxsize=64)
@@ -221,70 +246,64 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
     Lm, Rm = _subdivision(D)
     dtype = b.dtype
     slots = jnp.arange(max_roots, dtype=jnp.int32)
-    inf = jnp.asarray(jnp.inf, dtype)
-
-    def visit(stack, sp, out, found, lost, cut, c, a, z, dep, live):
-        """The fate of candidate intervals ``[a[i], z[i]]`` (increasing; coefficients ``c[i]``,
-        depths ``dep[i]``, ``live[i]``: a real candidate): no sign change -- dropped; one (or, at
-        ``max_depth``, two or more: a cluster) -- recorded, unless a lower candidate is pending,
-        then pushed after it; two or more -- pushed, the lowest on top."""
-        V = sign_changes(c)
-        deep = dep >= max_depth
-        one = live & ((V == 1) | ((V >= 2) & deep))
-        many = live & (V >= 2) & ~deep
-        wait = (jnp.cumsum(many, dtype=jnp.int32) - many.astype(jnp.int32)) > 0  # a lower one is pending
-        rec = one & ~wait
-        psh = many | (one & wait)
-        pos = found + jnp.cumsum(rec, dtype=jnp.int32) - rec.astype(jnp.int32)  # slot of each recorded interval
-        keep = rec[:, None] & (slots[None, :] == pos[:, None])  # (candidates, slots)
-        hit = jnp.any(keep, axis=0)
-
-        def put(values, old):
-            picked = jnp.sum(jnp.where(keep, values[:, None].astype(dtype), jnp.zeros((), dtype)), axis=0)
-            return jnp.where(hit, picked.astype(old.dtype), old)
-
-        out_a, out_z, out_s, out_ok = out
-        out = (put(a, out_a), put(z, out_z), put(jnp.where(c[:, 0] >= 0, 1.0, -1.0), out_s), put(V == 1, out_ok))
-        cut = jnp.minimum(cut, jnp.min(jnp.where(rec & (pos >= max_roots), a, inf)))
-        # Pushed in reverse, so that the lowest is on top.
-        at = sp + jnp.sum(psh, dtype=jnp.int32) - jnp.cumsum(psh, dtype=jnp.int32)
-        fits = psh & (at < STACK)
-        cut = jnp.minimum(cut, jnp.min(jnp.where(psh & ~fits, a, inf)))
-        i = jnp.where(fits, at, STACK)  # out of range: the write is dropped
-        sb, slo, shi, sdep = stack
-        stack = (sb.at[i].set(c, mode="drop"), slo.at[i].set(a, mode="drop"), shi.at[i].set(z, mode="drop"),
-                 sdep.at[i].set(dep, mode="drop"))  # fmt: skip
-        return (stack, sp + jnp.sum(fits, dtype=jnp.int32), out, found + jnp.sum(rec, dtype=jnp.int32),
-                lost + jnp.sum(psh & ~fits, dtype=jnp.int32), cut)  # fmt: skip
-
-    stack = (jnp.zeros((STACK, D + 1), dtype), jnp.zeros(STACK, dtype), jnp.zeros(STACK, dtype),
-             jnp.zeros(STACK, jnp.int32))  # fmt: skip
-    zero = jnp.int32(0)
-    nan = jnp.full(max_roots, jnp.nan, dtype)
-    out = (nan, nan, jnp.ones(max_roots, dtype), jnp.zeros(max_roots, bool))
+    places = jnp.arange(STACK, dtype=jnp.int32)
     lo, hi = jnp.asarray(lo, dtype), jnp.asarray(hi, dtype)
-    pair = jnp.array([True, False])
-    state = visit(stack, zero, out, zero, zero, hi, jnp.stack([b, b]), jnp.stack([lo, lo]), jnp.stack([hi, hi]),
-                  jnp.zeros(2, jnp.int32), pair)  # fmt: skip
+
+    # State: the pending stack (coefficients, ends, depths; the lowest interval on top), its
+    # size, the recorded intervals, found / lost counts, the cut, the iteration.  Every read and
+    # write is a one-hot select, never a gather or scatter: under vmap those are XLA's slow path
+    # on CPU, while selects and small matrix products stay elementwise loops.
+    def body(state):
+        (sc, sa, sz, sd, sp), (oa, oz, os_, ok), found, lost, cut, it = state
+        top = places == sp - 1
+        c = jnp.sum(jnp.where(top[:, None], sc, 0.0), axis=0)
+        a, z = jnp.sum(jnp.where(top, sa, 0.0)), jnp.sum(jnp.where(top, sz, 0.0))
+        dep = jnp.sum(jnp.where(top, sd, 0), dtype=jnp.int32)
+        sp = sp - 1
+        V = sign_changes(c)
+        split = (V >= 2) & (dep < max_depth)
+        mid = 0.5 * (a + z)
+        # Two candidates, the lower first: the halves, or the popped interval itself (and none).
+        cands = [(jnp.where(split, Lm @ c, c), a, jnp.where(split, mid, z), jnp.asarray(True)),
+                 (Rm @ c, mid, z, split)]  # fmt: skip
+        d2 = jnp.where(split, dep + 1, dep)
+        many_prev = jnp.asarray(False)
+        recs, pushes = [], []
+        for cq, aq, zq, live in cands:
+            Vq = sign_changes(cq)
+            deep = d2 >= max_depth
+            one = live & ((Vq == 1) | ((Vq >= 2) & deep))
+            many = live & (Vq >= 2) & ~deep
+            recs.append((one & ~many_prev, cq, aq, zq, Vq == 1))
+            pushes.append((many | (one & many_prev), cq, aq, zq))
+            many_prev = many_prev | many
+        for rec, cq, aq, zq, single in recs:  # recorded in increasing order
+            hit = rec & (slots == found)
+            oa, oz = jnp.where(hit, aq, oa), jnp.where(hit, zq, oz)
+            os_, ok = jnp.where(hit, jnp.where(cq[0] >= 0, 1.0, -1.0), os_), jnp.where(hit, single, ok)
+            cut = jnp.where(rec & (found >= max_roots), jnp.minimum(cut, aq), cut)
+            found = found + rec.astype(jnp.int32)
+        for push, cq, aq, zq in pushes[::-1]:  # the upper first, so that the lower is on top
+            fits = push & (sp < STACK)
+            at = fits & (places == sp)
+            sc, sa, sz = jnp.where(at[:, None], cq[None, :], sc), jnp.where(at, aq, sa), jnp.where(at, zq, sz)
+            sd = jnp.where(at, d2, sd)
+            lost = lost + (push & ~fits).astype(jnp.int32)
+            cut = jnp.where(push & ~fits, jnp.minimum(cut, aq), cut)
+            sp = sp + fits.astype(jnp.int32)
+        return (sc, sa, sz, sd, sp), (oa, oz, os_, ok), found, lost, cut, it + 1
 
     def cond(state):
-        return (state[0][1] > 0) & (state[1] < max_iter)
+        return (state[0][4] > 0) & (state[5] < max_iter)
 
-    def body(state):
-        (stack, sp, out, found, lost, cut), it = state
-        top = sp - 1  # pop the lowest pending interval: record it, or visit both its halves
-        c, a, z, dep = stack[0][top], stack[1][top], stack[2][top], stack[3][top]
-        split = (sign_changes(c) >= 2) & (dep < max_depth)
-        mid = 0.5 * (a + z)
-        cands = jnp.where(split, jnp.stack([Lm @ c, Rm @ c]), jnp.stack([c, c]))
-        a2 = jnp.where(split, jnp.stack([a, mid]), jnp.stack([a, a]))
-        z2 = jnp.where(split, jnp.stack([mid, z]), jnp.stack([z, z]))
-        dep2 = jnp.where(split, dep + 1, dep) + jnp.zeros(2, jnp.int32)
-        live = jnp.stack([jnp.asarray(True), split])
-        return visit(stack, top, out, found, lost, cut, cands, a2, z2, dep2, live), it + 1
-
-    (stack, sp, out, found, lost, cut), _ = jax.lax.while_loop(cond, body, (state, zero))
-    pending = jnp.arange(STACK, dtype=jnp.int32) < sp  # left when the halving budget ran out
-    cut = jnp.minimum(cut, jnp.min(jnp.where(pending, stack[1], inf)))
+    zero = jnp.int32(0)
+    first = places == 0
+    stack = (jnp.where(first[:, None], b[None, :], 0.0), jnp.where(first, lo, 0.0), jnp.where(first, hi, 0.0),
+             jnp.zeros(STACK, jnp.int32), jnp.int32(1))  # fmt: skip
+    nan = jnp.full(max_roots, jnp.nan, dtype)
+    out = (nan, nan, jnp.ones(max_roots, dtype), jnp.zeros(max_roots, bool))
+    (sc, sa, sz, sd, sp), out, found, lost, cut, _ = jax.lax.while_loop(cond, body, (stack, out, zero, zero, hi, zero))
+    pending = places < sp  # left when the halving budget ran out
+    cut = jnp.minimum(cut, jnp.min(jnp.where(pending, sa, jnp.inf)))
     out_a, out_z, out_s, out_ok = out
     return out_a, out_z, out_s, out_ok, found, lost + sp, cut

@@ -30,12 +30,14 @@ the array form on CPU).
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 __all__ = [
     "boundary_signs",
     "charpoly_at_speed",
     "hurwitz_determinant",
     "poly_det",
+    "poly_det_support",
     "rhp_counts",
     "routh_count",
     "routh_first_column",
@@ -86,6 +88,28 @@ def poly_det(E, lam_degree: int, u_degree: int):
     zero = jnp.zeros_like(ref)
     rows = [jnp.stack([zero + d.get((a, b), 0.0) for b in range(u_degree + 1)]) for a in range(lam_degree + 1)]
     return jnp.stack(rows)
+
+
+def poly_det_support(K, lam_degree: int, u_degree: int) -> np.ndarray:
+    """Structural support of :func:`poly_det`: ``K[i][j]`` the set of keys ``(a, b)`` of ``E[i][j]``;
+    ``S[a, b]`` is False where every term of the expansion misses ``lambda^a U^b`` (a coefficient
+    that is zero whatever the values; True may still cancel to zero).  Host-side, static."""
+    n = len(K)
+    memo: dict = {}
+
+    def minor(k, cols):
+        if k == n:
+            return {(0, 0)}
+        if cols not in memo:
+            memo[cols] = {(a + c, b + d) for idx, j in enumerate(cols) for (a, b) in K[k][j]
+                          for (c, d) in minor(k + 1, cols[:idx] + cols[idx + 1 :])}  # fmt: skip
+        return memo[cols]
+
+    S = np.zeros((lam_degree + 1, u_degree + 1), bool)
+    for a, b in minor(0, tuple(range(n))):
+        if a <= lam_degree and b <= u_degree:
+            S[a, b] = True
+    return S
 
 
 def charpoly_at_speed(Q, U):

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
@@ -52,7 +53,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .linalg import positive_definite, solve_no_pivot
-from .polynomial import poly_det
+from .polynomial import poly_det, poly_det_support
 from .stability import BoundaryKind, lowest_where
 from .validity import RULES, ParamInfo, Validity, table_validity, violates
 
@@ -359,8 +360,12 @@ class LinearModel:
     def charpoly_in_speed(self, p, control: str):
         """``Q[a, b]``: the characteristic polynomial as a polynomial in lambda and U (one design)."""
         E = self.poly_matrix(p, control)
-        u_degree = sum(max((b for e in row for (_, b) in e), default=0) for row in E)
-        return poly_det(E, self.n_states(control), u_degree)
+        return poly_det(E, self.n_states(control), _u_degree(E))
+
+    def charpoly_support(self, control: str) -> np.ndarray:
+        """Static bool array of :meth:`charpoly_in_speed`'s shape: False where ``Q[a, b]`` is zero for
+        every design (from the descriptor's structural nonzeros); read-only, computed once."""
+        return _charpoly_support(self, control)
 
     def design_speeds(self, p, controls: dict, lo, hi) -> dict:
         """Per-design outputs from the boundaries of each control (``controls[c]["boundary_*"]``):
@@ -439,6 +444,24 @@ def _structure(model: LinearModel, control: str):
         low = min((k for k in powers if any(seen[(k, i, j)] for j in range(n))), default=0)
         shift.append(max(0, -low))
     return seen, tuple(shift)
+
+
+def _u_degree(E) -> int:
+    return sum(max((b for e in row for (_, b) in e), default=0) for row in E)
+
+
+@functools.lru_cache(maxsize=64)
+def _charpoly_support(model: LinearModel, control: str) -> np.ndarray:
+    pattern, shift = _structure(model, control)
+    n = model.n_states(control)
+    powers = sorted({key[0] for key in pattern} - {"M"})
+    K = [[{(1, shift[i])} if pattern[("M", i, j)] else set() for j in range(n)] for i in range(n)]
+    for i, j, k in itertools.product(range(n), range(n), powers):
+        if pattern[(k, i, j)]:
+            K[i][j].add((0, k + shift[i]))
+    S = poly_det_support(K, n, _u_degree(K))
+    S.flags.writeable = False
+    return S
 
 
 def speed_ok(model: LinearModel, U):

@@ -185,7 +185,7 @@ def _report(x, base, model, names, consistent, speed_range):
         p = _params(x, base, model, names, consistent)
         controls, intervals = {}, []
         for c in model.controls:
-            b = find_boundaries(model.charpoly_in_speed(p, c), grid[0], grid[-1], grid)
+            b = find_boundaries(model.charpoly_in_speed(p, c), grid[0], grid[-1], support=model.charpoly_support(c))
             controls[c] = {"boundary_speed": b.speed, "boundary_kind": b.kind, "boundary_direction": b.direction}
             intervals.append(b.intervals)
         speeds = model.design_speeds(p, controls, grid[0], grid[-1])["critical_speed"]

@@ -42,8 +42,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._checks import require_x64
-from ..core.boundaries import find_boundaries, grid_signs
-from ..core.polynomial import boundary_signs, charpoly_at_speed, sturm_positive_roots
+from ..core.boundaries import find_boundaries
+from ..core.polynomial import charpoly_at_speed, routh_count, sturm_positive_roots
 from ..core.protocol import LinearModel
 from ..core.roots import roots_along_speed
 from ..core.stability import MAX_BOUNDARIES, StabilityClass, class_from_counts, widest_stable_width
@@ -66,7 +66,7 @@ __all__ = [
 ]
 
 
-def _control_outputs(model: LinearModel, p, speeds, bracket, control: str, opts: dict):
+def _control_outputs(model: LinearModel, p, speeds, control: str, opts: dict):
     """Every output of one (valid or substituted) design and control -- LAPACK-free.
 
     The characteristic polynomial is built once as a polynomial in lambda and U
@@ -74,8 +74,7 @@ def _control_outputs(model: LinearModel, p, speeds, bracket, control: str, opts:
     evaluation, classified by a Routh count (right-half-plane roots) and a Sturm count
     (positive real roots).  Boundaries are every crossing in the speed range
     (:func:`jaxmoto.core.boundaries.find_boundaries`: isolated in the Bernstein basis, so no
-    grid decides what is found); their refinement starts from the cells of ``bracket``
-    (``None``: the stored grid itself, reusing its Routh arrays).
+    grid decides what is found).
     """
     Q = model.charpoly_in_speed(p, control)
     # Counts, eigenvalues and gains carry no derivative into the stored gradients (counts are
@@ -83,15 +82,10 @@ def _control_outputs(model: LinearModel, p, speeds, bracket, control: str, opts:
     # forward mode from pushing tangents through them.  A no-op when nothing is differentiated.
     Q0 = jax.lax.stop_gradient(Q)
     c = jax.vmap(lambda U: charpoly_at_speed(Q0, U))(speeds)
-    signs = jax.vmap(boundary_signs)(c)
-    n_rhp = signs[0]
+    n_rhp = jax.vmap(routh_count)(c)
     n_real = jnp.minimum(jax.vmap(sturm_positive_roots)(c).astype(n_rhp.dtype), n_rhp)
     out = {"class": class_from_counts(n_real, n_rhp - n_real)}
-    if bracket is None:
-        bracket = speeds
-    else:
-        signs = grid_signs(Q0, bracket)
-    b = find_boundaries(Q, speeds[0], speeds[-1], bracket, signs, max_boundaries=MAX_BOUNDARIES)
+    b = find_boundaries(Q, speeds[0], speeds[-1], support=model.charpoly_support(control), max_boundaries=MAX_BOUNDARIES)
     out.update(
         boundary_speed=b.speed,
         boundary_kind=b.kind,
@@ -134,7 +128,7 @@ def design_kernel(model: LinearModel, p, base, speeds, bracket, opts: dict):
     valid = code == 0
     # Never hand the solvers a non-physical design: substitute the (valid) base design.
     safe = jax.tree_util.tree_map(lambda x, b: jnp.where(valid, x, b), p, base)
-    controls = {c: _control_outputs(model, safe, speeds, bracket, c, opts) for c in model.controls}
+    controls = {c: _control_outputs(model, safe, speeds, c, opts) for c in model.controls}
     design = model.design_speeds(safe, controls, speeds[0], speeds[-1])
     out = _mask_invalid({"design": design, "controls": controls}, valid)
     out["valid"] = code

@@ -51,7 +51,7 @@ __all__ = [
 def boundaries_kernel(p: WhippleParams, grid):
     """Unchecked stability boundaries ``(speed, kind, direction)`` of one design on ``grid`` (m/s):
     :func:`jaxmoto.core.boundaries.boundaries_from_poly` of the model's characteristic polynomial."""
-    return boundaries_from_poly(WHIPPLE.charpoly_in_speed(p, "free"), grid)
+    return boundaries_from_poly(WHIPPLE.charpoly_in_speed(p, "free"), grid, support=WHIPPLE.charpoly_support("free"))
 
 
 def eigenvalues_kernel(p: WhippleParams, v):
