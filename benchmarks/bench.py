@@ -218,9 +218,7 @@ def _flops_per_point(spec) -> float:
 
     values = {n: jnp.asarray(v) for n, v in design_values(spec, 0, spec.chunk).items()}
     base = jax.tree_util.tree_map(jnp.float64, spec.base_params())
-    bracket = spec.bracket_grid()
-    compiled = _chunk_jit.lower(values, base, jnp.asarray(spec.speed_grid()),
-                                None if bracket is None else jnp.asarray(bracket), model=spec.model_info,
+    compiled = _chunk_jit.lower(values, base, jnp.asarray(spec.speed_grid()), model=spec.model_info,
                                 consistent_fields=tuple(spec.consistent), opts=_opts(spec)).compile()  # fmt: skip
     cost = compiled.cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost

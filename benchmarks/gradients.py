@@ -89,15 +89,14 @@ def measure(designs: int = 256, speeds: int = 200, n_params: int = 9, repeats: i
     values = {n: jnp.asarray(v) for n, v in design_values(spec, 0, designs).items()}
     base = jax.tree_util.tree_map(jnp.float64, spec.base_params())
     grid = jnp.asarray(spec.speed_grid())
-    bracket = None if spec.bracket_grid() is None else jnp.asarray(spec.bracket_grid())
     static = {"model": model, "consistent_fields": tuple(spec.consistent)}
     grad_opts, plain_opts = kernel._opts(spec), kernel._opts(spec.replace(store=Store()))
 
     def plain(v):
-        return kernel._chunk_jit(v, base, grid, bracket, opts=plain_opts, **static)[1]
+        return kernel._chunk_jit(v, base, grid, opts=plain_opts, **static)[1]
 
     def forward():
-        return kernel._chunk_jit(values, base, grid, bracket, opts=grad_opts, **static)[1]
+        return kernel._chunk_jit(values, base, grid, opts=grad_opts, **static)[1]
 
     steps = {n: FD_STEP * jnp.abs(values[n]) for n in names}
 

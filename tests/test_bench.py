@@ -45,7 +45,7 @@ def test_survey_kernel_contains_no_lapack_or_cusolver_calls():
     spec = bench_spec(2000, eigenvalues=True)
     values = {n: jnp.asarray(v) for n, v in design_values(spec, 0, spec.chunk).items()}
     base = jax.tree_util.tree_map(jnp.float64, spec.base_params())
-    text = _chunk_jit.lower(values, base, jnp.asarray(spec.speed_grid()), None, model=spec.model_info,
+    text = _chunk_jit.lower(values, base, jnp.asarray(spec.speed_grid()), model=spec.model_info,
                             consistent_fields=tuple(spec.consistent), opts=_opts(spec)).as_text()  # fmt: skip
     assert "custom_call" not in text
     assert "lapack" not in text.lower() and "cusolver" not in text.lower()

@@ -30,9 +30,8 @@ def _args(spec):
     model = spec.model_info
     varied = {k: jnp.asarray(v) for k, v in design_values(spec, 0, spec.chunk).items()}
     base = {k: jnp.float64(v) for k, v in model.as_dict(spec.base_params()).items()}
-    bracket = spec.bracket_grid()
     kw = {"model": model, "consistent_fields": tuple(spec.consistent), "opts": _opts(spec)}
-    return (varied, base, jnp.asarray(spec.speed_grid()), None if bracket is None else jnp.asarray(bracket)), kw
+    return (varied, base, jnp.asarray(spec.speed_grid())), kw
 
 
 def test_the_exported_kernel_gives_the_traced_kernels_numbers_and_is_reused(tmp_path, monkeypatch):

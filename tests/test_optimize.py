@@ -80,7 +80,7 @@ def test_the_optimiser_beats_a_sobol_survey_of_16384_designs_with_the_same_bound
     width, weave = [], []
     for lo in range(0, len(u), 16):
         q, _ = batch_quantities(u[lo : lo + 16], problem.lo, problem.hi, problem.base_jnp, problem.speeds,
-                                problem.bracket, model=problem.model, varied=spec.varied,
+                                model=problem.model, varied=spec.varied,
                                 consistent_fields=())  # fmt: skip
         width.append(np.asarray(q["stable_width/free"]))
         weave.append(np.asarray(q["critical_speed/weave"]))

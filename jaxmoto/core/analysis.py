@@ -9,8 +9,8 @@ whose compiled executable is kept across processes (:mod:`jaxmoto.core.programs`
 :func:`eigenvalues` takes a 1-D array of speeds as one compiled call.  The model-specific APIs (:mod:`jaxmoto.yeh_chen`, :mod:`jaxmoto.whipple`)
 are thin wrappers over these, so boundaries and critical speeds have one route for every model:
 the characteristic polynomial in lambda and U (:meth:`LinearModel.charpoly_in_speed`), whose
-boundary polynomials' roots are isolated in the whole speed range, refined by regula falsi from
-cells of a grid of ``step`` m/s and checked by the Routh count (:func:`jaxmoto.core.boundaries.find_boundaries`).
+boundary polynomials' roots are isolated in the whole speed range, refined by bracketed Newton
+and checked by the Routh count (:func:`jaxmoto.core.boundaries.find_boundaries`).
 
 Eigenvalues come from LAPACK (``jnp.linalg.eigvals``) in their own small jitted programs, never
 inside a loop (see :mod:`jaxmoto.core.linalg`); classes follow the tolerances of
@@ -305,8 +305,7 @@ def stability_boundaries(model: LinearModel, p, control=None, speed_range=SPEED_
     speed_range : (float, float)
         Speeds searched, m/s (default 0.5-60).
     step : float
-        Spacing (m/s) of the grid that starts the refinement: a performance hint; every
-        boundary in the range is found whatever it is.
+        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------
@@ -334,8 +333,7 @@ def stable_intervals(model: LinearModel, p, control=None, speed_range=SPEED_RANG
     speed_range : (float, float)
         Speeds searched, m/s; an interval touching an end of the range is cut there.
     step : float
-        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
-        what is found).
+        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------
@@ -369,8 +367,7 @@ def critical_speeds(model: LinearModel, p, speed_range=SPEED_RANGE, *, step: flo
     speed_range : (float, float)
         Speeds searched, m/s.
     step : float
-        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
-        what is found).
+        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------

@@ -42,7 +42,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .isolation import Reduced, boundary_structure, elevate, isolate, reduced_polynomials, to_bernstein
+from .isolation import Reduced, boundary_structure, elevate, isolate, reduced_polynomials, sign_changes, to_bernstein
 from .polynomial import charpoly_at_speed, hurwitz_determinant, routh_count
 from .stability import MAX_BOUNDARIES, MAX_INTERVALS, BoundaryKind
 
@@ -164,6 +164,17 @@ def _to_speed(v, r: Reduced, hi):
     return hi * (v if r.g == 1 else jnp.sqrt(v) if r.g == 2 else v ** (1.0 / r.g))
 
 
+def _isolate_linear(b, v0, max_roots: int):
+    """:func:`~jaxmoto.core.isolation.isolate`'s result for a polynomial of degree 0 or 1: a root
+    in ``(v0, 1)`` exactly where its Bernstein coefficients change sign."""
+    V = sign_changes(b)
+    one_root = (jnp.arange(max_roots) == 0) & (V == 1)
+    nan = jnp.full(max_roots, jnp.nan, b.dtype)
+    zero = jnp.int32(0)
+    return (jnp.where(one_root, v0, nan), jnp.where(one_root, 1.0, nan), one_root, V.astype(jnp.int32), zero,
+            jnp.ones((), b.dtype))  # fmt: skip
+
+
 def find_boundaries(Q, lo, hi, *, support=None, max_boundaries: int = MAX_BOUNDARIES,
                     n_iter: int = N_REFINE) -> BoundarySet:  # fmt: skip
     """Every stability boundary in ``(lo, hi)`` m/s (``0 <= lo < hi``) of one design and control
@@ -181,14 +192,24 @@ def find_boundaries(Q, lo, hi, *, support=None, max_boundaries: int = MAX_BOUNDA
     # Candidate slots per polynomial: no more than its degree (then nothing can be left out).
     R = max_boundaries + EXTRA_SLOTS
     R0, R1 = min(R, r0.m), min(R, r1.m)
-    # Both polynomials at one degree (elevation is exact and never adds sign changes), so that
-    # one while_loop isolates both, each on its own interval of v.
-    D = max(r0.m, r1.m)
     one = jnp.ones((), Q0.dtype)
     starts = jnp.stack([(lo / hi) ** r0.g * one, (lo / hi) ** r1.g * one])
-    bern = [elevate(to_bernstein(P, v0), D) for P, v0 in ((P0, starts[0]), (P1, starts[1]))]
-    a, z, sa, ok, n_found, n_open, cut = jax.vmap(lambda b, v0: isolate(b, v0, one, max_roots=max(R0, R1, 1)))(
-        jnp.stack(bern), starts)  # fmt: skip
+    bern = [to_bernstein(P, v0) for P, v0 in ((P0, starts[0]), (P1, starts[1]))]
+    linear = [r.m <= 1 for r in (r0, r1)]  # one root at most: nothing to halve, no loop
+    looped = [i for i in (0, 1) if not linear[i]]
+    D = max([1] + [(r0, r1)[i].m for i in looped])
+    # The polynomials that need halving at one degree (elevation is exact and never adds sign
+    # changes), so that one while_loop isolates them, each on its own interval of v.
+    iso = [None, None]
+    if looped:
+        res = jax.vmap(lambda b, v0: isolate(b, v0, one, max_roots=max(R0, R1, 1)))(
+            jnp.stack([elevate(bern[i], D) for i in looped]), starts[jnp.array(looped)])  # fmt: skip
+        for k, i in enumerate(looped):
+            iso[i] = tuple(x[k] for x in res)
+    for i in (0, 1):
+        if linear[i]:
+            iso[i] = _isolate_linear(bern[i], starts[i], max(R0, R1, 1))
+    a, z, ok, n_found, n_open, cut = (jnp.stack(x) for x in zip(*iso, strict=True))
     # Past ``cut`` a root may be missing (more than R of one polynomial, or the isolation's
     # budget): nothing there is verified or reported, and ``count`` says so.
     cut = jnp.minimum(_to_speed(cut[0], r0, hi), _to_speed(cut[1], r1, hi))

@@ -227,11 +227,10 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
     """Isolating intervals of the roots in ``(lo, hi)`` of the polynomial with Bernstein
     coefficients ``b`` on ``[lo, hi]`` (Descartes' rule and halving; module docstring).
 
-    Returns ``(a, z, sign_a, resolved, n_found, n_open, cut)``: the first ``max_roots`` intervals
-    ``[a, z]`` in increasing speed (NaN-padded), each holding exactly one root (``resolved`` True:
+    Returns ``(a, z, resolved, n_found, n_open, cut)``: the first ``max_roots`` intervals
+    ``[a, z]`` in increasing order (NaN-padded), each holding exactly one root (``resolved`` True:
     one sign change) or an unresolved cluster (False: ``max_depth`` halvings and still two or
-    more); ``sign_a`` the sign of the polynomial at ``a`` (its first Bernstein coefficient, +1 for
-    0); ``n_found`` the intervals found (more than ``max_roots``: the rest are not returned);
+    more); ``n_found`` the intervals found (more than ``max_roots``: the rest are not returned);
     ``n_open`` intervals left unexamined (more than ``STACK`` pending, or ``max_iter`` halvings
     spent); ``cut``: every root below it is among the returned intervals (``hi`` unless
     something was left out).
@@ -254,7 +253,7 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
     # write is a one-hot select, never a gather or scatter: under vmap those are XLA's slow path
     # on CPU, while selects and small matrix products stay elementwise loops.
     def body(state):
-        (sc, sa, sz, sd, sp), (oa, oz, os_, ok), found, lost, cut, it = state
+        (sc, sa, sz, sd, sp), (oa, oz, ok), found, lost, cut, it = state
         top = places == sp - 1
         c = jnp.sum(jnp.where(top[:, None], sc, 0.0), axis=0)
         a, z = jnp.sum(jnp.where(top, sa, 0.0)), jnp.sum(jnp.where(top, sz, 0.0))
@@ -279,8 +278,7 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
             many_prev = many_prev | many
         for rec, cq, aq, zq, single in recs:  # recorded in increasing order
             hit = rec & (slots == found)
-            oa, oz = jnp.where(hit, aq, oa), jnp.where(hit, zq, oz)
-            os_, ok = jnp.where(hit, jnp.where(cq[0] >= 0, 1.0, -1.0), os_), jnp.where(hit, single, ok)
+            oa, oz, ok = jnp.where(hit, aq, oa), jnp.where(hit, zq, oz), jnp.where(hit, single, ok)
             cut = jnp.where(rec & (found >= max_roots), jnp.minimum(cut, aq), cut)
             found = found + rec.astype(jnp.int32)
         for push, cq, aq, zq in pushes[::-1]:  # the upper first, so that the lower is on top
@@ -291,7 +289,7 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
             lost = lost + (push & ~fits).astype(jnp.int32)
             cut = jnp.where(push & ~fits, jnp.minimum(cut, aq), cut)
             sp = sp + fits.astype(jnp.int32)
-        return (sc, sa, sz, sd, sp), (oa, oz, os_, ok), found, lost, cut, it + 1
+        return (sc, sa, sz, sd, sp), (oa, oz, ok), found, lost, cut, it + 1
 
     def cond(state):
         return (state[0][4] > 0) & (state[5] < max_iter)
@@ -301,9 +299,9 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
     stack = (jnp.where(first[:, None], b[None, :], 0.0), jnp.where(first, lo, 0.0), jnp.where(first, hi, 0.0),
              jnp.zeros(STACK, jnp.int32), jnp.int32(1))  # fmt: skip
     nan = jnp.full(max_roots, jnp.nan, dtype)
-    out = (nan, nan, jnp.ones(max_roots, dtype), jnp.zeros(max_roots, bool))
+    out = (nan, nan, jnp.zeros(max_roots, bool))
     (sc, sa, sz, sd, sp), out, found, lost, cut, _ = jax.lax.while_loop(cond, body, (stack, out, zero, zero, hi, zero))
     pending = places < sp  # left when the halving budget ran out
     cut = jnp.minimum(cut, jnp.min(jnp.where(pending, sa, jnp.inf)))
-    out_a, out_z, out_s, out_ok = out
-    return out_a, out_z, out_s, out_ok, found, lost + sp, cut
+    out_a, out_z, out_ok = out
+    return out_a, out_z, out_ok, found, lost + sp, cut

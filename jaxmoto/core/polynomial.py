@@ -33,7 +33,6 @@ import jax.numpy as jnp
 import numpy as np
 
 __all__ = [
-    "boundary_signs",
     "charpoly_at_speed",
     "hurwitz_determinant",
     "poly_det",
@@ -155,18 +154,6 @@ def routh_count(c):
     eigenvalue, say -- is counted as stable)."""
     s = jnp.stack([x >= 0 for x in routh_first_column(c)])
     return jnp.sum(s[1:] != s[:-1])
-
-
-def boundary_signs(c):
-    """``(count, D0 >= 0, D1 >= 0)`` at one speed: the Routh count, and the signs of the two
-    boundary functions of :mod:`jaxmoto.core.isolation` -- the constant coefficient ``c[n]`` and
-    the Hurwitz determinant ``Delta_(n-1)`` -- from the same Routh array (``Delta_(n-1)``'s sign is
-    that of the product of first-column entries ``1..n-1``: no determinant is evaluated)."""
-    first = routh_first_column(c)
-    s = jnp.stack([x >= 0 for x in first])
-    n = c.shape[-1] - 1
-    negative = jnp.stack([x < 0 for x in first[1:n]] or [jnp.bool_(False)])
-    return jnp.sum(s[1:] != s[:-1]), c[-1] >= 0, jnp.sum(negative) % 2 == 0
 
 
 def sturm_positive_roots(c):

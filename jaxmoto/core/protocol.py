@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import itertools
 import math
 from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
@@ -53,7 +52,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .linalg import positive_definite, solve_no_pivot
-from .polynomial import poly_det, poly_det_support
+from .polynomial import poly_det
+from .structure import charpoly_support, descriptor_structure, u_degree
 from .stability import BoundaryKind, lowest_where
 from .validity import RULES, ParamInfo, Validity, table_validity, violates
 
@@ -340,7 +340,7 @@ class LinearModel:
 
     def poly_matrix(self, p, control: str):
         """``E[i][j] = {(a, b): coefficient of lambda^a U^b}`` of ``U^s (lambda M - sum_k U^k A_k)`` (rows scaled)."""
-        pattern, shift = _structure(self, control)
+        pattern, shift = descriptor_structure(self, control)
         M, A = self.terms(p, control)
         n = self.n_states(control)
         E = []
@@ -360,12 +360,12 @@ class LinearModel:
     def charpoly_in_speed(self, p, control: str):
         """``Q[a, b]``: the characteristic polynomial as a polynomial in lambda and U (one design)."""
         E = self.poly_matrix(p, control)
-        return poly_det(E, self.n_states(control), _u_degree(E))
+        return poly_det(E, self.n_states(control), u_degree(E))
 
     def charpoly_support(self, control: str) -> np.ndarray:
         """Static bool array of :meth:`charpoly_in_speed`'s shape: False where ``Q[a, b]`` is zero for
         every design (from the descriptor's structural nonzeros); read-only, computed once."""
-        return _charpoly_support(self, control)
+        return charpoly_support(self, control)
 
     def design_speeds(self, p, controls: dict, lo, hi) -> dict:
         """Per-design outputs from the boundaries of each control (``controls[c]["boundary_*"]``):
@@ -419,49 +419,6 @@ def generic_validity(model: LinearModel, p):
     code = jnp.where((code == 0) & ~pd, jnp.int8(Validity.INERTIA_NOT_POSITIVE_DEFINITE), code)
     undefined = (code == 0) | (code == Validity.INERTIA_NOT_POSITIVE_DEFINITE)
     return jnp.where(undefined & ~model.equations_defined(p), jnp.int8(Validity.EQUATIONS_UNDEFINED), code)
-
-
-@functools.lru_cache(maxsize=64)
-def _structure(model: LinearModel, control: str):
-    """Structural nonzeros of ``(M, A_k)`` and the U power that clears each row's negative powers."""
-    rng = np.random.default_rng(20261215)
-    names = list(model.reference_values)
-    draws = {}
-    for k in names:
-        v = model.reference_values[k]
-        u, w = rng.uniform(-1.0, 1.0, (2, 2))  # two designs
-        draws[k] = np.asarray(v * (1.0 + 0.3 * u) + (0.1 * w if v == 0.0 else 0.0), np.float64)
-    # One compiled program for both designs: eager dispatch compiled each jnp op on its own (~4.6 s
-    # of start-up).  A Compiled object runs on concrete arrays even inside the kernel's trace.
-    f = jax.jit(jax.vmap(lambda values: model.terms(model.to_params(values), control)))
-    M, A = f.lower(draws).compile()(draws)
-    nz = {"M": np.any(np.asarray(M) != 0, axis=0)} | {k: np.any(np.asarray(a) != 0, axis=0) for k, a in A.items()}
-    seen = {(k, i, j): bool(m[i, j]) for k, m in nz.items() for i in range(m.shape[0]) for j in range(m.shape[1])}
-    n = model.n_states(control)
-    powers = sorted(k for k in {key[0] for key in seen} if k != "M")
-    shift = []
-    for i in range(n):
-        low = min((k for k in powers if any(seen[(k, i, j)] for j in range(n))), default=0)
-        shift.append(max(0, -low))
-    return seen, tuple(shift)
-
-
-def _u_degree(E) -> int:
-    return sum(max((b for e in row for (_, b) in e), default=0) for row in E)
-
-
-@functools.lru_cache(maxsize=64)
-def _charpoly_support(model: LinearModel, control: str) -> np.ndarray:
-    pattern, shift = _structure(model, control)
-    n = model.n_states(control)
-    powers = sorted({key[0] for key in pattern} - {"M"})
-    K = [[{(1, shift[i])} if pattern[("M", i, j)] else set() for j in range(n)] for i in range(n)]
-    for i, j, k in itertools.product(range(n), range(n), powers):
-        if pattern[(k, i, j)]:
-            K[i][j].add((0, k + shift[i]))
-    S = poly_det_support(K, n, _u_degree(K))
-    S.flags.writeable = False
-    return S
 
 
 def speed_ok(model: LinearModel, U):

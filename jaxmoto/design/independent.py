@@ -1,12 +1,12 @@
 """The independent route: every reported optimum is re-evaluated with LAPACK eigenvalues and brentq.
 
 The optimiser's quantities come from the survey kernel (characteristic polynomial, Routh counts,
-regula falsi; no eigenvalues).  Before a design is reported, :func:`independent_quantities`
+root isolation; no eigenvalues).  Before a design is reported, :func:`independent_quantities`
 recomputes them another way, on the host:
 
 1. the state matrices ``A(U)`` of each control (:func:`jaxmoto.survey.kernel.state_matrix_sweep`)
-   on the kernel's bracketing grid refined ``REFINE`` times (the stored speed grid if it is finer
-   than ``speeds.bracket_step``), and their eigenvalues by NumPy (LAPACK ``geev``);
+   on a grid of ``speeds.bracket_step`` m/s (the stored speed grid if it is finer) refined
+   ``REFINE`` times, and their eigenvalues by NumPy (LAPACK ``geev``);
 2. ``N(U)``, the number of eigenvalues with a strictly positive real part, at every grid speed; a
    boundary lies in each cell where ``N`` changes, and is found by :func:`scipy.optimize.brentq`
    (``xtol`` 1e-13 m/s) on the ``k``-th largest real part of the eigenvalues, ``k = N(a)`` if ``N``
@@ -45,7 +45,7 @@ __all__ = ["ATOL", "CRITICAL_SPEEDS", "REFINE", "agree", "independent_quantities
 #: Largest difference (m/s) between the kernel's and the independent route's value of a quantity.
 ATOL = 1e-6
 
-#: The independent route brackets on the kernel's grid refined this many times.
+#: The independent route brackets on :meth:`SurveySpec.bracket_grid` refined this many times.
 REFINE = 4
 
 #: Critical speeds of the built-in models whose kernel uses closed forms, as boundaries.
@@ -59,7 +59,8 @@ CRITICAL_SPEEDS = {
 
 
 def route_grid(spec) -> np.ndarray:
-    """The independent route's grid (m/s): the kernel's bracketing grid, each cell split ``REFINE`` times."""
+    """The independent route's grid (m/s): :meth:`SurveySpec.bracket_grid` (else the stored grid),
+    each cell split ``REFINE`` times."""
     g = spec.bracket_grid()
     g = spec.speed_grid() if g is None else g
     return np.linspace(g[0], g[-1], (len(g) - 1) * REFINE + 1)

@@ -37,17 +37,17 @@ def design_from_unit(u, lo, hi, base, *, model, varied, consistent_fields):
     return p
 
 
-def _batch_quantities(u, lo, hi, base, speeds, bracket, *, model, varied, consistent_fields):
+def _batch_quantities(u, lo, hi, base, speeds, *, model, varied, consistent_fields):
     def one(ui):
         p = design_from_unit(ui, lo, hi, base, model=model, varied=varied, consistent_fields=consistent_fields)
-        q = design_quantities(model, p, base, speeds, bracket)
+        q = design_quantities(model, p, base, speeds)
         return q, q
 
     jac, q = jax.vmap(jax.jacfwd(one, has_aux=True))(u)
     return q, jac
 
 
-#: ``(q, jac) = batch_quantities(u, lo, hi, base, speeds, bracket, model=, varied=, consistent_fields=)``:
+#: ``(q, jac) = batch_quantities(u, lo, hi, base, speeds, model=, varied=, consistent_fields=)``:
 #: ``u`` ``(B, d)`` unit coordinates; ``q[name]`` ``(B,)`` (m/s) and ``jac[name]`` ``(B, d)`` (m/s per unit
 #: of ``u``: multiply by ``1 / (max_i - min_i)`` for m/s per parameter unit).  Compiled once per model,
 #: varied parameters, consistent fields and batch shape.

@@ -143,15 +143,13 @@ class _Problem:
         x0 = np.array([float(self.model.as_dict(self.base)[n]) for n in self.varied])
         self.x0, self.dscale = x0, np.where(x0 != 0, np.abs(x0), self.hi - self.lo)
         self.speeds = jnp.asarray(spec.speed_grid())
-        b = spec.bracket_grid()
-        self.bracket = None if b is None else jnp.asarray(b)
         span = spec.speeds.stop - spec.speeds.start
         self.scale = {n: (1.0 if n == DISTANCE else span) for n in self.obj.quantities}
 
     def evaluate(self, u: np.ndarray):
         """``(q, jac)`` of a batch ``u`` (``(B, d)`` unit coordinates), NumPy, with ``distance_to_base``."""
         q, jac = batch_quantities(jnp.asarray(u), jnp.asarray(self.lo), jnp.asarray(self.hi), self.base_jnp,
-                                  self.speeds, self.bracket, model=self.model, varied=self.varied,
+                                  self.speeds, model=self.model, varied=self.varied,
                                   consistent_fields=tuple(self.spec.consistent))  # fmt: skip
         q = {k: np.asarray(v) for k, v in q.items()}
         jac = {k: np.asarray(v) for k, v in jac.items()}
@@ -235,7 +233,7 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
     spec : SurveySpec or path
         A survey definition with an ``[objective]`` table (a TOML path is read with
         :meth:`SurveySpec.from_toml`).  ``[sampling]`` gives the candidate starting designs,
-        ``[speeds]`` the speed range and bracketing grid of every quantity.
+        ``[speeds]`` the speed range of every quantity (and the independent check's grid).
     stream : jaxmoto.design.stream.OptimizeStream, optional
         Receives the convergence (``start``, ``log_iteration`` after every evaluation, ``finish``).
     progress : bool

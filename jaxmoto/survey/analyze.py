@@ -311,7 +311,7 @@ def analyze_design(design: Design, speeds=None, at=(), *, monte_carlo: int = 0, 
         The design.
     speeds : (start, stop, count), optional
         Speeds searched for boundaries, m/s (default :func:`default_speeds`); ``count`` is used by
-        the figures only (boundaries are bracketed on the engine's 0.25 m/s grid and refined).
+        the figures only (boundaries are found without a grid).
     at : sequence of float
         Speeds of the mode tables, m/s.
     monte_carlo : int

@@ -86,11 +86,11 @@ def _load(path: Path):
         return None
 
 
-def call_exported(jitted, varied: dict, base: dict, speeds, bracket, *, model, consistent_fields, opts):
-    """``jitted(varied, base, speeds, bracket, **static)`` (the chunk kernel on plain dicts) through
+def call_exported(jitted, varied: dict, base: dict, speeds, *, model, consistent_fields, opts):
+    """``jitted(varied, base, speeds, **static)`` (the chunk kernel on plain dicts) through
     :func:`call_exported_program` (tag ``"chunk"``); the same values as tracing it."""
     static = {"model": model, "consistent_fields": consistent_fields, "opts": opts}
-    return call_exported_program("chunk", jitted, (varied, base, speeds, bracket), static, model=model)
+    return call_exported_program("chunk", jitted, (varied, base, speeds), static, model=model)
 
 
 def call_exported_program(tag: str, jitted, args: tuple, static: dict, *, model):

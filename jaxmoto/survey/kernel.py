@@ -19,7 +19,7 @@ Per design and control the kernel computes, on the survey's speed grid: the clas
 optionally the eigenvalues (the roots of the same characteristic polynomial, found in XLA by a
 warm-started Aberth-Ehrlich iteration along speed, :mod:`jaxmoto.core.roots`) and
 the steady-state gains; the stability boundaries (every crossing in the speed range, whatever the
-grid, refined by regula falsi to ~1e-13 m/s), the stable speed intervals and the width of the widest
+grid, to ~1e-13 m/s), the stable speed intervals and the width of the widest
 (:func:`jaxmoto.core.stability.widest_stable_width`), and the model's named critical speeds; on
 request (``[store] gradients``) the derivatives of these per-design quantities with respect to
 the varied parameters, by forward mode (:func:`_chunk_kernel`).  An invalid
@@ -116,11 +116,11 @@ def _mask_invalid(tree, valid):
     return jax.tree_util.tree_map_with_path(one, tree)
 
 
-def design_kernel(model: LinearModel, p, base, speeds, bracket, opts: dict):
+def design_kernel(model: LinearModel, p, base, speeds, opts: dict):
     """All survey outputs of one design on the speed grid (pure jnp, no LAPACK; vmapped by the engine).
 
-    ``speeds``: the stored grid; ``bracket``: the grid whose cells start the boundaries' refinement; ``opts`` is
-    static: ``{"eigenvalues": bool, "gains": bool}`` (eigenvalues at every speed, steady-state
+    ``speeds``: the stored grid (its ends are the boundaries' range: no grid decides what they
+    are); ``opts`` is static: ``{"eigenvalues": bool, "gains": bool}`` (eigenvalues at every speed, steady-state
     gains).  No LAPACK custom call: XLA's CPU runtime has hung when ``geev`` shared
     a program with a ``while_loop``, and the same program runs on a GPU.
     """
@@ -146,18 +146,17 @@ def kernel_quantity(out, name: str):
     return out["controls"][key]["stable_width"]
 
 
-def design_quantities(model: LinearModel, p, base, speeds, bracket=None) -> dict:
+def design_quantities(model: LinearModel, p, base, speeds) -> dict:
     """``{quantity name: scalar}`` of one design ``p`` on the speed grid ``speeds`` (m/s).
 
     ``base``: a valid design substituted for an invalid ``p`` inside the kernel (whose outputs are
-    then NaN); ``bracket``: the grid whose cells start the boundaries' refinement (``None``: ``speeds``), as in
-    :func:`jaxmoto.survey.kernel.design_kernel`.
+    then NaN), as in :func:`jaxmoto.survey.kernel.design_kernel`.
     """
-    out = design_kernel(model, p, base, speeds, bracket, {})
+    out = design_kernel(model, p, base, speeds, {})
     return {n: kernel_quantity(out, n) for n in quantity_names(model)}
 
 
-def _chunk_kernel(varied, base, speeds, bracket, *, model, consistent_fields, opts):
+def _chunk_kernel(varied, base, speeds, *, model, consistent_fields, opts):
     """Every output of a chunk: ``vmap`` of :func:`design_kernel` over the varied values.
 
     With ``("gradients", (quantity, ...))`` in ``opts`` (static) each design also gets
@@ -175,7 +174,7 @@ def _chunk_kernel(varied, base, speeds, bracket, *, model, consistent_fields, op
         p = model.replace(base, values)
         if consistent_fields:
             p = model.make_consistent(p, consistent_fields)
-        return p, design_kernel(model, p, base, speeds, bracket, opts)
+        return p, design_kernel(model, p, base, speeds, opts)
 
     if not gradients:
         return jax.vmap(one)(varied)
@@ -199,10 +198,10 @@ def _chunk_kernel(varied, base, speeds, bracket, *, model, consistent_fields, op
 _chunk_jit = jax.jit(_chunk_kernel, static_argnames=("model", "consistent_fields", "opts"))
 
 
-def _dict_kernel(varied, base, speeds, bracket, *, model, consistent_fields, opts):
+def _dict_kernel(varied, base, speeds, *, model, consistent_fields, opts):
     """:func:`_chunk_kernel` on plain dicts (no custom pytree nodes, so that
     the exported module needs no pytree registrations to be deserialised)."""
-    p, out = _chunk_kernel(varied, model.to_params(base), speeds, bracket, model=model,
+    p, out = _chunk_kernel(varied, model.to_params(base), speeds, model=model,
                            consistent_fields=consistent_fields, opts=opts)  # fmt: skip
     return model.as_dict(p), out
 
@@ -309,9 +308,7 @@ def _launch(spec: SurveySpec, values: dict[str, np.ndarray], n: int):
     if not varied:  # a survey of the base design alone: vmap needs one mapped leaf
         first = model.parameter_names[0]
         varied = {first: np.full(spec.chunk, base[first])}
-    bracket = spec.bracket_grid()
-    bracket = None if bracket is None else np.asarray(bracket, np.float64)
-    return call_exported(_dict_kernel_jit, varied, base, speeds, bracket, model=model,
+    return call_exported(_dict_kernel_jit, varied, base, speeds, model=model,
                          consistent_fields=tuple(spec.consistent), opts=_opts(spec))  # fmt: skip
 
 

@@ -99,9 +99,9 @@ class Speeds:
     """Speed grid: ``count`` speeds from ``start`` to ``stop`` m/s inclusive.
 
     Every stability boundary between ``start`` and ``stop`` is found whatever the grid
-    (:func:`jaxmoto.core.boundaries.find_boundaries`); ``bracket_step`` is a performance hint:
-    the refinement of each starts from a cell of the stored grid if its spacing is at most
-    ``bracket_step`` m/s, else of a grid that fine.
+    (:func:`jaxmoto.core.boundaries.find_boundaries` uses none).  ``bracket_step`` (m/s) has no
+    effect on a survey's results: it sets the grid on which the optimiser's independent check
+    (:mod:`jaxmoto.design.independent`) brackets boundaries between LAPACK eigenvalue counts.
     """
 
     start: float
@@ -274,9 +274,9 @@ class SurveySpec:
         return np.linspace(self.speeds.start, self.speeds.stop, self.speeds.count)
 
     def bracket_grid(self) -> np.ndarray | None:
-        """Grid whose cells start the refinement of boundaries: the stored grid if its spacing is at
-        most ``speeds.bracket_step`` (``None`` is returned: its Routh arrays are reused), else a
-        finer one.  It does not decide which boundaries are found."""
+        """The independent check's bracketing grid (:func:`jaxmoto.design.independent.route_grid`):
+        the stored grid if its spacing is at most ``speeds.bracket_step`` (``None`` is returned),
+        else a finer one.  The survey kernel uses no grid for its boundaries."""
         s = self.speeds
         if (s.stop - s.start) / (s.count - 1) <= s.bracket_step * (1 + 1e-12):
             return None

@@ -192,7 +192,7 @@ def stability_boundaries(p: WhippleParams, speed_range=SPEED_RANGE, *, step: flo
     """Every stability boundary of one design within ``speed_range``.
 
     Every root of det A and of the Hurwitz determinant in the range is isolated (no grid
-    decides what is found), refined by regula falsi, and kept where the exact Routh count of
+    decides what is found), refined by bracketed Newton, and kept where the exact Routh count of
     right-half-plane eigenvalues changes across it (:func:`jaxmoto.core.boundaries.find_boundaries`).
 
     Parameters
@@ -202,8 +202,7 @@ def stability_boundaries(p: WhippleParams, speed_range=SPEED_RANGE, *, step: flo
     speed_range : (float, float)
         Speeds searched, m/s (default 0.5-10); ``0 < low < high``.
     step : float
-        Spacing (m/s) of the grid that starts the refinement: a performance hint; every
-        boundary in the range is found whatever it is.
+        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------
@@ -225,8 +224,7 @@ def stable_intervals(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float =
         Speeds searched, m/s (default 0.5-10); an interval touching an end of the range is
         cut there.
     step : float
-        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
-        what is found).
+        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------
@@ -245,7 +243,7 @@ def critical_speeds(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = 
       half-plane as speed increases (lowest destabilising ``"divergence"`` boundary);
       6.02426201538837 m/s for the benchmark.
 
-    Both are found whatever ``step`` and refined by regula falsi
+    Both are found without a speed grid and refined by bracketed Newton
     (:func:`jaxmoto.core.boundaries.find_boundaries`) to well below 1e-8 m/s.
 
     Parameters
@@ -255,8 +253,7 @@ def critical_speeds(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = 
     speed_range : (float, float)
         Speeds searched, m/s (default 0.5-10).
     step : float
-        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
-        what is found).
+        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------

@@ -133,8 +133,7 @@ def stability_boundaries(p: Params, control: str, speed_range=SPEED_RANGE, *, st
     speed_range : (float, float)
         Speeds searched, m/s (default 0.5-60).
     step : float
-        Spacing (m/s) of the grid that starts the refinement: a performance hint; every
-        boundary in the range is found whatever it is.
+        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------
@@ -157,8 +156,7 @@ def stable_intervals(p: Params, control: str, speed_range=SPEED_RANGE, *, step: 
         Speeds searched, m/s (default 0.5-60); an interval touching an end of the range is
         cut there.
     step : float
-        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
-        what is found).
+        No effect: boundaries are found without a speed grid (kept so that existing calls run).
     """
     control = check_choice(control, "control", CONTROLS)
     return analysis.stable_intervals(YEH_CHEN, as_float64_params(p), control, speed_range, step=step)
@@ -171,7 +169,7 @@ def critical_speeds(p: Params, speed_range=SPEED_RANGE, *, step: float = GRID_ST
       control crosses zero (det A is proportional to 1 + P1 U^2);
     * ``"free_divergence"``: U_c', eq (20), ``sqrt(-1/P2)``, likewise for free control;
     * ``"free_oscillatory"``: U_c'', the lowest speed where a complex pair of free control
-      crosses the imaginary axis, refined by regula falsi on the Hurwitz determinant (to < 1e-6 m/s).
+      crosses the imaginary axis, a root of the Hurwitz determinant (to < 1e-6 m/s).
 
     Parameters
     ----------
@@ -180,7 +178,7 @@ def critical_speeds(p: Params, speed_range=SPEED_RANGE, *, step: float = GRID_ST
     speed_range : (float, float)
         Speeds searched, m/s (default 0.5-60).
     step : float
-        Spacing (m/s) of the grid that starts the refinement of U_c'' (no effect on what is found).
+        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------

@@ -1,0 +1,60 @@
+"""Static structure of a model's equations: which descriptor entries are nonzero, and so which
+coefficients of its characteristic polynomial can be (host-side, computed once per model and
+control; the traced code never sees a structural zero)."""
+
+from __future__ import annotations
+
+import functools
+import itertools
+
+import jax
+import numpy as np
+
+from .polynomial import poly_det_support
+
+__all__ = ["charpoly_support", "descriptor_structure", "u_degree"]
+
+
+@functools.lru_cache(maxsize=64)
+def descriptor_structure(model, control: str):
+    """Structural nonzeros of ``(M, A_k)`` and the U power that clears each row's negative powers."""
+    rng = np.random.default_rng(20261215)
+    names = list(model.reference_values)
+    draws = {}
+    for k in names:
+        v = model.reference_values[k]
+        u, w = rng.uniform(-1.0, 1.0, (2, 2))  # two designs
+        draws[k] = np.asarray(v * (1.0 + 0.3 * u) + (0.1 * w if v == 0.0 else 0.0), np.float64)
+    # One compiled program for both designs: eager dispatch compiled each jnp op on its own (~4.6 s
+    # of start-up).  A Compiled object runs on concrete arrays even inside the kernel's trace.
+    f = jax.jit(jax.vmap(lambda values: model.terms(model.to_params(values), control)))
+    M, A = f.lower(draws).compile()(draws)
+    nz = {"M": np.any(np.asarray(M) != 0, axis=0)} | {k: np.any(np.asarray(a) != 0, axis=0) for k, a in A.items()}
+    seen = {(k, i, j): bool(m[i, j]) for k, m in nz.items() for i in range(m.shape[0]) for j in range(m.shape[1])}
+    n = model.n_states(control)
+    powers = sorted(k for k in {key[0] for key in seen} if k != "M")
+    shift = []
+    for i in range(n):
+        low = min((k for k in powers if any(seen[(k, i, j)] for j in range(n))), default=0)
+        shift.append(max(0, -low))
+    return seen, tuple(shift)
+
+
+def u_degree(E) -> int:
+    """The U degree of ``det E`` bound by each row's highest power (``E`` as in :func:`~jaxmoto.core.polynomial.poly_det`)."""
+    return sum(max((b for e in row for (_, b) in e), default=0) for row in E)
+
+
+@functools.lru_cache(maxsize=64)
+def charpoly_support(model, control: str) -> np.ndarray:
+    """Static support of ``model.charpoly_in_speed(p, control)`` (:meth:`jaxmoto.LinearModel.charpoly_support`)."""
+    pattern, shift = descriptor_structure(model, control)
+    n = model.n_states(control)
+    powers = sorted({key[0] for key in pattern} - {"M"})
+    K = [[{(1, shift[i])} if pattern[("M", i, j)] else set() for j in range(n)] for i in range(n)]
+    for i, j, k in itertools.product(range(n), range(n), powers):
+        if pattern[(k, i, j)]:
+            K[i][j].add((0, k + shift[i]))
+    S = poly_det_support(K, n, u_degree(K))
+    S.flags.writeable = False
+    return S
