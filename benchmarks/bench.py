@@ -125,8 +125,8 @@ def numpy_baseline(spec, *, eigenvalues: bool = False, chunk_points: int = 65536
     chunk_points : int
         Points per NumPy chunk (memory bound).
     """
+    from jaxmoto.core.modes import host_eigenvalues
     from jaxmoto.core.stability import class_from_counts, counts_from_eigenvalues
-    from jaxmoto.survey.kernel import host_eigenvalues
     from jaxmoto.yeh_chen.equations import free_speed_terms
 
     U = spec.speed_grid()

@@ -17,7 +17,6 @@ Yeh & Chen made consistent), per control, it prints:
 from __future__ import annotations
 
 import argparse
-from math import comb
 
 import numpy as np
 
@@ -85,7 +84,7 @@ def main(argv=None) -> int:
 
     import jaxmoto
     from jaxmoto.core.isolation import boundary_polynomials
-    from jaxmoto.survey.kernel import state_matrix_sweep
+    from jaxmoto.core.modes import state_matrix_sweep
     from jaxmoto.survey.registry import get_model
 
     mpmath.mp.dps = 60
@@ -120,7 +119,7 @@ def main(argv=None) -> int:
                 wrong += int(sum(np.sum((np.sign(x) != np.sign(e)) & (e != 0)) for x, e in ((D0, e0), (D1, e1))))
                 got = jaxmoto.core.analysis.stability_boundaries(model, p, control, (lo, hi))
                 grid = np.linspace(lo, hi, 3000)
-                A = np.asarray(state_matrix_sweep(p, grid, model, control))
+                A = np.asarray(state_matrix_sweep(model, p, grid, control))
                 lam = np.linalg.eigvals(A)
                 N = np.sum(lam.real > 1e-9 * np.maximum(1, np.abs(lam).max(-1, keepdims=True)), -1)
                 if sum(N[1:] != N[:-1]) == len(got):
@@ -137,10 +136,10 @@ def main(argv=None) -> int:
 def _brentq_cell(p, model, control, a, b):
     from scipy.optimize import brentq
 
-    from jaxmoto.survey.kernel import state_matrix_sweep
+    from jaxmoto.core.modes import state_matrix_sweep
 
     def f(U, which):
-        lam = np.linalg.eigvals(np.asarray(state_matrix_sweep(p, np.array([U]), model, control))[0])
+        lam = np.linalg.eigvals(np.asarray(state_matrix_sweep(model, p, np.array([U]), control))[0])
         if which == 0:
             return float(np.prod(lam).real)
         i, j = np.triu_indices(lam.size, 1)

@@ -16,7 +16,8 @@ times over:
   ``NOT_FOUND: Function ... not found``, jax 0.10.2).
 
 Prints one line per variant: its exit status (negative: the signal that killed it) and the number of
-compilations it got through.  Usage: ``python benchmarks/exported_stress.py [--programs 40] [--rounds 3] [--variants exported,jit,reserialise]``.
+compilations it got through.  Usage: ``python benchmarks/exported_stress.py [--programs 40] [--rounds 3]
+[--variants exported,jit,reserialise]``.
 """
 
 from __future__ import annotations
@@ -45,9 +46,11 @@ for r in range(rounds):
     for k in range(1, programs + 1):
         at = jnp.linspace(1.0, 30.0, k)
         if variant == "exported":
-            out = exported.call_exported_program("stress", _mode_matrices_jit, (x0, base, at), static, model=design.model)
+            out = exported.call_exported_program("stress", _mode_matrices_jit, (x0, base, at), static,
+                                                 model=design.model)  # fmt: skip
         else:
-            out = jax.jit(lambda x0, base, at: _mode_matrices_jit(x0, base, at, **static))(x0, base, at)  # a new program each time
+            # A new program each time:
+            out = jax.jit(lambda x0, base, at: _mode_matrices_jit(x0, base, at, **static))(x0, base, at)
         jax.block_until_ready(out)
         n += 1
         print(n, flush=True)
@@ -79,7 +82,8 @@ def reserialise(env) -> str:
         for step in ("compile", "reserialise", "load"):
             p = subprocess.run([sys.executable, "-c", RESERIALISE, step, f"{tmp}/exe.pkl"], env=env,
                                capture_output=True, text=True)  # fmt: skip
-            out.append(f"{step}: exit {p.returncode}" + (f" ({p.stderr.strip().splitlines()[-1]})" if p.returncode else ""))
+            why = f" ({p.stderr.strip().splitlines()[-1]})" if p.returncode else ""
+            out.append(f"{step}: exit {p.returncode}{why}")
         return "; ".join(out)
 
 

@@ -69,7 +69,7 @@ def commands(bicycles: Path) -> dict[str, list[str]]:
             name = f.name.removesuffix("Benchmark.txt")
             (data / "bicycles" / name / "Parameters").mkdir(parents=True)
             (data / "bicycles" / name / "Parameters" / f.name).write_bytes(f.read_bytes())
-        out["bicycleparameters"] = [py, "-c", BP_SCRIPT.replace("folder.parent", "folder.parent"), str(data / "bicycles")]
+        out["bicycleparameters"] = [py, "-c", BP_SCRIPT, str(data / "bicycles")]
     return out
 
 
@@ -87,7 +87,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--bicycles", type=Path, default=Path("/work/shared/bicycles"),
                     help="folder of BicycleParameters benchmark .txt files (default /work/shared/bicycles)")
-    ap.add_argument("--cache", default=None, help="compilation cache folder (default: a fresh one; 'default': ~/.cache)")
+    ap.add_argument("--cache", default=None,
+                    help="compilation cache folder (default: a fresh one; 'default': ~/.cache)")  # fmt: skip
     ap.add_argument("--only", default=None, help="comma-separated subset of the commands (bare is always run)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)

@@ -22,10 +22,11 @@ from scipy.optimize import brentq
 
 import jaxmoto
 from jaxmoto.core import BoundaryKind, analysis
+from jaxmoto.core.modes import state_matrix_sweep
 from jaxmoto.outputs.reader import open_survey
-from jaxmoto.survey.kernel import state_matrix_sweep
 from jaxmoto.survey.run import run_survey
 from jaxmoto.survey.spec import SpecError, SurveySpec
+from jaxmoto.yeh_chen.model import YEH_CHEN
 
 OSC, DIV = "oscillatory", "divergence"
 
@@ -139,7 +140,7 @@ def test_yeh_chen_free_control_with_the_oscillatory_boundary_a_hair_below_the_di
     base = jaxmoto.weir_125cc()
 
     def A_of(p):
-        return lambda U: np.asarray(state_matrix_sweep(p, np.atleast_1d(np.asarray(U, float)), "yeh_chen_1990",
+        return lambda U: np.asarray(state_matrix_sweep(YEH_CHEN, p, np.atleast_1d(np.asarray(U, float)),
                                                        "free")).reshape((*np.shape(U), 6, 6))  # fmt: skip
 
     def osc(B):

@@ -109,7 +109,8 @@ def test_eigenvalues_of_an_array_of_speeds_are_lapacks_of_each_state_matrix(mode
 def test_model_apis_take_arrays_of_speeds_too():
     speeds = np.array([1.0, 4.0, 8.0])
     w = np.asarray(jaxmoto.whipple.eigenvalues(meijaard_2007(), speeds))  # its own matrices: rounding apart
-    assert np.max(np.abs(w - np.asarray(analysis.eigenvalues(WHIPPLE, meijaard_2007(), speeds)))) <= 1e-12 * np.max(np.abs(w))
+    got = np.asarray(analysis.eigenvalues(WHIPPLE, meijaard_2007(), speeds))
+    assert np.max(np.abs(w - got)) <= 1e-12 * np.max(np.abs(w))
     y = np.asarray(jaxmoto.eigenvalues(jaxmoto.weir_125cc(), speeds, "free"))
     ref = np.asarray(analysis.eigenvalues(YEH_CHEN, jaxmoto.weir_125cc(), speeds, "free"))
     assert np.max(np.abs(y - ref)) <= 1e-12 * np.max(np.abs(ref))

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
+from jaxmoto.core.modes import host_eigenvalues
 from jaxmoto.core.polynomial import charpoly_at_speed
 from jaxmoto.core.roots import polynomial_roots, roots_along_speed
-from jaxmoto.survey.kernel import host_eigenvalues
 from jaxmoto.survey.registry import get_model
 
 ORDINARY = 1e-9  # worst error / spectral radius at ordinary points

@@ -6,7 +6,8 @@ parameter pytree, or a mapping ``name -> value``), checks it (float64, one desig
 a ``ValueError`` naming what is wrong) and calls a kernel jitted once here, at module level,
 per model and control; :func:`critical_speeds` checks validity in the same program as the speeds,
 whose compiled executable is kept across processes (:mod:`jaxmoto.core.programs`).
-:func:`eigenvalues` takes a 1-D array of speeds as one compiled call.  The model-specific APIs (:mod:`jaxmoto.yeh_chen`, :mod:`jaxmoto.whipple`)
+:func:`eigenvalues` takes a 1-D array of speeds as one compiled call.  The model-specific APIs
+(:mod:`jaxmoto.yeh_chen`, :mod:`jaxmoto.whipple`)
 are thin wrappers over these, so boundaries and critical speeds have one route for every model:
 the characteristic polynomial in lambda and U (:meth:`LinearModel.charpoly_in_speed`), whose
 boundary polynomials' roots are isolated in the whole speed range, refined by bracketed Newton

@@ -227,8 +227,9 @@ def find_boundaries(Q, lo, hi, *, support=None, max_boundaries: int = MAX_BOUNDA
     U = jnp.clip(U, lo, hi)
     # One slot always unused (NaN, NaN tangent): the fill of the boundary arrays below, so that
     # their empty slots have NaN tangents in forward mode as the single-point API documents.
+    no = jnp.zeros(1, bool)
     speed = _at_root(Q, jnp.concatenate([jnp.where(used, U, jnp.nan), jnp.full(1, jnp.nan, U.dtype)]),
-                     jnp.concatenate([found, jnp.zeros(1, bool)]), jnp.concatenate([odd, jnp.zeros(1, bool)]))  # fmt: skip
+                     jnp.concatenate([found, no]), jnp.concatenate([odd, no]))  # fmt: skip
     used = jnp.isfinite(speed)
     key = jax.lax.stop_gradient(jnp.where(used & (speed < cut), speed, jnp.inf))
     order = jnp.argsort(key)

@@ -273,10 +273,10 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
             deep = d2 >= max_depth
             one = live & ((Vq == 1) | ((Vq >= 2) & deep))
             many = live & (Vq >= 2) & ~deep
-            recs.append((one & ~many_prev, cq, aq, zq, Vq == 1))
+            recs.append((one & ~many_prev, aq, zq, Vq == 1))
             pushes.append((many | (one & many_prev), cq, aq, zq))
             many_prev = many_prev | many
-        for rec, cq, aq, zq, single in recs:  # recorded in increasing order
+        for rec, aq, zq, single in recs:  # recorded in increasing order
             hit = rec & (slots == found)
             oa, oz, ok = jnp.where(hit, aq, oa), jnp.where(hit, zq, oz), jnp.where(hit, single, ok)
             cut = jnp.where(rec & (found >= max_roots), jnp.minimum(cut, aq), cut)
@@ -300,7 +300,7 @@ def isolate(b, lo, hi, *, max_roots: int, max_depth: int = MAX_DEPTH, max_iter: 
              jnp.zeros(STACK, jnp.int32), jnp.int32(1))  # fmt: skip
     nan = jnp.full(max_roots, jnp.nan, dtype)
     out = (nan, nan, jnp.zeros(max_roots, bool))
-    (sc, sa, sz, sd, sp), out, found, lost, cut, _ = jax.lax.while_loop(cond, body, (stack, out, zero, zero, hi, zero))
+    (_, sa, _, _, sp), out, found, lost, cut, _ = jax.lax.while_loop(cond, body, (stack, out, zero, zero, hi, zero))
     pending = places < sp  # left when the halving budget ran out
     cut = jnp.minimum(cut, jnp.min(jnp.where(pending, sa, jnp.inf)))
     out_a, out_z, out_ok = out

@@ -31,7 +31,8 @@ from .analysis import checked
 from .protocol import LinearModel, speed_ok
 from .stability import sorted_eigenvalues
 
-__all__ = ["Modes", "eigenvalue_sweep", "modes", "modes_of_matrices", "state_matrix_sweep", "track_branches"]
+__all__ = ["Modes", "eigenvalue_sweep", "host_eigenvalues", "modes", "modes_of_matrices", "state_matrix_sweep",
+           "track_branches"]  # fmt: skip
 
 
 def _state(p, U, model, control):
@@ -60,6 +61,14 @@ def _checked_speeds(model: LinearModel, p, speeds, control):
         raise ValueError(f"non-physical input: every forward speed must be finite and {rule} m/s, "
                          f"got {np.asarray(speeds)}")  # fmt: skip
     return p, speeds, control
+
+
+def host_eigenvalues(A: np.ndarray) -> np.ndarray:
+    """Eigenvalues of stacked state matrices with NumPy (LAPACK ``geev``, outside XLA), each row
+    sorted by decreasing real part, then decreasing imaginary part (as :func:`jaxmoto.eigenvalues`)."""
+    lam = np.linalg.eigvals(A)
+    order = np.lexsort((-lam.imag, -lam.real), axis=-1)
+    return np.take_along_axis(lam, order, axis=-1)
 
 
 def state_matrix_sweep(model: LinearModel, p, speeds, control=None):

@@ -53,8 +53,8 @@ import numpy as np
 
 from .linalg import positive_definite, solve_no_pivot
 from .polynomial import poly_det
-from .structure import charpoly_support, descriptor_structure, u_degree
 from .stability import BoundaryKind, lowest_where
+from .structure import charpoly_support, descriptor_structure, u_degree
 from .validity import RULES, ParamInfo, Validity, table_validity, violates
 
 __all__ = ["DOMAINS", "CriticalSpeed", "LinearModel", "check_values", "generic_validity", "speed_ok"]

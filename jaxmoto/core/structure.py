@@ -41,7 +41,8 @@ def descriptor_structure(model, control: str):
 
 
 def u_degree(E) -> int:
-    """The U degree of ``det E`` bound by each row's highest power (``E`` as in :func:`~jaxmoto.core.polynomial.poly_det`)."""
+    """The U degree of ``det E`` bound by each row's highest power (``E``: rows of
+    :func:`~jaxmoto.core.polynomial.poly_det` entries)."""
     return sum(max((b for e in row for (_, b) in e), default=0) for row in E)
 
 

@@ -35,9 +35,9 @@ import itertools
 import numpy as np
 from scipy.optimize import brentq
 
+from ..core.modes import state_matrix_sweep
 from ..core.protocol import CriticalSpeed, LinearModel
 from ..core.stability import IM_RTOL
-from ..survey.kernel import state_matrix_sweep
 
 __all__ = ["ATOL", "CRITICAL_SPEEDS", "REFINE", "agree", "independent_quantities", "route_grid"]
 
@@ -67,7 +67,7 @@ def route_grid(spec) -> np.ndarray:
 
 
 def _eig(model, p, speeds, control) -> np.ndarray:
-    A = np.asarray(state_matrix_sweep(p, np.asarray(speeds, dtype=np.float64), model, control))
+    A = np.asarray(state_matrix_sweep(model, p, np.asarray(speeds, dtype=np.float64), control))
     return np.linalg.eigvals(A)
 
 

@@ -334,11 +334,11 @@ def design_eigenvalues(model: str, values: dict, speeds, control: str, *, base: 
     """
     import jax.numpy as jnp
 
-    from ..survey.kernel import host_eigenvalues, state_matrix_sweep
+    from ..core.modes import host_eigenvalues, state_matrix_sweep
     from ..survey.registry import get_model
 
     info = get_model(model)
     p = info.base_sets[base or info.default_base](**values)
     speeds = jnp.asarray(np.asarray(speeds, dtype=np.float64))
     # The survey's own route for any model: its state matrices, then NumPy's eigvals on the host.
-    return host_eigenvalues(np.asarray(state_matrix_sweep(p, speeds, model=info, control=control)))
+    return host_eigenvalues(np.asarray(state_matrix_sweep(info, p, speeds, control)))

@@ -49,9 +49,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..core import analysis
+from ..core.boundaries import find_boundaries
 from ..core.modes import modes_of_matrices
 from ..core.protocol import LinearModel
-from ..core.boundaries import find_boundaries
 from ..core.stability import GRID_STEP, SPEED_RANGE, speed_grid
 from ..whipple import SPEED_RANGE as WHIPPLE_SPEED_RANGE
 from ..whipple import WHIPPLE, read_bicycleparameters

@@ -49,7 +49,6 @@ from ..core.roots import roots_along_speed
 from ..core.stability import MAX_BOUNDARIES, StabilityClass, class_from_counts, widest_stable_width
 from .exported import call_exported
 from .quantities import quantity_names
-from .registry import get_model
 from .sampling import design_values
 
 __all__ = [
@@ -60,9 +59,7 @@ __all__ = [
     "design_kernel",
     "design_quantities",
     "dispatch_chunk",
-    "host_eigenvalues",
     "kernel_quantity",
-    "state_matrix_sweep",
 ]
 
 
@@ -85,7 +82,8 @@ def _control_outputs(model: LinearModel, p, speeds, control: str, opts: dict):
     n_rhp = jax.vmap(routh_count)(c)
     n_real = jnp.minimum(jax.vmap(sturm_positive_roots)(c).astype(n_rhp.dtype), n_rhp)
     out = {"class": class_from_counts(n_real, n_rhp - n_real)}
-    b = find_boundaries(Q, speeds[0], speeds[-1], support=model.charpoly_support(control), max_boundaries=MAX_BOUNDARIES)
+    support = model.charpoly_support(control)
+    b = find_boundaries(Q, speeds[0], speeds[-1], support=support, max_boundaries=MAX_BOUNDARIES)
     out.update(
         boundary_speed=b.speed,
         boundary_kind=b.kind,
@@ -217,14 +215,6 @@ def _opts(spec: SurveySpec):
     return opts
 
 
-def host_eigenvalues(A: np.ndarray) -> np.ndarray:
-    """Eigenvalues of stacked state matrices with NumPy (LAPACK ``geev``, outside XLA), each row
-    sorted by decreasing real part, then decreasing imaginary part (as :func:`jaxmoto.eigenvalues`)."""
-    lam = np.linalg.eigvals(A)
-    order = np.lexsort((-lam.imag, -lam.real), axis=-1)
-    return np.take_along_axis(lam, order, axis=-1)
-
-
 class DispatchedChunk(NamedTuple):
     """A chunk whose computation has been dispatched to XLA (:func:`dispatch_chunk`) and runs while
     the host does other work; :func:`collect_chunk` waits for it and returns its rows."""
@@ -350,17 +340,3 @@ def _collect(spec: SurveySpec, p, out, n: int, *, eigenvalues: bool) -> dict[str
             for name, v in outs.items():
                 rows[f"points/gains/{c}/{inp}/{name}"] = np.asarray(v)[:n]
     return rows
-
-
-def _state_matrix_sweep(p, speeds, model: LinearModel, control: str):
-    return jax.vmap(lambda U: model.state_space(p, U, control)[0])(speeds)
-
-
-_state_matrix_sweep_jit = jax.jit(_state_matrix_sweep, static_argnames=("model", "control"))
-
-
-def state_matrix_sweep(p, speeds, model, control: str):
-    """State matrices of one design over a 1-D array of speeds, ``(len(speeds), n, n)``, for any
-    model (a name, an import path or the :class:`jaxmoto.LinearModel`); jitted once per model
-    and control at module level, not per call."""
-    return _state_matrix_sweep_jit(p, speeds, model=get_model(model), control=control)

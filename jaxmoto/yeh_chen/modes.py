@@ -44,10 +44,11 @@ def mode_names(p, speeds, control):
     -------
     (lam, names) : ``(len(speeds), n)`` complex array and object array of str.
     """
-    from ..survey.kernel import state_matrix_sweep
+    from ..core.modes import state_matrix_sweep
+    from .model import YEH_CHEN
 
     speeds = np.asarray(speeds, dtype=float)
-    A = np.asarray(state_matrix_sweep(p, speeds, model="yeh_chen_1990", control=control))
+    A = np.asarray(state_matrix_sweep(YEH_CHEN, p, speeds, control))
     w, V = np.linalg.eig(A)
     order = np.argsort(-w.real, axis=-1, kind="stable")
     w = np.take_along_axis(w, order, axis=-1)
