@@ -20,16 +20,13 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import inspect
 import os
-import sys
 import threading
 from pathlib import Path
 
 import jax
 
-from ..core.programs import call_compiled
-from ..core.programs import package_source_hash as _package_source_hash
+from ..core.programs import call_compiled, model_source_hash, package_source_hash
 
 __all__ = ["call_exported", "call_exported_program"]
 
@@ -51,27 +48,11 @@ def _folder() -> Path | None:
     return Path(base) / "jaxmoto-exported"
 
 
-@functools.lru_cache(maxsize=32)
-def _model_source_hash(model) -> str:
-    from .registry import model_path
-
-    callables = [model.descriptor, model.to_params, model.from_params, *model.extras.values()]
-    modules = sorted({getattr(f, "__module__", None) or "" for f in callables if callable(f)})
-    h = hashlib.sha256(model_path(model).encode())
-    for name in modules:
-        module = sys.modules.get(name)
-        try:
-            h.update(name.encode() + b"\0" + inspect.getsource(module).encode() if module is not None else b"")
-        except (OSError, TypeError):
-            h.update(repr(model).encode())  # no source to hash: then only this process's identity is safe
-    return h.hexdigest()
-
-
 def _key(args, model, consistent_fields, opts) -> str:
     from .. import __version__
 
     shapes = jax.tree_util.tree_map(lambda x: (tuple(x.shape), str(x.dtype)), args)
-    parts = [__version__, jax.__version__, jax.default_backend(), _package_source_hash(), _model_source_hash(model),
+    parts = [__version__, jax.__version__, jax.default_backend(), package_source_hash(), model_source_hash(model),
              repr(consistent_fields), repr(opts), repr(jax.tree_util.tree_structure(args)), repr(shapes)]  # fmt: skip
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:32]
 
