@@ -79,7 +79,7 @@ def test_the_key_changes_with_the_package_source_and_the_models_modules(monkeypa
     spec = SurveySpec.from_dict(SPEC)
     args, kw = _args(spec)
     key = exported._key(args, kw["model"], kw["consistent_fields"], kw["opts"])
-    monkeypatch.setattr(exported, "_package_source_hash", lambda: "an edited checkout")
+    monkeypatch.setattr(exported, "package_source_hash", lambda: "an edited checkout")
     assert exported._key(args, kw["model"], kw["consistent_fields"], kw["opts"]) != key
     monkeypatch.undo()
     # Yeh & Chen's extras live in modules other than its descriptor's: all are hashed.
