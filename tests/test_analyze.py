@@ -7,9 +7,8 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
+import numpy_whipple
 import pytest
-from scipy.optimize import brentq
 
 import jaxmoto
 from jaxmoto.cli import main
@@ -22,21 +21,11 @@ PISTA_SPEEDS = {"weave": 3.674318265046, "capsize": 5.465248939612}
 
 
 def _lapack_speeds(values, guess):
-    """Weave and capsize speeds by this test's own route: the canonical matrices in first-order
-    form, NumPy (LAPACK) eigenvalues, brentq on the largest real part of the complex (weave) and
-    real (capsize) eigenvalues in a 0.2 m/s bracket about ``guess``."""
+    """Weave and capsize speeds by the tests' own route (tests/numpy_whipple.py: the canonical
+    matrices in first-order form, NumPy (LAPACK) eigenvalues, brentq on the largest real part of
+    the complex (weave) and real (capsize) eigenvalues) in a 0.2 m/s bracket about ``guess``."""
     p = jaxmoto.whipple.WhippleParams(**values)
-    M, C1, K0, K2 = (np.asarray(x) for x in jaxmoto.whipple.canonical_matrices(p))
-    Minv, g = np.linalg.inv(M), float(p.g)
-
-    def largest(U, complex_):
-        A = np.block([[np.zeros((2, 2)), np.eye(2)], [-Minv @ (g * K0 + U**2 * K2), -U * Minv @ C1]])
-        w = np.linalg.eigvals(A)
-        pick = np.abs(w.imag) > 1e-6 if complex_ else np.abs(w.imag) <= 1e-6
-        return w.real[pick].max(initial=-np.inf)
-
-    return {k: brentq(largest, guess[k] - 0.1, guess[k] + 0.1, args=(k == "weave",), xtol=1e-14, rtol=1e-15)
-            for k in ("weave", "capsize")}  # fmt: skip
+    return numpy_whipple.weave_and_capsize(p, {k: (guess[k] - 0.1, guess[k] + 0.1) for k in ("weave", "capsize")})
 
 
 @pytest.fixture(scope="module")

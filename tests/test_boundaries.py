@@ -18,6 +18,7 @@ import jax
 import numpy as np
 import pytest
 import toy_models
+from numpy_whipple import whipple_A
 from scipy.optimize import brentq
 
 import jaxmoto
@@ -36,22 +37,6 @@ ISSUE_DESIGN = dict(w=1.0200609810107406, c=0.06217159140269635, lam=0.224935099
 #: Its weave and capsize speeds as the issue gives them (BicycleParameters' canonical matrices,
 #: NumPy eigenvalues, brentq).
 ISSUE_WEAVE, ISSUE_CAPSIZE = 4.660253505412936, 4.662376312965126
-
-
-def whipple_A(p):
-    """``v -> A(v)``: the Whipple state matrix from the canonical matrices, assembled here in NumPy
-    (``v`` a scalar or an array of speeds, m/s)."""
-    M, C1, K0, K2 = (np.asarray(x) for x in jaxmoto.whipple.canonical_matrices(p))
-    Mi = np.linalg.inv(M)
-    g = float(jaxmoto.whipple.WHIPPLE.as_dict(p)["g"])
-
-    def A(v):
-        v = np.asarray(v, float)[..., None, None]
-        lower = np.concatenate([-Mi @ (g * K0 + v**2 * K2), -v * (Mi @ C1)], axis=-1)
-        upper = np.broadcast_to(np.concatenate([np.zeros((2, 2)), np.eye(2)], axis=-1), lower.shape)
-        return np.concatenate([upper, lower], axis=-2)
-
-    return A
 
 
 def _lapack_functions(lam):

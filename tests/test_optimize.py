@@ -11,8 +11,8 @@ import dataclasses
 import tomllib
 
 import numpy as np
+import numpy_whipple
 import pytest
-from scipy.optimize import brentq
 
 import jaxmoto
 from jaxmoto.cli import main
@@ -39,27 +39,19 @@ def _spec(objective, **changes):
 
 
 def _lapack_speeds(values):
-    """Weave and capsize speeds of a design by a route of this test's own: the benchmark's canonical
-    matrices ``M q'' + v C1 q' + (g K0 + v^2 K2) q = 0`` in first-order form, NumPy (LAPACK)
-    eigenvalues, and brentq on the largest real part of the complex (weave) and real (capsize)
-    eigenvalues, bracketed on a 0.05 m/s grid."""
+    """Weave and capsize speeds of a design by the tests' own route (tests/numpy_whipple.py: the
+    benchmark's canonical matrices in first-order form, NumPy (LAPACK) eigenvalues, brentq on the
+    largest real part of the complex (weave) and real (capsize) eigenvalues), bracketed on a
+    0.05 m/s grid: the first cell where the weave's goes negative, the capsize's positive."""
     p = jaxmoto.whipple.meijaard_2007(**values)
-    M, C1, K0, K2 = (np.asarray(x) for x in jaxmoto.whipple.canonical_matrices(p))
-    Minv, g = np.linalg.inv(M), float(p.g)
-
-    def largest(U, complex_):
-        A = np.block([[np.zeros((2, 2)), np.eye(2)], [-Minv @ (g * K0 + U**2 * K2), -U * Minv @ C1]])
-        w = np.linalg.eigvals(A)
-        pick = np.abs(w.imag) > 1e-6 if complex_ else np.abs(w.imag) <= 1e-6
-        return w.real[pick].max(initial=-np.inf)  # no complex pair at the lowest speeds
-
+    A = numpy_whipple.whipple_A(p)
     grid = np.arange(0.5, 10.0001, 0.05)
-    out = {}
+    brackets = {}
     for name, cplx, sign in (("weave", True, -1), ("capsize", False, +1)):
-        f = np.array([largest(U, cplx) for U in grid])
+        f = np.array([numpy_whipple.largest_real_part(A, U, cplx) for U in grid])
         i = int(np.flatnonzero(np.sign(f[1:]) * sign > np.sign(f[:-1]) * sign)[0])
-        out[name] = brentq(largest, grid[i], grid[i + 1], args=(cplx,), xtol=1e-13)
-    return out
+        brackets[name] = (grid[i], grid[i + 1])
+    return numpy_whipple.weave_and_capsize(p, brackets, xtol=1e-13, rtol=4 * np.finfo(float).eps)
 
 
 @pytest.fixture(scope="module")
