@@ -16,6 +16,9 @@ NEAR_DEFECTIVE = 1e-6  # ... where two LAPACK eigenvalues are closer than GAP * 
 GAP = 1e-4
 SPEEDS = np.linspace(1.0, 40.0, 40)
 CASES = [("yeh_chen_1990", "fixed"), ("yeh_chen_1990", "free"), ("whipple_meijaard_2007", "free")]
+# One fixed seed per case: the same random designs in every process and every run (``hash`` of a
+# string, the seed before, changes with PYTHONHASHSEED, so a failure could not be reproduced).
+SEEDS = dict(zip(CASES, (1990, 1991, 2007), strict=True))
 
 
 def _along_speed(Q, speeds, **kw):
@@ -67,7 +70,7 @@ def random_designs(name, count, seed):
 @pytest.fixture(scope="module", params=CASES, ids=[f"{a}-{b}" for a, b in CASES])
 def survey(request):
     name, control = request.param
-    m, designs = random_designs(name, 12, seed=hash(request.param) % 2**32)
+    m, designs = random_designs(name, 12, seed=SEEDS[request.param])
     stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *designs)
     Q = jax.jit(jax.vmap(lambda p: m.charpoly_in_speed(p, control)))(stacked)
     speeds = jnp.asarray(SPEEDS)
