@@ -225,11 +225,12 @@ def test_boundary_arrays_under_jacfwd_and_grad():
     assert bool(jnp.all(jnp.isfinite(jac[:3]))) and bool(jnp.all(jnp.isnan(jac[3:])))
     assert float(g) == pytest.approx(float(jac[1]), rel=1e-12)
     assert iv.shape == (5, 2) and bool(jnp.all(jnp.isfinite(iv[0]))) and bool(jnp.all(jnp.isnan(iv[1:])))
-    # The free-control interval is (U_c'', U_c'): its upper end is U_c', whose closed form
-    # sqrt(-1/P2) gives the same derivative as the implicit-function theorem on det A.
-    # (jax.grad in every parameter, read at t: the program compiled for the U_c' case above.)
-    closed = jax.grad(lambda p: jaxmoto.critical_speeds(p)["free_divergence"])(YC).t
-    assert float(iv[0, 1]) == pytest.approx(float(closed), rel=1e-9)
+    # The free-control interval is (U_c'', U_c'): its upper end is U_c' (boundary 1 of 3: U_c'',
+    # U_c', and the oscillatory one at 50.5 m/s), whose derivative in t is checked against central
+    # differences of the LAPACK + brentq divergence crossing, an independent route (FD_RTOL: see
+    # FD_STEP above); the derivative under test only centres brentq's brackets.
+    want = fd_crossing(yc_A("free"), YC, "t", float(speed[1]), "divergence", float(iv[0, 1]))
+    assert float(iv[0, 1]) == pytest.approx(want, rel=FD_RTOL)
 
 
 def test_refinement_values_are_unchanged_under_differentiation():
@@ -314,8 +315,13 @@ def test_elasticities_table_of_yeh_chen():
     assert list(e)[-1] == "B" and math.isnan(e["B"])  # B = 0 in Table 1: no log-derivative, listed last
     finite = [v for v in e.values() if math.isfinite(v)]
     assert finite == sorted(finite, key=lambda v: -abs(v))
-    g = jax.grad(lambda p: jaxmoto.critical_speeds(p)["free_oscillatory"])(YC)
-    assert e["Z1"] == pytest.approx(float(YC.Z1) * float(g.Z1) / jaxmoto.critical_speeds(YC)["free_oscillatory"])
+    # One elasticity against its definition Z1 (dU/dZ1) / U evaluated by the independent route:
+    # U_c'' as the LAPACK + brentq crossing and dU/dZ1 as its central difference (FD_RTOL: see
+    # FD_STEP above; the value under test only centres brentq's brackets).
+    z1 = float(YC.Z1)
+    U = crossing(lambda U: yc_A("free")(YC, U), jaxmoto.critical_speeds(YC)["free_oscillatory"], "oscillatory")
+    dU = fd_crossing(yc_A("free"), YC, "Z1", U, "oscillatory", e["Z1"] * U / z1)
+    assert e["Z1"] == pytest.approx(z1 * dU / U, rel=FD_RTOL)
     e_fixed = jaxmoto.elasticities(YC, "fixed")
     assert e_fixed["t"] == 0.0  # U_c = sqrt(-1/P1) does not depend on the trail
     gain = jaxmoto.elasticities(YC, lambda p: jaxmoto.steady_state(p, 10.0, "fixed")["delta"]["curvature"])
