@@ -1,4 +1,10 @@
-"""Test configuration: float64 and strict dtype promotion for the tests, not the library."""
+"""Test configuration: float64 and strict dtype promotion for the tests, not the library; the XLA
+compilation cache; which files share a worker process (their compiled kernels); the tiers.
+
+Helpers shared by several files live beside this one and are imported by name (``tests/`` is on
+``sys.path``): ``toy_models`` (closed-form test models), ``numpy_whipple`` (the independent NumPy
+eigenvalues + brentq route to the Whipple bicycle's speeds), ``symbolic_motorcycle`` (sympy).
+"""
 
 import os
 import tempfile
@@ -59,3 +65,46 @@ def _random_yeh_chen_designs(n, seed, *, base=None, names=None, spread=0.2, damp
 def random_designs():
     """Factory of random valid Yeh & Chen designs: ``random_designs(n, seed, base=, names=, spread=, damper=)``."""
     return _random_yeh_chen_designs
+
+
+# -- which worker runs which file -------------------------------------------------------------
+# The suite's time is XLA compilation (a survey kernel takes ~20 s per distinct shape: model,
+# varied parameters, chunk, speed count, bracket grid, stored outputs), and a compiled program is
+# shared only inside one process (the pytest process never writes the persistent cache, above).
+# Files whose surveys use the same kernel shape therefore run in the same worker: pyproject's
+# ``--dist loadgroup`` keeps an ``xdist_group`` together, and every other file is its own group
+# (what ``--dist loadfile`` did).  Each entry says what the files share.
+KERNEL_GROUPS = {
+    # test_survey's grid survey: t, m1, Ixz; chunk 4; 14 speeds; eigenvalues and gains.
+    "yeh_chen_grid": ("test_survey.py", "test_distributed.py"),
+    # eps, t; chunk 4; 12 speeds over 1-40 m/s; eigenvalues (test_viewer runs test_stream's spec).
+    "stream_grid": ("test_stream.py", "test_tally.py", "test_plots.py", "test_viewer.py"),
+    # t, eps; chunk 3; 8 speeds over 2-30 m/s; eigenvalues and gains (test_store's crash survey).
+    "crash_sobol": ("test_store.py", "test_netcdf.py"),
+    # t, eps; chunk 4; 16 speeds over 2-30 m/s; eigenvalues (test_disk_full's survey).
+    "disk_full": ("test_disk_full.py", "test_exported.py", "test_write_path.py"),
+    # test_cli's SPEC_TOML: t, Ixz; chunk 3; 12 speeds; max_real.
+    "cli_grid": ("test_cli.py", "test_cli_messages.py", "test_interrupt.py"),
+}
+_GROUP_OF = {f: g for g, files in KERNEL_GROUPS.items() for f in files}
+# The groups that took longest (a --durations run, 2026-12-21), started first: a worker handed one
+# of them last would run on alone after the others have finished.  Every other group follows in
+# collection order.
+LONGEST_FIRST = ("stream_grid", "yeh_chen_grid", "disk_full", "crash_sobol", "test_main_job.py",
+                 "test_boundaries.py", "test_stored_gradients.py", "test_stability.py", "test_sensitivity.py",
+                 "cli_grid", "test_roots.py")  # fmt: skip
+
+
+def _group(item):
+    return _GROUP_OF.get(item.path.name, item.path.name)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(_group(item)))
+    rank = {g: i for i, g in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(_group(item), len(rank)))  # stable: files keep their order
