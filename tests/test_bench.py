@@ -6,12 +6,14 @@ import sys
 
 import jax
 import jax.numpy as jnp
+import pytest
 
 from benchmarks.bench import bench_spec
 from jaxmoto.survey.kernel import _chunk_jit, _opts
 from jaxmoto.survey.sampling import design_values
 
 
+@pytest.mark.slow  # the whole benchmark command at its CI size: 12 minutes of the 48 of a loaded full run
 def test_bench_smoke_agrees_with_the_numpy_lapack_baseline_and_times_a_whole_survey():
     # CI size: 100 designs x 200 speeds, and the small end-to-end survey timed once; the command
     # exits 1 on any disagreement.

@@ -80,7 +80,10 @@ def read_all(path):
         return out
 
 
-@pytest.mark.parametrize(("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+# SIGINT in the slow tier: the fast tier has SIGTERM here, and Ctrl-C (SIGINT) in test_interrupt and
+# test_store; each case is a fresh CLI process that compiles or loads the kernel.
+@pytest.mark.parametrize(("sig", "status"), [pytest.param(signal.SIGINT, 130, marks=pytest.mark.slow),
+                                             (signal.SIGTERM, 143)])  # fmt: skip
 def test_a_signal_stops_the_cli_with_the_shell_status_and_the_file_resumes_identically(
     sig, status, spec_file, finished, tmp_path
 ):

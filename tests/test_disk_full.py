@@ -294,6 +294,9 @@ def _check_clean_failure(proc, out):
     return shlex.split(proc.stderr.splitlines()[-1])  # the command it says to run
 
 
+# Slow tier: its rerun compiles the kernel in a fresh process (the pytest process never writes the
+# compilation cache); the fast tier keeps the real failure at finalize, whose rerun only compresses.
+@pytest.mark.slow
 def test_a_real_write_failure_at_creation_exits_cleanly_and_the_printed_command_completes(
     spec_file, reference, tmp_path
 ):

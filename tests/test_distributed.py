@@ -60,6 +60,9 @@ def test_dask_local_cluster_gives_byte_identical_datasets(local_result, tmp_path
     assert_identical(datasets(path), local_result)
 
 
+# Slow tier: a LocalCluster of two more worker processes, each importing JAX and loading the kernel;
+# the fast tier keeps the killed client (below) and the byte-identical Dask run (above).
+@pytest.mark.slow
 def test_a_worker_killed_mid_run_is_recomputed_and_nothing_is_lost(local_result, tmp_path):
     from dask.distributed import LocalCluster
 
@@ -96,6 +99,7 @@ run_survey(spec, sys.argv[2], executor=DaskExecutor(workers=2), progress=False, 
 """
 
 
+@pytest.mark.slow  # a client process and its LocalCluster; the fast tier keeps SIGKILL and resume in test_store
 def test_killing_the_dask_client_leaves_a_file_that_resume_completes(local_result, tmp_path):
     import json
     import subprocess

@@ -6,6 +6,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from jaxmoto.survey import exported, kernel
 from jaxmoto.survey.kernel import _opts
@@ -35,6 +36,9 @@ def _args(spec):
     return (varied, base, jnp.asarray(spec.speed_grid()), None if bracket is None else jnp.asarray(bracket)), kw
 
 
+# Slow tier: the exported module is compiled again after each deserialisation (minutes for this
+# kernel); the fast tier keeps the cache key and the switch (below), which compile nothing.
+@pytest.mark.slow
 def test_the_exported_kernel_gives_the_traced_kernels_numbers_and_is_reused(tmp_path, monkeypatch):
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
     spec = SurveySpec.from_dict(SPEC)
@@ -54,6 +58,7 @@ def test_the_exported_kernel_gives_the_traced_kernels_numbers_and_is_reused(tmp_
             assert np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
 
 
+@pytest.mark.slow  # every exported call compiles the deserialised module again (minutes)
 def test_a_damaged_file_is_traced_again_and_replaced(tmp_path, monkeypatch):
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
     spec = SurveySpec.from_dict(SPEC)
@@ -68,6 +73,7 @@ def test_a_damaged_file_is_traced_again_and_replaced(tmp_path, monkeypatch):
     assert np.array_equal(np.asarray(out[1]["valid"]), np.asarray(kernel._dict_kernel_jit(*args, **kw)[1]["valid"]))
 
 
+@pytest.mark.slow  # a 17-speed kernel of its own, traced, exported and compiled
 def test_another_shape_gets_its_own_file(tmp_path, monkeypatch):
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
     for count in (16, 17):

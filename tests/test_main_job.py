@@ -10,6 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow  # the full job (~2 min of compiling); the fast tier runs a survey script end to end below
 def test_main_job_writes_figures_3_to_15_and_prints_the_table(tmp_path):
     out = subprocess.run([sys.executable, str(ROOT / "surveys" / "yeh_chen_1990.py"), "--out", str(tmp_path)],
                          check=True, capture_output=True, text=True)  # fmt: skip
@@ -94,7 +95,10 @@ def test_rows_beyond_the_paper_against_lapack_and_brentq():
 SURVEY_SCRIPTS = ["paper_design", "rake_trail", "sobol_design_space", "whipple_benchmark"]
 
 
-@pytest.mark.parametrize("name", SURVEY_SCRIPTS)
+# The fast tier runs the Whipple script (the quickest to compile) besides the main job above; the
+# three Yeh & Chen scripts, each a fresh process compiling its own survey kernel, run in the slow tier.
+@pytest.mark.parametrize("name", [n if n == "whipple_benchmark" else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in SURVEY_SCRIPTS])  # fmt: skip
 def test_survey_script_writes_hdf5_rrd_and_figures(name, tmp_path):
     import json
 

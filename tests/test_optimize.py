@@ -61,6 +61,7 @@ def constrained():
     return spec, jaxmoto.optimize(spec)
 
 
+@pytest.mark.slow  # 1,024 batches of the quantity program; the fast tier keeps the optimum's independent check
 def test_the_optimiser_beats_a_sobol_survey_of_16384_designs_with_the_same_bounds(constrained):
     spec, result = constrained
     # The survey: 16384 Sobol designs (seed 0) of the same box, each evaluated by the survey kernel's

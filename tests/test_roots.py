@@ -67,7 +67,10 @@ def random_designs(name, count, seed):
     return m, out
 
 
-@pytest.fixture(scope="module", params=CASES, ids=[f"{a}-{b}" for a, b in CASES])
+# The fast tier keeps Yeh & Chen's fixed control (quartics, whose programs compile in ~5 s); the
+# free-control sextics of both models compile for ~20 s per program and option, in the slow tier.
+@pytest.fixture(scope="module", params=[
+    pytest.param(c, id=f"{c[0]}-{c[1]}", marks=() if c == CASES[0] else pytest.mark.slow) for c in CASES])  # fmt: skip
 def survey(request):
     name, control = request.param
     m, designs = random_designs(name, 12, seed=SEEDS[request.param])

@@ -122,7 +122,14 @@ def value_grad_jacfwd(label, q, p):
     return jax.jit(lambda p: (q(p), jax.grad(q)(p), jax.jacfwd(q)(p)))(p)
 
 
-@pytest.mark.parametrize(("label", "q", "A_of", "kind", "names"), CASES, ids=[c[0] for c in CASES])
+# The fast tier checks the route (implicit-function theorem on the boundaries, both modes, against
+# central differences) on the single-track model, whose programs compile in seconds; the built-in
+# models' cases compile their kernel, linearisation and Jacobian for minutes and run in the slow tier.
+FAST_CASES = {"single-track critical speed", "single-track stable interval, upper end"}
+
+
+@pytest.mark.parametrize(("label", "q", "A_of", "kind", "names"), [
+    pytest.param(*c, id=c[0], marks=() if c[0] in FAST_CASES else pytest.mark.slow) for c in CASES])  # fmt: skip
 def test_derivatives_match_central_differences_of_lapack_brentq_crossings(label, q, A_of, kind, names):
     p = _base(label)
     value, grad, jac = value_grad_jacfwd(label, q, p)
@@ -139,6 +146,7 @@ def test_derivatives_match_central_differences_of_lapack_brentq_crossings(label,
             assert g == pytest.approx(want, rel=FD_RTOL), (label, name, g, want)
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_derivative_of_u_c_equals_the_symbolic_derivative_of_the_closed_form():
     # P1 as written in the jaxmoto.yeh_chen.steady docstring, eq (8); U_c = sqrt(-1/P1), eq (10).
     names = "m1 m2 a b k Ca1 Ca2 Cg1 Cg2 H g iyy1 iyy2 iyy3 xi Rf Rr".split()
@@ -163,6 +171,7 @@ def test_derivative_of_u_c_equals_the_symbolic_derivative_of_the_closed_form():
             assert float(value) == 0.0, name
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_vmapped_gradients_equal_per_design_gradients():
     ts = jnp.array([0.06, 0.08, 0.10])
     m1s = jnp.array([20.0, 24.0, 28.0])
@@ -185,6 +194,7 @@ def test_vmapped_gradients_equal_per_design_gradients():
         assert float(batched[i]) == pytest.approx(float(one.c), rel=1e-12)
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_a_boundary_that_does_not_exist_has_nan_derivative():
     # capsize is at 6.02 m/s: not in 0.5-5 m/s; U_c = 26.07 m/s is not in 0.5-20 m/s.  (One range for
     # both bicycle speeds: the weave at 4.29 m/s is in it.)  Every derivative is taken under one
@@ -208,6 +218,7 @@ def test_a_boundary_that_does_not_exist_has_nan_derivative():
     assert all(math.isfinite(float(v)) for v in g_weave.to_dict().values())
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_boundary_arrays_under_jacfwd_and_grad():
     # Under a transformation the boundaries and intervals are arrays; unused slots are NaN and
     # so is their forward-mode derivative; reverse mode through an existing slot is not poisoned.
@@ -246,7 +257,9 @@ def test_refinement_values_are_unchanged_under_differentiation():
     assert list(jaxmoto.critical_speeds(YC).values()) == pytest.approx([26.0731, 8.14784, 5.86601], abs=1e-4)
 
 
-@pytest.mark.parametrize("which", ["yeh_chen", "whipple", "single_track"])
+# Slow tier for the built-in models: their eig programs and Jacobians compile for ~30 s each.
+@pytest.mark.parametrize("which", [pytest.param("yeh_chen", marks=pytest.mark.slow),
+                                   pytest.param("whipple", marks=pytest.mark.slow), "single_track"])  # fmt: skip
 def test_eigenvalue_derivatives_match_central_differences_of_lapack(which):
     # Distinct eigenvalues: jnp.linalg.eig's JVP.  Central differences of NumPy's eigenvalues with
     # h = 1e-5 relative: truncation ~h^2, rounding ~1e-13 / (h |d lambda/dp| p): below 1e-7.
@@ -286,6 +299,7 @@ def test_steady_state_gain_derivative_matches_the_closed_form():
     assert float(jax.jacfwd(gain)(a)) == pytest.approx(float(jax.grad(gain)(a)), rel=1e-12)
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_elasticities_of_the_bicycle_speeds_in_gravity_are_one_half():
     # M q'' + v C1 q' + (g K0 + v^2 K2) q = 0 keeps its form under g -> s g, v -> sqrt(s) v,
     # t -> t / sqrt(s): every critical speed is proportional to sqrt(g).
@@ -309,6 +323,7 @@ def test_elasticities_of_a_model_defined_outside_the_package():
         jaxmoto.elasticities(CAR_P, "divergence", CAR, speed_range=(0.5, 30.0))
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_elasticities_table_of_yeh_chen():
     e = jaxmoto.elasticities(YC, "free_oscillatory")
     assert set(e) == {i.name for i in jaxmoto.PARAMETERS}

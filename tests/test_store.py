@@ -215,7 +215,9 @@ def _check_partial(path, raw):
     return len(done)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+# Each seed kills a fresh process at another moment; one is the fast tier's check, the other two
+# (each a process start with JAX import and kernel load) run in the slow tier.
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow)])
 def test_sigkill_at_a_random_moment_leaves_a_readable_file_and_resume_gives_the_same_result(seed, reference, tmp_path):
     _, raw = reference
     rng = random.Random(seed)
@@ -231,7 +233,7 @@ def test_sigkill_at_a_random_moment_leaves_a_readable_file_and_resume_gives_the_
 
 @pytest.mark.slow
 def test_many_random_sigkills_never_corrupt_the_file(reference, tmp_path):
-    """Stress version (not in CI): repeated SIGKILLs of the same run, then resume."""
+    """Stress version (the slow tier): repeated SIGKILLs of the same run, then resume."""
     _, raw = reference
     path = tmp_path / "stress.h5"
     rng = random.Random(42)
@@ -250,6 +252,7 @@ def test_many_random_sigkills_never_corrupt_the_file(reference, tmp_path):
     assert_same(read_all(path), raw)
 
 
+@pytest.mark.slow  # a fresh process; the fast tier has Ctrl-C in a pool run here and in test_interrupt
 def test_ctrl_c_stops_after_the_current_chunk_and_resume_completes(reference, tmp_path):
     _, raw = reference
     path = tmp_path / "int.h5"

@@ -313,6 +313,8 @@ def test_whipple_survey_reproduces_the_benchmark_speeds(tmp_path):
     assert "strategy_case" not in r.designs
 
 
+@pytest.mark.slow  # two spawned processes each import JAX and compile the kernel; the fast tier keeps
+# test_store's pool run (LocalExecutor(workers=2) under Ctrl-C, resumed to the in-process result)
 def test_two_worker_processes_give_identical_results(tmp_path, grid_result):
     spec, ref = grid_result
     r = open_survey(run_survey(spec, tmp_path / "w2.h5", executor=LocalExecutor(workers=2), progress=False))

@@ -140,6 +140,7 @@ def test_an_incomplete_or_missing_file_changes_nothing(survey, tmp_path):
     assert (t.maps["free"] == CLASS_UNSET).any() and not t.complete
 
 
+@pytest.mark.slow  # a third varied parameter: a kernel of its own (~20 s to compile) for one mapping rule
 def test_a_grid_map_shows_further_parameters_at_their_first_value():
     spec = _spec(
         parameters={
