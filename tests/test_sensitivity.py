@@ -122,7 +122,14 @@ def value_grad_jacfwd(label, q, p):
     return jax.jit(lambda p: (q(p), jax.grad(q)(p), jax.jacfwd(q)(p)))(p)
 
 
-@pytest.mark.parametrize(("label", "q", "A_of", "kind", "names"), CASES, ids=[c[0] for c in CASES])
+# The fast tier checks the route (implicit-function theorem on the boundaries, both modes, against
+# central differences) on the single-track model, whose programs compile in seconds; the built-in
+# models' cases compile their kernel, linearisation and Jacobian for minutes and run in the slow tier.
+FAST_CASES = {"single-track critical speed", "single-track stable interval, upper end"}
+
+
+@pytest.mark.parametrize(("label", "q", "A_of", "kind", "names"), [
+    pytest.param(*c, id=c[0], marks=() if c[0] in FAST_CASES else pytest.mark.slow) for c in CASES])  # fmt: skip
 def test_derivatives_match_central_differences_of_lapack_brentq_crossings(label, q, A_of, kind, names):
     p = _base(label)
     value, grad, jac = value_grad_jacfwd(label, q, p)
@@ -139,6 +146,7 @@ def test_derivatives_match_central_differences_of_lapack_brentq_crossings(label,
             assert g == pytest.approx(want, rel=FD_RTOL), (label, name, g, want)
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_derivative_of_u_c_equals_the_symbolic_derivative_of_the_closed_form():
     # P1 as written in the jaxmoto.yeh_chen.steady docstring, eq (8); U_c = sqrt(-1/P1), eq (10).
     names = "m1 m2 a b k Ca1 Ca2 Cg1 Cg2 H g iyy1 iyy2 iyy3 xi Rf Rr".split()
@@ -163,6 +171,7 @@ def test_derivative_of_u_c_equals_the_symbolic_derivative_of_the_closed_form():
             assert float(value) == 0.0, name
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_vmapped_gradients_equal_per_design_gradients():
     ts = jnp.array([0.06, 0.08, 0.10])
     m1s = jnp.array([20.0, 24.0, 28.0])
@@ -185,6 +194,7 @@ def test_vmapped_gradients_equal_per_design_gradients():
         assert float(batched[i]) == pytest.approx(float(one.c), rel=1e-12)
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_a_boundary_that_does_not_exist_has_nan_derivative():
     # capsize is at 6.02 m/s: not in 0.5-5 m/s; U_c = 26.07 m/s is not in 0.5-20 m/s.  (One range for
     # both bicycle speeds: the weave at 4.29 m/s is in it.)  Every derivative is taken under one
@@ -208,6 +218,7 @@ def test_a_boundary_that_does_not_exist_has_nan_derivative():
     assert all(math.isfinite(float(v)) for v in g_weave.to_dict().values())
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_boundary_arrays_under_jacfwd_and_grad():
     # Under a transformation the boundaries and intervals are arrays; unused slots are NaN and
     # so is their forward-mode derivative; reverse mode through an existing slot is not poisoned.
@@ -225,11 +236,12 @@ def test_boundary_arrays_under_jacfwd_and_grad():
     assert bool(jnp.all(jnp.isfinite(jac[:3]))) and bool(jnp.all(jnp.isnan(jac[3:])))
     assert float(g) == pytest.approx(float(jac[1]), rel=1e-12)
     assert iv.shape == (5, 2) and bool(jnp.all(jnp.isfinite(iv[0]))) and bool(jnp.all(jnp.isnan(iv[1:])))
-    # The free-control interval is (U_c'', U_c'): its upper end is U_c', whose closed form
-    # sqrt(-1/P2) gives the same derivative as the implicit-function theorem on det A.
-    # (jax.grad in every parameter, read at t: the program compiled for the U_c' case above.)
-    closed = jax.grad(lambda p: jaxmoto.critical_speeds(p)["free_divergence"])(YC).t
-    assert float(iv[0, 1]) == pytest.approx(float(closed), rel=1e-9)
+    # The free-control interval is (U_c'', U_c'): its upper end is U_c' (boundary 1 of 3: U_c'',
+    # U_c', and the oscillatory one at 50.5 m/s), whose derivative in t is checked against central
+    # differences of the LAPACK + brentq divergence crossing, an independent route (FD_RTOL: see
+    # FD_STEP above); the derivative under test only centres brentq's brackets.
+    want = fd_crossing(yc_A("free"), YC, "t", float(speed[1]), "divergence", float(iv[0, 1]))
+    assert float(iv[0, 1]) == pytest.approx(want, rel=FD_RTOL)
 
 
 def test_refinement_values_are_unchanged_under_differentiation():
@@ -246,7 +258,9 @@ def test_refinement_values_are_unchanged_under_differentiation():
     assert list(jaxmoto.critical_speeds(YC).values()) == pytest.approx([26.0731, 8.14784, 5.86601], abs=1e-4)
 
 
-@pytest.mark.parametrize("which", ["yeh_chen", "whipple", "single_track"])
+# Slow tier for the built-in models: their eig programs and Jacobians compile for ~30 s each.
+@pytest.mark.parametrize("which", [pytest.param("yeh_chen", marks=pytest.mark.slow),
+                                   pytest.param("whipple", marks=pytest.mark.slow), "single_track"])  # fmt: skip
 def test_eigenvalue_derivatives_match_central_differences_of_lapack(which):
     # Distinct eigenvalues: jnp.linalg.eig's JVP.  Central differences of NumPy's eigenvalues with
     # h = 1e-5 relative: truncation ~h^2, rounding ~1e-13 / (h |d lambda/dp| p): below 1e-7.
@@ -286,6 +300,7 @@ def test_steady_state_gain_derivative_matches_the_closed_form():
     assert float(jax.jacfwd(gain)(a)) == pytest.approx(float(jax.grad(gain)(a)), rel=1e-12)
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_elasticities_of_the_bicycle_speeds_in_gravity_are_one_half():
     # M q'' + v C1 q' + (g K0 + v^2 K2) q = 0 keeps its form under g -> s g, v -> sqrt(s) v,
     # t -> t / sqrt(s): every critical speed is proportional to sqrt(g).
@@ -309,14 +324,20 @@ def test_elasticities_of_a_model_defined_outside_the_package():
         jaxmoto.elasticities(CAR_P, "divergence", CAR, speed_range=(0.5, 30.0))
 
 
+@pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_elasticities_table_of_yeh_chen():
     e = jaxmoto.elasticities(YC, "free_oscillatory")
     assert set(e) == {i.name for i in jaxmoto.PARAMETERS}
     assert list(e)[-1] == "B" and math.isnan(e["B"])  # B = 0 in Table 1: no log-derivative, listed last
     finite = [v for v in e.values() if math.isfinite(v)]
     assert finite == sorted(finite, key=lambda v: -abs(v))
-    g = jax.grad(lambda p: jaxmoto.critical_speeds(p)["free_oscillatory"])(YC)
-    assert e["Z1"] == pytest.approx(float(YC.Z1) * float(g.Z1) / jaxmoto.critical_speeds(YC)["free_oscillatory"])
+    # One elasticity against its definition Z1 (dU/dZ1) / U evaluated by the independent route:
+    # U_c'' as the LAPACK + brentq crossing and dU/dZ1 as its central difference (FD_RTOL: see
+    # FD_STEP above; the value under test only centres brentq's brackets).
+    z1 = float(YC.Z1)
+    U = crossing(lambda U: yc_A("free")(YC, U), jaxmoto.critical_speeds(YC)["free_oscillatory"], "oscillatory")
+    dU = fd_crossing(yc_A("free"), YC, "Z1", U, "oscillatory", e["Z1"] * U / z1)
+    assert e["Z1"] == pytest.approx(z1 * dU / U, rel=FD_RTOL)
     e_fixed = jaxmoto.elasticities(YC, "fixed")
     assert e_fixed["t"] == 0.0  # U_c = sqrt(-1/P1) does not depend on the trail
     gain = jaxmoto.elasticities(YC, lambda p: jaxmoto.steady_state(p, 10.0, "fixed")["delta"]["curvature"])
