@@ -65,7 +65,18 @@ def _checked_speeds(model: LinearModel, p, speeds, control):
 
 def host_eigenvalues(A: np.ndarray) -> np.ndarray:
     """Eigenvalues of stacked state matrices with NumPy (LAPACK ``geev``, outside XLA), each row
-    sorted by decreasing real part, then decreasing imaginary part (as :func:`jaxmoto.eigenvalues`)."""
+    sorted by decreasing real part, then decreasing imaginary part (as :func:`jaxmoto.eigenvalues`).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State matrices, ``(..., n, n)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(..., n)`` complex eigenvalues.
+    """
     lam = np.linalg.eigvals(A)
     order = np.lexsort((-lam.imag, -lam.real), axis=-1)
     return np.take_along_axis(lam, order, axis=-1)
