@@ -69,7 +69,7 @@ _LAZY = {
     "modes": ("core.modes", "modes"),
     "Modes": ("core.modes", "Modes"),
 }
-_SUBMODULES = ("analysis", "core", "design", "executors", "outputs", "survey", "whipple", "yeh_chen")
+_SUBMODULES = ("core", "design", "executors", "outputs", "survey", "whipple", "yeh_chen")
 
 
 def __getattr__(name):
@@ -79,7 +79,7 @@ def __getattr__(name):
         module, attr = _LAZY[name]
         return getattr(importlib.import_module(f".{module}", __name__), attr)
     if name in _SUBMODULES:
-        return importlib.import_module(".core.analysis" if name == "analysis" else f".{name}", __name__)
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'jaxmoto' has no attribute {name!r}")
 
 

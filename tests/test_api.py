@@ -72,18 +72,20 @@ def test_unknown_keywords_are_rejected():
         jaxmoto.whipple.meijaard_2007(wheelbase=1.0)
 
 
-def test_the_old_run_survey_keywords_and_module_paths_still_work_with_a_deprecation_warning(tmp_path):
+def test_run_survey_refuses_an_executor_named_by_a_string_and_the_removed_keywords(tmp_path):
+    # Nothing was released, so the pre-executor keywords and module paths were deleted, not kept.
     import importlib
-    import sys
 
-    from jaxmoto.executors import LocalExecutor
-    from jaxmoto.survey.run import _executor
+    from jaxmoto.survey.run import run_survey
 
-    with pytest.warns(DeprecationWarning, match="LocalExecutor"):
-        ex = _executor(None, 2, None)
-    assert isinstance(ex, LocalExecutor) and ex.workers == 2
+    spec = jaxmoto.SurveySpec.from_dict({"name": "x", "model": "yeh_chen_1990", "speeds": {"start": 1, "stop": 10,
+                                         "count": 3}, "sampling": {"method": "grid"}, "parameters": {}})  # fmt: skip
+    with pytest.raises(TypeError, match="executor must be an executor object"):
+        run_survey(spec, tmp_path / "x.h5", executor="local", progress=False)
+    with pytest.raises(TypeError, match="workers"):
+        run_survey(spec, tmp_path / "x.h5", workers=2, progress=False)
     for name in ("jaxmoto.store", "jaxmoto.distributed"):
-        sys.modules.pop(name, None)
-        with pytest.warns(DeprecationWarning, match="moved to"):
+        with pytest.raises(ModuleNotFoundError):
             importlib.import_module(name)
-    assert sys.modules["jaxmoto.store"].open_survey is jaxmoto.open_survey
+    with pytest.raises(AttributeError):
+        jaxmoto.analysis  # noqa: B018 -- the old alias of jaxmoto.core.analysis

@@ -99,12 +99,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from . import viewer as _viewer
-from .palette import CLASS_RGB as CLASS_COLORS
 from .palette import class_colors, critical_speed_colour, rgb, speed_colours
 from .tally import HISTOGRAM_BINS, MAX_SCATTER, Locus, SurveyTally, design_eigenvalues
 
 __all__ = [
-    "CLASS_COLORS",
     "HISTOGRAM_BINS",
     "MAX_SCATTER",
     "MODES",

@@ -64,8 +64,6 @@ def run_survey(
     stream=None,
     on_chunk: Callable | None = None,
     force: bool = False,
-    workers: int | None = None,
-    scheduler: str | None = None,
     log: Callable[[str], None] | None = None,
 ) -> Path:
     """Run (or resume) a survey into an HDF5 file; returns its path.
@@ -98,9 +96,6 @@ def run_survey(
         ``log(line)`` receives what the run says while it runs: that it compiles the kernel (and
         how long that took), that it is stopping after a signal.  Default: above the progress
         bar, and nothing without one.
-    workers, scheduler : optional
-        Deprecated (the keywords of earlier versions, with ``executor="local"`` or ``"dask"``):
-        they build ``LocalExecutor(workers)`` or ``DaskExecutor(workers, scheduler)`` and warn.
     force : bool
         Skip the free-space check (:func:`jaxmoto.outputs.space.check_space`), for filesystems whose
         free-space figure is not reliable (network, quota-managed or compressing filesystems).
@@ -128,7 +123,10 @@ def run_survey(
     from ..outputs.space import check_space
 
     require_x64()
-    executor = _executor(executor, workers, scheduler)
+    if executor is None:
+        from ..executors import LocalExecutor
+
+        executor = LocalExecutor()
     if not callable(getattr(executor, "chunks", None)):
         raise TypeError(f"executor must be an executor object (jaxmoto.executors.LocalExecutor or DaskExecutor), "
                         f"got {executor!r}")  # fmt: skip
@@ -279,26 +277,6 @@ def _base_results(spec: SurveySpec, stop: threading.Event, notice: _KernelNotice
     base = call(base_design_results, spec, stop=stop, grace=0.0, slow=COMPILE_NOTICE_SECONDS, on_slow=notice.slow)
     notice.ready()
     return base
-
-
-def _executor(executor, workers, scheduler):
-    """The executor object, building one (with a DeprecationWarning) from the old keywords."""
-    from ..executors import LocalExecutor
-
-    if workers is None and scheduler is None and not isinstance(executor, str):
-        return LocalExecutor() if executor is None else executor
-    import warnings
-
-    warnings.warn("run_survey(workers=..., scheduler=..., executor='local'|'dask') is deprecated; pass "
-                  "executor=jaxmoto.LocalExecutor(workers) or jaxmoto.DaskExecutor(workers, scheduler)",
-                  DeprecationWarning, stacklevel=3)  # fmt: skip
-    if executor in (None, "local") and scheduler is None:
-        return LocalExecutor(workers or 1)
-    if executor == "dask":
-        from ..executors.dask import DaskExecutor
-
-        return DaskExecutor(workers or 1, scheduler)
-    raise ValueError(f"executor must be 'local' or 'dask' with the deprecated keywords, got {executor!r}")
 
 
 def _stored_chunk(out: Path, spec: SurveySpec) -> int:
