@@ -79,8 +79,8 @@ class BoundarySet(NamedTuple):
 
 def _boundary_function(Q, U, odd):
     """``D0(U)`` (the constant coefficient) where ``odd``, else ``D1(U)`` (Delta_(n-1)), evaluated
-    from the coefficients at ``U``.  Both are computed (one program for both polynomials' roots:
-    half the compile time of two, for a few more flops)."""
+    from the coefficients at ``U``: what the implicit derivative (:func:`_at_root_jvp`)
+    differentiates.  Both are computed and one selected per slot (one vmapped program)."""
     c = charpoly_at_speed(Q, U)
     return jnp.where(odd, c[-1], hurwitz_determinant(c, Q.shape[0] - 2))
 
