@@ -23,6 +23,7 @@ from scipy.optimize import brentq
 
 import jaxmoto
 from jaxmoto.core import BoundaryKind, analysis
+from jaxmoto.core.boundaries import find_boundaries
 from jaxmoto.core.modes import state_matrix_sweep
 from jaxmoto.outputs.reader import open_survey
 from jaxmoto.survey.run import run_survey
@@ -250,3 +251,14 @@ def test_a_descriptor_returning_a_list_is_a_one_line_error_saying_what_was_expec
     expected = r"toy_listed: descriptor\(p, 'default'\) must return \(M, \{power of U: A_k\}\)"
     with pytest.raises(ValueError, match=expected):
         analysis.eigenvalues(toy_models.LISTED, {"m": 1.0}, 10.0)
+
+
+def test_a_polynomial_in_lambda_squared_has_its_real_crossing_and_no_hurwitz_candidates():
+    # lambda^4 + 3 lambda^2 + (U - 2): no odd power of lambda, so Delta_(n-1) is structurally zero
+    # (its expansion has no term); it used to fail at trace time.  det A changes sign at U = 2.
+    Q = np.zeros((5, 2))
+    Q[4, 0], Q[2, 0], Q[0, 0], Q[0, 1] = 1.0, 3.0, -2.0, 1.0
+    b = find_boundaries(jax.numpy.asarray(Q), 0.5, 10.0, support=Q != 0)
+    assert int(b.count) == 1
+    assert float(b.speed[0]) == pytest.approx(2.0, abs=1e-13)
+    assert int(b.kind[0]) == BoundaryKind.DIVERGENCE

@@ -158,6 +158,8 @@ def reduced_polynomials(Q, hi, support=None):
 
     if n < 2:  # Delta_0 = 1: no complex pair to cross
         return reduce(c[n], r0), jnp.ones(1, dtype=Qs.dtype)
+    if not d1_powers:  # Delta_(n-1) structurally zero (no odd powers of lambda): no D1 roots to isolate
+        return reduce(c[n], r0), jnp.zeros(1, dtype=Qs.dtype)
     E = [[{} for _ in range(n - 1)] for _ in range(n - 1)]
     for row, j, m in _hurwitz_entries(n):
         E[row][j] = {(0, b): x for b, x in c[m].items()}
