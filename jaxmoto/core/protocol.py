@@ -261,9 +261,11 @@ class LinearModel:
         """The parameter pytree ``p`` as ``{name: value}``."""
         return dict(self.from_params(p))
 
-    def replace(self, p, values: Mapping):
-        """``p`` with some parameters changed (works on traced values)."""
-        return self.to_params({**self.as_dict(p), **values})
+    def replace(self, p, values: Mapping, consistent: tuple[str, ...] = ()):
+        """``p`` with some parameters changed, then the derived fields ``consistent`` recomputed
+        from them by the model's ``make_consistent`` (works on traced values)."""
+        p = self.to_params({**self.as_dict(p), **values})
+        return self.make_consistent(p, tuple(consistent)) if consistent else p
 
     # -- kernels (pure jnp, one design; the engine vmaps them) --------------------------------
     def terms(self, p, control: str):

@@ -31,10 +31,7 @@ __all__ = ["ADAM", "adam_init", "adam_update", "batch_quantities", "design_from_
 
 def design_from_unit(u, lo, hi, base, *, model, varied, consistent_fields):
     """The model's parameter pytree at unit coordinates ``u`` (``(d,)``) of the box ``[lo, hi]``."""
-    p = model.replace(base, {n: lo[i] + u[i] * (hi[i] - lo[i]) for i, n in enumerate(varied)})
-    if consistent_fields:
-        p = model.make_consistent(p, consistent_fields)
-    return p
+    return model.replace(base, {n: lo[i] + u[i] * (hi[i] - lo[i]) for i, n in enumerate(varied)}, consistent_fields)
 
 
 def _batch_quantities(u, lo, hi, base, speeds, *, model, varied, consistent_fields):

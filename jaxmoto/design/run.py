@@ -383,9 +383,7 @@ def _check(problem: _Problem, u_row, q: dict, grid) -> Design:
     """Re-evaluate one design by the independent route and compare (module docstring, step 3)."""
     obj, model = problem.obj, problem.model
     values = problem.values(u_row)
-    p = model.replace(problem.base, values)
-    if problem.spec.consistent:
-        p = model.make_consistent(p, tuple(problem.spec.consistent))
+    p = model.replace(problem.base, values, tuple(problem.spec.consistent))
     ind = independent_quantities(model, p, grid)
     ind[DISTANCE] = q[DISTANCE]  # an explicit function of the parameters: nothing to compare it with
     notes = []

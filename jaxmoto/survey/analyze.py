@@ -165,8 +165,7 @@ def default_speeds(model: LinearModel) -> tuple[float, float, int]:
 
 
 def _params(x, base, model, names, consistent):
-    p = model.to_params({**base, **dict(zip(names, x, strict=True))})
-    return model.make_consistent(p, consistent) if consistent else p
+    return model.replace(model.to_params(base), dict(zip(names, x, strict=True)), consistent)
 
 
 def _critical(x, base, model, names, consistent, speed_range):

@@ -169,9 +169,7 @@ def _chunk_kernel(varied, base, speeds, *, model, consistent_fields, opts):
     gradients = opts.pop("gradients", ())
 
     def one(values):
-        p = model.replace(base, values)
-        if consistent_fields:
-            p = model.make_consistent(p, consistent_fields)
+        p = model.replace(base, values, consistent_fields)
         return p, design_kernel(model, p, base, speeds, opts)
 
     if not gradients:
