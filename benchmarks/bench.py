@@ -86,7 +86,7 @@ def _design_params(spec, lo: int, hi: int):
 
 
 def _numpy_state_matrices(M, C, K):
-    """Stacked state matrices (..., n, n) from M w' + C w + K q = 0, states as jaxmoto.STATES."""
+    """Stacked state matrices (..., n, n) from M w' + C w + K q = 0, states as jaxmoto.yeh_chen.STATES."""
     n, nq = M.shape[-1], K.shape[-1]
     rhs = np.linalg.solve(M, np.concatenate([-C, -np.broadcast_to(K, (*C.shape[:-1], nq))], axis=-1))
     ns = n + nq
@@ -268,8 +268,9 @@ def _critical_vs_classification(spec):
         out = [closed_form_critical_speeds_kernel(q)]
         for c in ("fixed", "free"):
             Q = YEH_CHEN.charpoly_in_speed(q, c)
-            out.append(find_boundaries(Q, U[0], U[-1], support=YEH_CHEN.charpoly_support(c),
-                                       max_boundaries=MAX_BOUNDARIES))
+            out.append(
+                find_boundaries(Q, U[0], U[-1], support=YEH_CHEN.charpoly_support(c), max_boundaries=MAX_BOUNDARIES)
+            )
         return out
 
     times = {}

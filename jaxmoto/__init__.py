@@ -1,6 +1,12 @@
-"""jaxmoto: a JAX-vectorised parameter-space survey engine for the linear motorcycle handling
-model of Yeh & Chen (1990), "Handling Analysis of a Motorcycle with Added Cambering of the Front
-Frame", Vehicle System Dynamics 19, 49-70.
+"""jaxmoto: a JAX-vectorised parameter-space survey engine for linear vehicle models.
+
+A model supplies its matrices (:class:`jaxmoto.LinearModel`: ``descriptor(p, control) -> (M,
+{k: A_k})``); the engine does the rest, the same for every model.  The single-point API is
+model-first: ``jaxmoto.critical_speeds(model, p)``, where the model may be left out when the design
+names it (``jaxmoto.critical_speeds(jaxmoto.weir_125cc())``, Yeh & Chen 1990;
+``jaxmoto.critical_speeds(jaxmoto.whipple.meijaard_2007())``, the Whipple bicycle).  What only one
+model has lives in its package (:mod:`jaxmoto.yeh_chen`: the paper's handling analysis;
+:mod:`jaxmoto.whipple`: the benchmark's canonical matrices and BicycleParameters files).
 
 Importing jaxmoto changes no global JAX setting and imports neither matplotlib nor rerun.
 Enable float64 first: ``jax.config.update("jax_enable_x64", True)``.
@@ -8,42 +14,18 @@ Enable float64 first: ``jax.config.update("jax_enable_x64", True)``.
 
 from ._checks import configure_jax
 from .core import Boundary, CriticalSpeed, LinearModel, ParamInfo, StabilityClass, Validity
-from .core.sensitivity import elasticities
-from .yeh_chen import (
-    CONTROLS,
-    INPUTS,
-    PARAMETERS,
-    STATES,
-    CurvatureCoefficients,
-    EquationsOfMotion,
-    HandlingDiagram,
-    Params,
-    StrategyCase,
+from .core.analysis import (
     check_valid,
     classify,
-    consistent,
     critical_speeds,
-    curvature_coefficients,
-    eigenvalue_sweep,
     eigenvalues,
-    equations_of_motion,
-    fixed_control_terms,
-    free_control_terms,
-    handling_diagram,
-    input_matrix,
-    response_sweep,
-    roll_ratio_zero_speed,
-    semi_direct_steering,
-    sideslip_zero_speed,
     stability_boundaries,
     stable_intervals,
     state_matrix,
-    state_space,
-    steady_state,
-    strategy_case,
     validity,
-    weir_125cc,
 )
+from .core.sensitivity import elasticities
+from .yeh_chen import weir_125cc
 
 __version__ = "0.1.0"
 
@@ -88,27 +70,18 @@ def __dir__():
 
 
 __all__ = [
-    "CONTROLS",
-    "INPUTS",
-    "PARAMETERS",
-    "STATES",
     "Boundary",
     "CriticalSpeed",
-    "CurvatureCoefficients",
     "DaskExecutor",
-    "EquationsOfMotion",
     "FrequencyResponse",
-    "HandlingDiagram",
     "LinearModel",
     "LocalExecutor",
     "Modes",
     "OptimizeResult",
     "ParamInfo",
-    "Params",
     "Simulation",
     "SpecError",
     "StabilityClass",
-    "StrategyCase",
     "SurveyInterrupted",
     "SurveyResult",
     "SurveySpec",
@@ -117,34 +90,19 @@ __all__ = [
     "check_valid",
     "classify",
     "configure_jax",
-    "consistent",
     "critical_speeds",
-    "curvature_coefficients",
-    "eigenvalue_sweep",
     "eigenvalues",
     "elasticities",
-    "equations_of_motion",
-    "fixed_control_terms",
-    "free_control_terms",
     "frequency_response",
-    "handling_diagram",
-    "input_matrix",
     "modes",
     "open_survey",
     "optimize",
-    "response_sweep",
-    "roll_ratio_zero_speed",
     "run_survey",
-    "semi_direct_steering",
-    "sideslip_zero_speed",
     "simulate",
     "sobol_indices",
     "stability_boundaries",
     "stable_intervals",
     "state_matrix",
-    "state_space",
-    "steady_state",
-    "strategy_case",
     "validity",
     "weir_125cc",
 ]

@@ -59,7 +59,7 @@ def report(result) -> str:
     for a in spec.parameters:
         b, v = float(base[a.name]), result.best[a.name]
         rows.append(f"| {a.name} | {b:.5g} | {v:.5g} | {100 * (v - b) / b:+.1f} % |")
-    p = jaxmoto.consistent(base_p.replace(**result.best), ("H", "j", "Z1", "c1"))
+    p = jaxmoto.yeh_chen.consistent(base_p.replace(**result.best), ("H", "j", "Z1", "c1"))
     crit_b = jaxmoto.critical_speeds(base_p, speed_range=(1.0, 150.0))
     rows += ["", "| quantity | base | nearest case B/C |", "|---|---|---|"]
     rows.append(f"| distance_to_base (relative RSS) | 0 | {result.value:.4f} |")
@@ -67,7 +67,7 @@ def report(result) -> str:
         q = f"critical_speed/{n}"
         rows.append(f"| {label} = {q} (m/s), kernel / LAPACK | {crit_b[n]:.4f} | {best.quantities[q]:.4f} / "
                     f"{best.independent[q]:.4f} |")  # fmt: skip
-    rows.append(f"| strategy case | {jaxmoto.strategy_case(base_p)} | {jaxmoto.strategy_case(p)} |")
+    rows.append(f"| strategy case | {jaxmoto.yeh_chen.strategy_case(base_p)} | {jaxmoto.yeh_chen.strategy_case(p)} |")
     for c in ("free", "fixed"):
         base_iv = jaxmoto.stable_intervals(base_p, c, speed_range=(1.0, 150.0))
         rows.append(f"| {c}-control stable ranges (m/s) | {_iv(base_iv)} | {_iv(best.stable_intervals[c])} |")
@@ -89,7 +89,9 @@ def closest_within_20_percent(n: int = 20000, seed: int = 0) -> str:
     draws["B"] = rng.uniform(0.0, 2.0, n)  # Table 1 has no damper
 
     def speeds(d):
-        return closed_form_critical_speeds_kernel(jaxmoto.consistent(base.replace(**d), ("H", "j", "Z1", "c1")))
+        return closed_form_critical_speeds_kernel(
+            jaxmoto.yeh_chen.consistent(base.replace(**d), ("H", "j", "Z1", "c1"))
+        )
 
     Uc, Ucp = (np.asarray(x) for x in jax.jit(jax.vmap(speeds))(draws))
     gap = Uc - Ucp

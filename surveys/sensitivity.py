@@ -107,7 +107,7 @@ def censored(result, q: str) -> tuple[np.ndarray, np.ndarray]:
     if name == "free_oscillatory":
         y[missing] = hi
     else:
-        p = jaxmoto.Params(**{k: result.designs[k][missing] for k in PARAMETER_NAMES})
+        p = jaxmoto.yeh_chen.Params(**{k: result.designs[k][missing] for k in PARAMETER_NAMES})
         u = np.asarray(closed_form_critical_speeds_kernel(p)[0 if name == "fixed" else 1])
         y[missing] = np.clip(np.where(np.isnan(u), np.inf, u), lo, hi)
     return y, missing & (y <= lo)
@@ -130,13 +130,13 @@ def figures(result):
 
 def local_elasticities(spec: SurveySpec) -> dict:
     """``{quantity: {parameter: d ln U / d ln p}}`` at the base design, the derived parameters
-    recomputed from the varied ones (chain rule through :func:`jaxmoto.consistent`, whose
+    recomputed from the varied ones (chain rule through :func:`jaxmoto.yeh_chen.consistent`, whose
     Jacobian is JAX's): ``E_i = e_i + sum_d e_d (d ln d / d ln p_i)``, e from :func:`jaxmoto.elasticities`."""
     p = spec.base_params()
     names = list(spec.varied)
 
     def derived(x):
-        return {d: getattr(jaxmoto.consistent(p.replace(**x), DERIVED), d) for d in DERIVED}
+        return {d: getattr(jaxmoto.yeh_chen.consistent(p.replace(**x), DERIVED), d) for d in DERIVED}
 
     x0 = {k: float(getattr(p, k)) for k in names}
     d0, jac = derived(x0), jax.jacfwd(derived)(x0)

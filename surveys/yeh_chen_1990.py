@@ -24,9 +24,9 @@ from jaxmoto.yeh_chen.modes import mode_names  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def summary(p: jaxmoto.Params) -> dict:
+def summary(p: jaxmoto.yeh_chen.Params) -> dict:
     crit = jaxmoto.critical_speeds(p)
-    cc = jaxmoto.curvature_coefficients(p)
+    cc = jaxmoto.yeh_chen.curvature_coefficients(p)
     free = jaxmoto.stable_intervals(p, "free")
     fixed = jaxmoto.stable_intervals(p, "fixed")
     return {
@@ -45,13 +45,13 @@ def summary(p: jaxmoto.Params) -> dict:
         "r3 [1/m/(N m)]": float(cc.r3),
         "r4 [1/m/rad]": float(cc.r4),
         "P2 [s^2/m^2]": float(cc.P2),
-        "roll-response ratio zero at [m/s]": jaxmoto.roll_ratio_zero_speed(p),
-        "lateral-response ratio extreme at [m/s]": jaxmoto.sideslip_zero_speed(p),
-        "strategy case (section 4.5)": jaxmoto.strategy_case(p),
+        "roll-response ratio zero at [m/s]": jaxmoto.yeh_chen.roll_ratio_zero_speed(p),
+        "lateral-response ratio extreme at [m/s]": jaxmoto.yeh_chen.sideslip_zero_speed(p),
+        "strategy case (section 4.5)": jaxmoto.yeh_chen.strategy_case(p),
     }
 
 
-def _beyond_the_paper(p: jaxmoto.Params, control: str, above: float, key: str) -> dict:
+def _beyond_the_paper(p: jaxmoto.yeh_chen.Params, control: str, above: float, key: str) -> dict:
     """The boundary above the paper's last critical speed of ``control``: its speed (``key``),
     kind, mode and the stability class just above it.
 

@@ -55,7 +55,7 @@ def _random_yeh_chen_designs(n, seed, *, base=None, names=None, spread=0.2, damp
         d = {k: getattr(base, k) * rng.uniform(1 - spread, 1 + spread) for k in names}
         if damper is not None:
             d["B"] = rng.uniform(*damper)
-        p = jaxmoto.consistent(base.replace(**d))
+        p = jaxmoto.yeh_chen.consistent(base.replace(**d))
         if int(jaxmoto.validity(p)) == 0:
             out.append(p)
     return out

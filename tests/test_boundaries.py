@@ -69,15 +69,14 @@ def assert_same_boundaries(got, want, tol=1e-9):
     np.testing.assert_allclose([b.speed for b in got], [u for u, _, _ in want], atol=tol, rtol=0)
 
 
-@pytest.mark.parametrize("step", [0.05, 0.5, 3.0])
-def test_the_issue_design_has_weave_and_capsize_2_mm_per_s_apart_whatever_the_step(step):
+def test_the_issue_design_has_weave_and_capsize_2_mm_per_s_apart_with_no_grid():
     p = jaxmoto.whipple.meijaard_2007().replace(**ISSUE_DESIGN)
-    got = jaxmoto.whipple.stability_boundaries(p, (0.5, 10.0), step=step)
+    got = jaxmoto.whipple.stability_boundaries(p, (0.5, 10.0))
     assert_same_boundaries(got, [(ISSUE_WEAVE, OSC, False), (ISSUE_CAPSIZE, DIV, True)])
-    cs = jaxmoto.whipple.critical_speeds(p, (0.5, 10.0), step=step)
+    cs = jaxmoto.whipple.critical_speeds(p, (0.5, 10.0))
     assert cs["weave"] == pytest.approx(ISSUE_WEAVE, abs=1e-9)
     assert cs["capsize"] == pytest.approx(ISSUE_CAPSIZE, abs=1e-9)
-    (lo, hi), = jaxmoto.whipple.stable_intervals(p, (0.5, 10.0), step=step)
+    ((lo, hi),) = jaxmoto.whipple.stable_intervals(p, (0.5, 10.0))
     assert (lo, hi) == (pytest.approx(ISSUE_WEAVE, abs=1e-9), pytest.approx(ISSUE_CAPSIZE, abs=1e-9))
     # classify (LAPACK eigenvalues) agrees with the boundaries on each side
     S = jaxmoto.StabilityClass
@@ -88,9 +87,9 @@ def test_the_issue_design_has_weave_and_capsize_2_mm_per_s_apart_whatever_the_st
 def test_crossings_of_different_kinds_a_hair_apart_are_both_found_on_a_coarse_grid(gap):
     # Toy model: complex pair stabilises at Ua = 5, real eigenvalue destabilises at Ur = 5 + gap.
     p = toy_models.crossings(Ua=5.0, Ur=5.0 + gap)
-    got = analysis.stability_boundaries(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0), step=2.0)
+    got = analysis.stability_boundaries(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0))
     assert_same_boundaries(got, [(5.0, OSC, False), (5.0 + gap, DIV, True)], tol=1e-8)
-    (lo, hi), = analysis.stable_intervals(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0), step=2.0)
+    ((lo, hi),) = analysis.stable_intervals(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0))
     assert lo < hi and hi - lo == pytest.approx(gap, abs=1e-8)
 
 
@@ -136,7 +135,7 @@ def test_yeh_chen_free_control_with_the_oscillatory_boundary_a_hair_below_the_di
     Ucp = 8.147836270606577  # U_c' = sqrt(-1/P2), eq (20) (README, Table 1)
     B = brentq(lambda B: Ucp - osc(B) - 1e-5, 30.0, 30.6, xtol=1e-13)  # B = 30.5: U_c" passes U_c'
     p = base.replace(B=B)
-    got = jaxmoto.stability_boundaries(p, "free", (0.5, 20.0), step=1.0)
+    got = jaxmoto.stability_boundaries(p, "free", (0.5, 20.0))
     # The fine-grid LAPACK route merges the pair (1e-5 m/s inside one 0.01 m/s cell), so the two
     # come from brentq in their own brackets; the other boundaries from the fine grid.
     div = brentq(lambda U: _lapack_functions(np.linalg.eigvals(A_of(p)(U)))[1], 8.0, 8.3, xtol=1e-14, rtol=1e-15)
@@ -150,7 +149,7 @@ def test_a_stable_window_narrower_than_the_grid_between_two_oscillatory_crossing
     # sigma = (U - 5)(U - 5.01): the complex pair is stable only on (5, 5.01); the real eigenvalue
     # -(U - 0.01) is stable throughout.
     p = toy_models.crossings(q=-1.0, Ur=0.01, Ua=5.0, Ub=5.01)
-    got = analysis.stability_boundaries(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0), step=1.0)
+    got = analysis.stability_boundaries(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0))
     assert_same_boundaries(got, [(5.0, OSC, False), (5.01, OSC, True)], tol=1e-8)
     assert analysis.stable_intervals(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0)) == [
         (pytest.approx(5.0, abs=1e-8), pytest.approx(5.01, abs=1e-8))]  # fmt: skip
@@ -167,12 +166,11 @@ def test_a_tangency_that_changes_no_count_is_not_a_boundary(s, stable, at):
     assert analysis.stable_intervals(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0)) == want
 
 
-@pytest.mark.parametrize("step", [0.25, 0.1])
-def test_a_root_exactly_on_a_halving_point_and_a_grid_point_is_found_there(step):
-    # 5.25 m/s is the midpoint of (0.5, 10) -- the first halving of the isolation -- and a point of
-    # both grids: the boundary function is exactly zero at an end of its bracket.
+def test_a_root_exactly_on_a_halving_point_is_found_there():
+    # 5.25 m/s is the midpoint of (0.5, 10) -- the first halving of the isolation: the boundary
+    # function is exactly zero at an end of its bracket.
     p = toy_models.crossings(Ur=5.25, Ua=0.1)
-    got = analysis.stability_boundaries(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0), step=step)
+    got = analysis.stability_boundaries(toy_models.CROSSINGS, p, speed_range=(0.5, 10.0))
     assert_same_boundaries(got, [(5.25, DIV, True)], tol=1e-8)
 
 
@@ -195,8 +193,11 @@ def test_random_whipple_designs_surveyed_on_20_speeds_have_the_lapack_boundaries
         p = jaxmoto.whipple.meijaard_2007().replace(**{k: float(r.designs[k][i]) for k in names})
         want = lapack_boundaries(whipple_A(p), 0.5, 10.0)
         b = r.designs["boundaries"]["free"]
-        got = [jaxmoto.Boundary(float(s), BoundaryKind(int(k)).name.lower(), bool(d > 0))
-               for s, k, d in zip(b["speed"][i], b["kind"][i], b["direction"][i], strict=True) if math.isfinite(s)]
+        got = [
+            jaxmoto.Boundary(float(s), BoundaryKind(int(k)).name.lower(), bool(d > 0))
+            for s, k, d in zip(b["speed"][i], b["kind"][i], b["direction"][i], strict=True)
+            if math.isfinite(s)
+        ]
         assert int(b["count"][i]) == len(got)
         assert_same_boundaries(got, want)
         weave = [u for u, k, d in want if k == OSC and not d]

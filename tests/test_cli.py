@@ -199,7 +199,7 @@ def test_the_base_design_after_consistent_is_stored_with_its_critical_speeds_and
     r = open_survey(path)
     design = json.loads(r.attrs["base_design"])
     base = json.loads(r.attrs["base_results"])
-    p = jaxmoto.consistent(jaxmoto.weir_125cc(), ("H", "j", "Z1"))
+    p = jaxmoto.yeh_chen.consistent(jaxmoto.weir_125cc(), ("H", "j", "Z1"))
     assert design == pytest.approx({k: float(v) for k, v in p.to_dict().items()}, rel=1e-15)
     (lo, hi), *_ = base["stable_intervals"]["free"]
     assert (lo, hi) == pytest.approx((5.893, 8.397), abs=5e-4)
@@ -207,7 +207,7 @@ def test_the_base_design_after_consistent_is_stored_with_its_critical_speeds_and
     assert [lo, hi] == pytest.approx(jaxmoto.stable_intervals(p, "free", (1.0, 40.0))[0], abs=1e-9)
     api = jaxmoto.critical_speeds(p, (1.0, 40.0))
     assert base["critical_speed"] == pytest.approx(api, abs=1e-9)
-    assert base["strategy_case"] == jaxmoto.strategy_case(p) == "A"
+    assert base["strategy_case"] == jaxmoto.yeh_chen.strategy_case(p) == "A"
     assert summarise(path, r)["base"]["stable_intervals"]["free"] == base["stable_intervals"]["free"]
 
 

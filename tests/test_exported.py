@@ -88,9 +88,9 @@ def test_the_key_changes_with_the_package_source_and_the_models_modules(monkeypa
     monkeypatch.setattr(exported, "package_source_hash", lambda: "an edited checkout")
     assert exported._key(args, kw["model"], kw["consistent_fields"], kw["opts"]) != key
     monkeypatch.undo()
-    # Yeh & Chen's extras live in modules other than its descriptor's: all are hashed.
+    # Yeh & Chen's extension points live in modules other than its descriptor's: all are hashed.
     model = kw["model"]
-    modules = {f.__module__ for f in [model.descriptor, *model.extras.values()] if callable(f)}
+    modules = {f.__module__ for f in model.callables()}
     assert {"jaxmoto.yeh_chen.equations", "jaxmoto.yeh_chen.model", "jaxmoto.yeh_chen.steady"} <= modules
 
 

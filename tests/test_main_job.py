@@ -36,8 +36,10 @@ def test_main_job_writes_figures_3_to_15_and_prints_the_table(tmp_path):
     assert summary["U_c'' (free oscillatory) [m/s]"] == pytest.approx(crit["free_oscillatory"], abs=1e-9)
     free_range = summary["free-control stable range [m/s]"]
     np.testing.assert_allclose(free_range, jaxmoto.stable_intervals(P, "free"), atol=1e-9)
-    assert summary["roll-response ratio zero at [m/s]"] == pytest.approx(jaxmoto.roll_ratio_zero_speed(P), rel=1e-12)
-    assert summary["strategy case (section 4.5)"] == jaxmoto.strategy_case(P) == "A"
+    assert summary["roll-response ratio zero at [m/s]"] == pytest.approx(
+        jaxmoto.yeh_chen.roll_ratio_zero_speed(P), rel=1e-12
+    )
+    assert summary["strategy case (section 4.5)"] == jaxmoto.yeh_chen.strategy_case(P) == "A"
 
 
 def test_rows_beyond_the_paper_against_lapack_and_brentq():

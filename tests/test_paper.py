@@ -23,11 +23,11 @@ def crit():
 
 
 def gain(U, control, inp, out):
-    return float(jaxmoto.steady_state(P, U, control)[inp][out])
+    return float(jaxmoto.yeh_chen.steady_state(P, U, control)[inp][out])
 
 
 def test_fixed_control_is_oversteer():
-    assert float(jaxmoto.curvature_coefficients(P).P1) < 0  # eq (9c)
+    assert float(jaxmoto.yeh_chen.curvature_coefficients(P).P1) < 0  # eq (9c)
 
 
 def test_fixed_control_critical_speed_is_about_26_m_per_s(crit):
@@ -119,11 +119,11 @@ def test_free_control_is_divergent_above_u_c_prime(U):
 
 def test_free_control_critical_speed_is_below_fixed_control_case_a(crit):
     assert crit["free_divergence"] < crit["fixed"]
-    assert jaxmoto.strategy_case(P) == "A"
+    assert jaxmoto.yeh_chen.strategy_case(P) == "A"
 
 
 def test_r3_and_r4_are_negative():
-    cc = jaxmoto.curvature_coefficients(P)
+    cc = jaxmoto.yeh_chen.curvature_coefficients(P)
     assert float(cc.r3) < 0 and float(cc.r4) < 0
 
 
@@ -150,7 +150,7 @@ def test_roll_gain_from_twist_is_large_in_the_free_control_stable_range(crit):
 
 def test_semi_direct_steering_needs_a_counter_clockwise_twist_for_a_right_turn(crit):
     U = np.linspace(0.5, crit["free_divergence"] - 0.05, 30)
-    out = jaxmoto.semi_direct_steering(P, U)
+    out = jaxmoto.yeh_chen.semi_direct_steering(P, U)
     assert np.all(np.asarray(out["right_turn_theta_sign"]) == -1)
 
 
@@ -164,7 +164,7 @@ def test_eq_13_oversteer_condition_reduces_to_the_cars():
         Ca1, Ca2 = rng.uniform(5e3, 2e4, 2)
         Cg1 = rng.uniform(300, 1200)
         p = jaxmoto.weir_125cc(a=a, b=b, Ca1=Ca1, Ca2=Ca2, Cg1=Cg1, Cg2=Cg1 * Ca2 / Ca1, m1=1e-9)
-        P1 = float(jaxmoto.curvature_coefficients(p).P1)
+        P1 = float(jaxmoto.yeh_chen.curvature_coefficients(p).P1)
         M, l = p.m1 + p.m2, a + b
         assert P1 == pytest.approx(M * (b / Ca1 - a / Ca2) / l**2, rel=1e-8)
         assert (P1 < 0) == (b * Ca2 < a * Ca1)
@@ -175,4 +175,4 @@ def test_eq_12_oversteer_condition_with_equal_tyre_ratios_includes_the_front_mas
     p = jaxmoto.weir_125cc(Cg2=P.Cg1 * P.Ca2 / P.Ca1)
     M, l = p.m1 + p.m2, p.a + p.b
     expected = ((M * p.b + p.m1 * p.k) / p.Ca1 - (M * p.a - p.m1 * p.k) / p.Ca2) / l**2
-    assert float(jaxmoto.curvature_coefficients(p).P1) == pytest.approx(expected, rel=1e-12)
+    assert float(jaxmoto.yeh_chen.curvature_coefficients(p).P1) == pytest.approx(expected, rel=1e-12)

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import jaxmoto
-from jaxmoto import Params, Validity
+from jaxmoto import Validity
+from jaxmoto.yeh_chen import Params
 from jaxmoto.yeh_chen.params import PARAMETER_NAMES, WEIR_125CC
 
 ISSUE_FIELDS = "a b B Ca1 Ca2 Cg1 Cg2 c1 H hb h1 h2 Ix Ixz Iz Ixx1 Izz1 iyy1 iyy2 iyy3 j k m1 m2 Rf Rr t Z1 xi eps g"
@@ -17,8 +18,8 @@ ISSUE_FIELDS = "a b B Ca1 Ca2 Cg1 Cg2 c1 H hb h1 h2 Ix Ixz Iz Ixx1 Izz1 iyy1 iyy
 
 def test_fields_are_the_papers_symbols_in_table_order():
     assert PARAMETER_NAMES == tuple(ISSUE_FIELDS.split())
-    assert [f.name for f in jaxmoto.PARAMETERS] == list(PARAMETER_NAMES)
-    assert all(info.unit and info.meaning for info in jaxmoto.PARAMETERS)
+    assert [f.name for f in jaxmoto.yeh_chen.PARAMETERS] == list(PARAMETER_NAMES)
+    assert all(info.unit and info.meaning for info in jaxmoto.yeh_chen.PARAMETERS)
 
 
 def test_weir_125cc_reproduces_table_1_as_printed():
@@ -69,7 +70,7 @@ def test_any_field_may_be_an_array_for_vmap():
 
 
 def test_consistent_recomputes_h_j_z1_from_masses_and_geometry():
-    p = jaxmoto.consistent(jaxmoto.weir_125cc())
+    p = jaxmoto.yeh_chen.consistent(jaxmoto.weir_125cc())
     # MODEL.md: (m1 h1 + m2 h2)/M = 0.6797 m; statics give Z1 = -585.5 N; j = hb - h1.
     # MODEL.md's figures are hand-rounded to the last digit shown: allow 1.5 units of it.
     assert p.H == pytest.approx(0.6797, abs=1.5e-4)
@@ -80,21 +81,21 @@ def test_consistent_recomputes_h_j_z1_from_masses_and_geometry():
 
 
 def test_consistent_c1_is_the_normal_trail_geometry():
-    p = jaxmoto.consistent(jaxmoto.weir_125cc(), fields=("c1",))
+    p = jaxmoto.yeh_chen.consistent(jaxmoto.weir_125cc(), fields=("c1",))
     assert p.c1 == pytest.approx(0.0233, abs=1.5e-4)  # MODEL.md, rounded by hand (0.023205)
     assert p.H == 0.68
 
 
 def test_consistent_rejects_unknown_fields():
     with pytest.raises(ValueError, match="'m1'"):
-        jaxmoto.consistent(jaxmoto.weir_125cc(), fields=("m1",))
+        jaxmoto.yeh_chen.consistent(jaxmoto.weir_125cc(), fields=("m1",))
 
 
 def test_consistent_z1_balances_pitch_moments_about_the_rear_contact():
     rng = np.random.default_rng(3)
     for _ in range(5):
         base = jaxmoto.weir_125cc(m1=rng.uniform(10, 40), k=rng.uniform(0.5, 1.0), b=rng.uniform(0.2, 0.5))
-        p = jaxmoto.consistent(base)
+        p = jaxmoto.yeh_chen.consistent(base)
         # Moments about the rear contact: -Z1 (a + b) = m2 g b + m1 g (k + b).
         assert -p.Z1 * (p.a + p.b) == pytest.approx(p.g * (p.m2 * p.b + p.m1 * (p.k + p.b)), rel=1e-12)
 

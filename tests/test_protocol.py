@@ -15,6 +15,7 @@ import pytest
 
 import jaxmoto
 from jaxmoto.core import analysis
+from jaxmoto.core.extensions import Consistency, PerDesign, SteadyState
 from jaxmoto.outputs.reader import open_survey
 from jaxmoto.survey.registry import get_model, model_path
 from jaxmoto.survey.run import run_survey
@@ -113,8 +114,26 @@ def test_a_malformed_model_is_refused_when_defined():
         jaxmoto.LinearModel(**kw, domains={"m": "sometimes"})
     with pytest.raises(ValueError, match=r"parameters\['m'\]"):
         jaxmoto.LinearModel(**{**kw, "parameters": {"m": 1500.0}})
-    with pytest.raises(ValueError, match="unknown extra"):
+    with pytest.raises(TypeError, match="extras"):  # the old bag of string keys: typed fields now
         jaxmoto.LinearModel(**kw, extras={"colour": "red"})
+    with pytest.raises(
+        ValueError, match=r"^bad: steady_state must be a jaxmoto.core.extensions.SteadyState, got dict$"
+    ):
+        jaxmoto.LinearModel(**kw, steady_state={"gains": {}})
+    with pytest.raises(ValueError, match=r"^SteadyState: no output_units for 'r'$"):
+        SteadyState(
+            lambda p, U, c: {}, gains={"default": {"delta": ("r",)}}, input_units={"delta": "rad"}, output_units={}
+        )
+    with pytest.raises(ValueError, match=r"^bad: consistency.fields names unknown parameter\(s\) \['x'\]$"):
+        jaxmoto.LinearModel(**kw, consistency=Consistency(lambda p, f: p, ("x",)))
+    with pytest.raises(ValueError, match=r"^bad: speed_range must satisfy 0 < low < high, got \(5.0, 1.0\)$"):
+        jaxmoto.LinearModel(**kw, speed_range=(5.0, 1.0))
+    with pytest.raises(ValueError, match=r"^bad: give critical_speeds or per_design, not both$"):
+        jaxmoto.LinearModel(
+            **kw,
+            critical_speeds={"a": jaxmoto.CriticalSpeed("default", "divergence")},
+            per_design=PerDesign(lambda *a: {}, {"b": "b"}),
+        )
     wrong = jaxmoto.LinearModel(**{**kw, "states": ("v", "r", "psi")})
     with pytest.raises(ValueError, match=r"must return \(3, 3\) matrices"):
         analysis.state_matrix(wrong, wrong.reference_values, 10.0)

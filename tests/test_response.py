@@ -2,7 +2,7 @@
 (:mod:`jaxmoto.core.response`), checked against independent routes.
 
 References: the built-ins' state-space (A, B) assembled by their own second-order routes
-(``jaxmoto.state_space`` for Yeh & Chen, ``state_space_kernel`` for Whipple, not the descriptor
+(``jaxmoto.yeh_chen.state_space`` for Yeh & Chen, ``state_space_kernel`` for Whipple, not the descriptor
 the engine uses), solved by NumPy; a plug-in whose transfer function is known in closed form;
 ``scipy.linalg.expm`` plus the convolution integral by ``scipy.integrate.quad_vec``.
 """
@@ -53,7 +53,7 @@ def _numpy_gain(A, B, w):
 
 
 def _yeh_chen_ab(U, control):
-    A, B = jaxmoto.state_space(jaxmoto.weir_125cc(), U, control)
+    A, B = jaxmoto.yeh_chen.state_space(jaxmoto.weir_125cc(), U, control)
     return np.asarray(A), np.asarray(B)
 
 
@@ -122,7 +122,7 @@ def test_pulse_simulation_matches_expm_and_the_convolution_integral(model, p, co
     u[t < T - 1e-12, 0] = 1.0
     sim = simulate(model, p, U, t, u, x0=x0, control=control)
     A, B = ab(U, control)
-    check = np.r_[1:11:3, 10, 11:t.size:5]  # during the pulse, at its end, after it
+    check = np.r_[1:11:3, 10, 11 : t.size : 5]  # during the pulse, at its end, after it
     want = _convolution(A, B, x0, np.array([1.0, 0.0]), T, t[check])
     # Both are exact to rounding: the step's exponential (Taylor to 2e-23 after scaling) and
     # quad_vec at 1e-12 relative; errors grow like |e^{At}| over 1.5 s, 1e-9 of the peak is ample.

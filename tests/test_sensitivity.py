@@ -18,7 +18,6 @@ import jaxmoto
 import jaxmoto.whipple as W
 from jaxmoto.core import analysis
 from jaxmoto.core.boundaries import boundaries_from_poly
-from jaxmoto.core.stability import speed_grid
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 sys.path.insert(0, str(EXAMPLES))
@@ -247,13 +246,12 @@ def test_boundary_arrays_under_jacfwd_and_grad():
 def test_refinement_values_are_unchanged_under_differentiation():
     # The custom_jvp primal is the plain iteration: bit-identical boundaries (surveys and the
     # HDF5 contract depend on them).
-    grid = jnp.asarray(speed_grid((0.5, 60.0), 0.05))
     # The polynomial is only the input here: built by one compiled program (eagerly it is hundreds of
     # small dispatches, ~2.5 s); the refinement itself runs eagerly, plain and under jvp.
     Q = jax.jit(jaxmoto.yeh_chen.YEH_CHEN.charpoly_in_speed, static_argnums=1)(YC, "free")
     support = jaxmoto.yeh_chen.YEH_CHEN.charpoly_support("free")
-    plain = boundaries_from_poly(Q, grid, support=support)[0]
-    primal, _ = jax.jvp(lambda Q: boundaries_from_poly(Q, grid, support=support)[0], (Q,), (jnp.ones_like(Q),))
+    plain = boundaries_from_poly(Q, 0.5, 60.0, support=support)[0]
+    primal, _ = jax.jvp(lambda Q: boundaries_from_poly(Q, 0.5, 60.0, support=support)[0], (Q,), (jnp.ones_like(Q),))
     assert np.array_equal(np.asarray(plain), np.asarray(primal), equal_nan=True)
     assert list(jaxmoto.critical_speeds(YC).values()) == pytest.approx([26.0731, 8.14784, 5.86601], abs=1e-4)
 
@@ -289,10 +287,10 @@ def test_steady_state_gain_derivative_matches_the_closed_form():
     # The gain is solved from the model matrices; the closed form r1 / (1 + P1 U^2) of eq (5) is a
     # different route; central differences of it (h = 1e-5 relative) are good to ~1e-9.
     def gain(a):
-        return jaxmoto.steady_state(YC.replace(a=a), 10.0, "fixed")["delta"]["curvature"]
+        return jaxmoto.yeh_chen.steady_state(YC.replace(a=a), 10.0, "fixed")["delta"]["curvature"]
 
     def closed(a):
-        cc = jaxmoto.curvature_coefficients(YC.replace(a=a))
+        cc = jaxmoto.yeh_chen.curvature_coefficients(YC.replace(a=a))
         return float(cc.r1 / (1 + cc.P1 * 100.0))
 
     a, h = float(YC.a), FD_STEP * float(YC.a)
@@ -327,7 +325,7 @@ def test_elasticities_of_a_model_defined_outside_the_package():
 @pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)
 def test_elasticities_table_of_yeh_chen():
     e = jaxmoto.elasticities(YC, "free_oscillatory")
-    assert set(e) == {i.name for i in jaxmoto.PARAMETERS}
+    assert set(e) == {i.name for i in jaxmoto.yeh_chen.PARAMETERS}
     assert list(e)[-1] == "B" and math.isnan(e["B"])  # B = 0 in Table 1: no log-derivative, listed last
     finite = [v for v in e.values() if math.isfinite(v)]
     assert finite == sorted(finite, key=lambda v: -abs(v))
@@ -340,7 +338,7 @@ def test_elasticities_table_of_yeh_chen():
     assert e["Z1"] == pytest.approx(z1 * dU / U, rel=FD_RTOL)
     e_fixed = jaxmoto.elasticities(YC, "fixed")
     assert e_fixed["t"] == 0.0  # U_c = sqrt(-1/P1) does not depend on the trail
-    gain = jaxmoto.elasticities(YC, lambda p: jaxmoto.steady_state(p, 10.0, "fixed")["delta"]["curvature"])
+    gain = jaxmoto.elasticities(YC, lambda p: jaxmoto.yeh_chen.steady_state(p, 10.0, "fixed")["delta"]["curvature"])
     assert math.isfinite(gain["a"])
     with pytest.raises(ValueError, match="unknown quantity"):
         jaxmoto.elasticities(YC, "weave")

@@ -238,7 +238,7 @@ def test_the_sensitivity_showcase_varies_every_table_1_parameter_by_20_percent(m
     loader.loader.exec_module(job)
     spec = job.make_spec(False)
     table1 = jaxmoto.weir_125cc().to_dict()
-    derived = {"H", "j", "Z1", "c1"}  # jaxmoto.consistent recomputes them from the others
+    derived = {"H", "j", "Z1", "c1"}  # jaxmoto.yeh_chen.consistent recomputes them from the others
     assert set(spec.consistent) == derived and spec.sampling.method == "saltelli"
     assert set(spec.varied) == set(table1) - derived - {"B", "g"}  # B = 0 in Table 1; g is not in it
     for a in spec.parameters:

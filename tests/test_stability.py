@@ -15,7 +15,7 @@ from jaxmoto.yeh_chen.equations import state_space_kernel
 P = jaxmoto.weir_125cc()
 # A design found by random search whose free-control critical speed lies just above the
 # fixed-control one (case C); its trail moves it through case B to case A.
-CASE_C = jaxmoto.consistent(P.replace(
+CASE_C = jaxmoto.yeh_chen.consistent(P.replace(
     a=0.7299, b=0.44, c1=0.0147, t=0.1106, eps=0.3101, k=0.5826, h1=0.8413, h2=0.3804, m1=29.3086,
     Ca1=7321.0915, Ca2=12646.9782, Cg1=927.4152, Cg2=641.2114, iyy1=0.2718, iyy2=0.3831, hb=0.8619,
 ))  # fmt: skip
@@ -125,9 +125,9 @@ def test_critical_speed_is_nan_when_none_lies_in_the_speed_range():
 
 def test_fixed_control_critical_speed_is_nan_for_an_understeer_design():
     p = P.replace(Cg2=2500.0)  # more rear camber stiffness: understeer
-    assert float(jaxmoto.curvature_coefficients(p).P1) > 0
+    assert float(jaxmoto.yeh_chen.curvature_coefficients(p).P1) > 0
     assert math.isnan(jaxmoto.critical_speeds(p)["fixed"])
-    assert jaxmoto.strategy_case(p) in ("fixed_understeer", "both_understeer")
+    assert jaxmoto.yeh_chen.strategy_case(p) in ("fixed_understeer", "both_understeer")
 
 
 def test_stable_intervals_of_fixed_control():
@@ -142,7 +142,7 @@ def test_strategy_case_agrees_with_the_order_of_the_numerical_crossings(random_d
     for p in random_designs(20, 11, names=WIDE, spread=0.4) + random_designs(
         20, 12, base=CASE_C, names=WIDE, spread=0.4
     ):
-        case = jaxmoto.strategy_case(p)
+        case = jaxmoto.yeh_chen.strategy_case(p)
         # The crossings found numerically (not critical_speeds, which uses the same closed
         # forms as strategy_case).
         Uc, Ucp = lowest_real_crossing(p, "fixed", 500.0), lowest_real_crossing(p, "free", 500.0)
@@ -168,10 +168,10 @@ def test_strategy_case_b_when_the_critical_speeds_coincide():
         return c["free_divergence"] - c["fixed"]
 
     t = brentq(gap, 0.10, 0.12, xtol=1e-12)
-    assert jaxmoto.strategy_case(CASE_C.replace(t=t)) == "B"
-    assert jaxmoto.strategy_case(CASE_C.replace(t=t * 0.97)) == "A"
-    assert jaxmoto.strategy_case(CASE_C.replace(t=t * 1.03)) == "C"
-    assert jaxmoto.strategy_case(CASE_C.replace(t=t * 1.0005), rtol=1e-6) == "C"
+    assert jaxmoto.yeh_chen.strategy_case(CASE_C.replace(t=t)) == "B"
+    assert jaxmoto.yeh_chen.strategy_case(CASE_C.replace(t=t * 0.97)) == "A"
+    assert jaxmoto.yeh_chen.strategy_case(CASE_C.replace(t=t * 1.03)) == "C"
+    assert jaxmoto.yeh_chen.strategy_case(CASE_C.replace(t=t * 1.0005), rtol=1e-6) == "C"
 
 
 def test_bad_speed_range_is_a_clear_error():

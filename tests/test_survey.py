@@ -48,7 +48,7 @@ def grid_result(tmp_path_factory):
 
 def single_design(spec, r, i):
     values = {name: float(r.designs[name][i]) for name in spec.model_info.parameter_names}
-    return jaxmoto.Params(**values)
+    return jaxmoto.yeh_chen.Params(**values)
 
 
 def test_grid_designs_are_the_cartesian_product_in_c_order(grid_result):
@@ -87,7 +87,7 @@ def test_every_point_matches_the_single_point_api(grid_result):
                 assert r.points["class"][c][i, j] == jaxmoto.classify(p, float(U), c)
                 np.testing.assert_allclose(r.points["eigenvalues"][c][i, j], jaxmoto.eigenvalues(p, float(U), c),
                                            rtol=1e-10, atol=1e-10)  # fmt: skip
-            g = jaxmoto.steady_state(p, float(speeds[5]), c)
+            g = jaxmoto.yeh_chen.steady_state(p, float(speeds[5]), c)
             for inp, outs in g.items():
                 for name, v in outs.items():
                     assert r.points["gains"][c][inp][name][i, 5] == pytest.approx(float(v), rel=1e-10)
@@ -104,7 +104,9 @@ def test_every_point_matches_the_single_point_api(grid_result):
             # stable_width: the widest of the single-point API's intervals (intervals_between), 0 if none
             widest = max((b - a for a, b in want), default=0.0)
             assert r.designs["stable_width"][c][i] == pytest.approx(widest, abs=1e-9), c
-        assert r.designs["strategy_case"][i] == int(getattr(jaxmoto.StrategyCase, jaxmoto.strategy_case(p).upper()))
+        assert r.designs["strategy_case"][i] == int(
+            getattr(jaxmoto.yeh_chen.StrategyCase, jaxmoto.yeh_chen.strategy_case(p).upper())
+        )
 
 
 @pytest.mark.parametrize("method", ["sobol", "lhs", "uniform"])

@@ -27,7 +27,7 @@ matrices here are those of ``-(Fr + Fr*)``:  ``M w' + C w + K q = F u`` with
 ``w = (v, r, phi', delta')``, ``q = (phi, delta)``, ``u = (tau, theta)``.  Fixed control is
 the first three rows with delta a constant input: its input columns are
 ``(-K[:, delta], F[:, theta])``.  The comparisons are at Table 1 and at random designs, all
-made geometrically consistent with :func:`jaxmoto.consistent` on ``H, j, c1`` (in the symbolic
+made geometrically consistent with :func:`jaxmoto.yeh_chen.consistent` on ``H, j, c1`` (in the symbolic
 model these are not independent: H is the combined mass-centre height, ``j = hb - h1`` and c1
 is fixed by k, a, h1, eps and the normal trail t).
 
@@ -96,15 +96,15 @@ def random_design(seed: int) -> dict[str, float]:
     return values
 
 
-def consistent_params(values: dict[str, float]) -> jaxmoto.Params:
-    return jaxmoto.consistent(jaxmoto.weir_125cc(**values), fields=DERIVED)
+def consistent_params(values: dict[str, float]) -> jaxmoto.yeh_chen.Params:
+    return jaxmoto.yeh_chen.consistent(jaxmoto.weir_125cc(**values), fields=DERIVED)
 
 
-def as_floats(p: jaxmoto.Params) -> dict[str, float]:
+def as_floats(p: jaxmoto.yeh_chen.Params) -> dict[str, float]:
     return {n: float(v) for n, v in p.to_dict().items()}
 
 
-def table_1_params() -> jaxmoto.Params:
+def table_1_params() -> jaxmoto.yeh_chen.Params:
     return consistent_params(dict(WEIR_125CC))
 
 
@@ -213,7 +213,7 @@ def test_kane_mass_matrix_is_symmetric_positive_definite(kane_numeric, seed):
 def check_free_control(kane_numeric, label, U):
     p = PARAMS[label]
     S = kane_free(kane_numeric, p, U)
-    eom = jaxmoto.equations_of_motion(p, U, "free")
+    eom = jaxmoto.yeh_chen.equations_of_motion(p, U, "free")
     w = ("v", "r", "phi'", "delta'")
     cols = {"M": w, "C": w, "K": ("phi", "delta"), "F": ("tau", "theta")}
     for name in ("M", "C", "K", "F"):
@@ -223,7 +223,7 @@ def check_free_control(kane_numeric, label, U):
 def check_fixed_control(kane_numeric, label, U):
     p = PARAMS[label]
     S = kane_fixed(kane_free(kane_numeric, p, U))
-    eom = jaxmoto.equations_of_motion(p, U, "fixed")
+    eom = jaxmoto.yeh_chen.equations_of_motion(p, U, "fixed")
     w = ("v", "r", "phi'")
     cols = {"M": w, "C": w, "K": ("phi",), "F": ("delta", "theta")}
     for name in ("M", "C", "K", "F"):
@@ -239,7 +239,7 @@ def check_fixed_control(kane_numeric, label, U):
 def check_state_space(kane_numeric, label, U, control):
     p = PARAMS[label]
     A_kane, B_kane = kane_state_space(kane_free(kane_numeric, p, U), control)
-    states, inputs = jaxmoto.STATES[control], jaxmoto.INPUTS[control]
+    states, inputs = jaxmoto.yeh_chen.STATES[control], jaxmoto.yeh_chen.INPUTS[control]
     assert_coefficients_match(
         jaxmoto.state_matrix(p, U, control),
         A_kane,
@@ -248,7 +248,7 @@ def check_state_space(kane_numeric, label, U, control):
         states,
     )
     assert_coefficients_match(
-        jaxmoto.input_matrix(p, U, control),
+        jaxmoto.yeh_chen.input_matrix(p, U, control),
         B_kane,
         f"{control} B ({label}, U={U})",
         states,

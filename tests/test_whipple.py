@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import jaxmoto
 from jaxmoto import StabilityClass, Validity
 from jaxmoto import whipple as W
 
@@ -156,11 +157,11 @@ def test_vmap_over_speeds_equals_single_point_calls(bench):
         np.testing.assert_allclose(batch_eig[i], W.eigenvalues(bench, float(v)), rtol=0, atol=EIG_ATOL)
 
 
-def test_boundaries_kernel_vmapped_over_designs_matches_critical_speeds(bench):
+def test_stability_boundaries_vmapped_over_designs_match_critical_speeds(bench):
     designs = batch(W.meijaard_2007(c=np.array([0.08, 0.06])), 2)
-    grid = jnp.asarray(np.linspace(0.5, 10.0, 191))
-    # Jitted, as the survey engine runs it.
-    speed, _, direction = jax.jit(jax.vmap(W.boundaries_kernel, in_axes=(0, None)))(designs, grid)
+    # Jitted and vmapped, as the survey engine runs it: under a transformation the generic
+    # single-point function returns its (speed, kind, direction) arrays.
+    speed, _, direction = jax.jit(jax.vmap(lambda p: jaxmoto.stability_boundaries(p, speed_range=(0.5, 10.0))))(designs)
     assert speed.shape == (2, 8)
     for i, c in enumerate((0.08, 0.06)):
         crit = W.critical_speeds(bench.replace(c=c))
@@ -190,7 +191,7 @@ def test_unknown_override_or_replace_name_is_type_error_naming_it(bench):
 def test_float32_parameter_or_speed_is_type_error(bench):
     with pytest.raises(TypeError, match=r"p\.mB has dtype float32"):
         W.state_matrix(bench.replace(mB=np.float32(85.0)), 5.0)
-    with pytest.raises(TypeError, match="v has dtype float32"):
+    with pytest.raises(TypeError, match="U has dtype float32"):  # the generic API names the speed U
         W.eigenvalues(bench, np.float32(5.0))
 
 
@@ -203,7 +204,7 @@ def test_negative_mass_is_value_error_naming_it(bench):
 
 
 def test_negative_speed_and_bad_inertia_tensor_are_value_errors_naming_them(bench):
-    with pytest.raises(ValueError, match=r"v = -1\.0"):
+    with pytest.raises(ValueError, match=r"U = -1\.0 m/s must be finite and >= 0"):
         W.classify(bench, -1.0)
     with pytest.raises(ValueError, match=r"IBxz = 6\.0"):
         W.state_matrix(bench.replace(IBxz=6.0), 5.0)

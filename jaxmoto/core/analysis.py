@@ -42,6 +42,7 @@ Derivatives.  Everything that returns floats is differentiable in the parameters
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
@@ -51,23 +52,21 @@ import numpy as np
 from .._checks import as_float64, is_traced, require_one_design
 from .boundaries import boundaries_from_poly, find_boundaries
 from .programs import call_compiled
-from .protocol import LinearModel, speed_ok
+from .protocol import LinearModel, model_of, speed_ok
 from .stability import (
-    GRID_STEP,
-    SPEED_RANGE,
     Boundary,
     StabilityClass,
     boundaries_to_list,
+    check_range,
     class_from_counts,
     counts_from_eigenvalues,
     intervals_between,
     sorted_eigenvalues,
-    speed_grid,
 )
 from .validity import Validity
 
-__all__ = ["checked", "classify", "critical_speeds", "eigenvalues", "stability_boundaries", "stable_intervals",
-           "state_matrix"]  # fmt: skip
+__all__ = ["check_valid", "checked", "classify", "critical_speeds", "eigenvalues", "model_first", "speed_limits",
+           "stability_boundaries", "stable_intervals", "state_matrix", "validity"]  # fmt: skip
 
 
 def _validity(p, model):
@@ -86,29 +85,30 @@ def _classify(p, U, model, control):
     return class_from_counts(*counts_from_eigenvalues(_eig(p, U, model, control)))
 
 
-def _boundaries(p, grid, model, control):
-    return boundaries_from_poly(model.charpoly_in_speed(p, control), grid, support=model.charpoly_support(control))
-
-
-def _intervals(p, grid, model, control):
+def _boundaries(p, lohi, model, control):
     Q = model.charpoly_in_speed(p, control)
-    return find_boundaries(Q, grid[0], grid[-1], support=model.charpoly_support(control)).intervals
+    return boundaries_from_poly(Q, lohi[0], lohi[1], support=model.charpoly_support(control))
 
 
-def _design_speeds(p, grid, model):
+def _intervals(p, lohi, model, control):
+    Q = model.charpoly_in_speed(p, control)
+    return find_boundaries(Q, lohi[0], lohi[1], support=model.charpoly_support(control)).intervals
+
+
+def _design_speeds(p, lohi, model):
     controls = {}
     for c in model.controls:
-        speed, kind, direction = _boundaries(p, grid, model, c)
+        speed, kind, direction = _boundaries(p, lohi, model, c)
         controls[c] = {"boundary_speed": speed, "boundary_kind": kind, "boundary_direction": direction}
-    return model.design_speeds(p, controls, grid[0], grid[-1])["critical_speed"]
+    return model.design_speeds(p, controls, lohi[0], lohi[1])["critical_speed"]
 
 
 def _eigs(p, speeds, model, control):
     return jax.vmap(lambda U: _eig(p, U, model, control))(speeds)
 
 
-def _checked_design_speeds(p, grid, model):
-    return model.validity(p), _design_speeds(p, grid, model)
+def _checked_design_speeds(p, lohi, model):
+    return model.validity(p), _design_speeds(p, lohi, model)
 
 
 _validity_jit = jax.jit(_validity, static_argnames="model")
@@ -149,6 +149,33 @@ def _nan_with_nan_derivative(model, p, x):
     anchor = sum(jnp.sum(v) for v in model.as_dict(p).values())
     c = jnp.where(jnp.isnan(jax.lax.stop_gradient(x)), jnp.nan, 0.0)
     return x + c * anchor
+
+
+def model_first(f):
+    """Let ``f(model, p, ...)`` also be called ``f(p, ...)`` where ``p``'s type names its model
+    (:func:`jaxmoto.core.protocol.model_of`): the model is the first argument, and may be left out."""
+
+    @functools.wraps(f)
+    def wrapper(model, *args, **kwargs):
+        if not isinstance(model, LinearModel):
+            model, args = model_of(model), (model, *args)
+        return f(model, *args, **kwargs)
+
+    return wrapper
+
+
+def speed_limits(model: LinearModel, speed_range) -> tuple[float, float]:
+    """``(low, high)`` m/s of ``speed_range``, the model's own (:attr:`LinearModel.speed_range`)
+    if None; a ``ValueError`` unless ``0 < low < high``.
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model.
+    speed_range : (float, float) or None
+        Speeds, m/s.
+    """
+    return check_range(model.speed_range if speed_range is None else speed_range)
 
 
 def _control(model: LinearModel, control):
@@ -220,8 +247,8 @@ def checked(model: LinearModel, p, U=None, control=None, *, need_control: bool =
 def _describe(model, p, code) -> str:
     if code == Validity.EQUATIONS_UNDEFINED:
         return model.describe_undefined(p)
-    if "describe_invalid" in model.extras:
-        return model.extras["describe_invalid"](p, code)
+    if model.reason_codes is not None and model.reason_codes.describe is not None:
+        return model.reason_codes.describe(p, code)
     from .protocol import check_values
 
     try:
@@ -231,13 +258,15 @@ def _describe(model, p, code) -> str:
     return f"{Validity(code).name.lower().replace('_', ' ')} (the mass matrix M is not positive definite)"
 
 
+@model_first
 def state_matrix(model: LinearModel, p, U, control=None):
     """State matrix ``A = M^-1 sum_k U^k A_k`` of one design at speed ``U`` (m/s), (n, n) float64.
 
     Parameters
     ----------
     model : jaxmoto.LinearModel
-        The model.
+        The model; may be left out when ``p`` is a parameter pytree that names it
+        (``f(p, ...)``: :func:`jaxmoto.core.protocol.model_of`).
     p : pytree or mapping
         One design.
     U : float
@@ -249,13 +278,15 @@ def state_matrix(model: LinearModel, p, U, control=None):
     return _state_jit(p, U, model=model, control=control)
 
 
+@model_first
 def eigenvalues(model: LinearModel, p, U, control=None):
     """Eigenvalues (1/s, complex128) of :func:`state_matrix`, sorted by decreasing real part.
 
     Parameters
     ----------
     model : jaxmoto.LinearModel
-        The model.
+        The model; may be left out when ``p`` is a parameter pytree that names it
+        (``f(p, ...)``: :func:`jaxmoto.core.protocol.model_of`).
     p : pytree or mapping
         One design.
     U : float or 1-D array
@@ -273,13 +304,15 @@ def eigenvalues(model: LinearModel, p, U, control=None):
     return _eig_jit(p, U, model=model, control=control)
 
 
+@model_first
 def classify(model: LinearModel, p, U, control=None) -> StabilityClass:
     """:class:`jaxmoto.StabilityClass` of one (design, speed, control) point.
 
     Parameters
     ----------
     model : jaxmoto.LinearModel
-        The model.
+        The model; may be left out when ``p`` is a parameter pytree that names it
+        (``f(p, ...)``: :func:`jaxmoto.core.protocol.model_of`).
     p : pytree or mapping
         One design.
     U : float
@@ -291,22 +324,21 @@ def classify(model: LinearModel, p, U, control=None) -> StabilityClass:
     return StabilityClass(int(_classify_jit(p, U, model=model, control=control)))
 
 
-def stability_boundaries(model: LinearModel, p, control=None, speed_range=SPEED_RANGE, *,
-                         step: float = GRID_STEP) -> list[Boundary]:  # fmt: skip
+@model_first
+def stability_boundaries(model: LinearModel, p, control=None, speed_range=None) -> list[Boundary]:
     """Every stability boundary of one design and control within ``speed_range``.
 
     Parameters
     ----------
     model : jaxmoto.LinearModel
-        The model.
+        The model; may be left out when ``p`` is a parameter pytree that names it
+        (``f(p, ...)``: :func:`jaxmoto.core.protocol.model_of`).
     p : pytree or mapping
         One design.
     control : str, optional
         A control of the model.
-    speed_range : (float, float)
-        Speeds searched, m/s (default 0.5-60).
-    step : float
-        No effect: boundaries are found without a speed grid (kept so that existing calls run).
+    speed_range : (float, float), optional
+        Speeds searched, m/s (default the model's :attr:`~LinearModel.speed_range`).
 
     Returns
     -------
@@ -314,27 +346,28 @@ def stability_boundaries(model: LinearModel, p, control=None, speed_range=SPEED_
     arrays ``(speed, kind, direction)`` instead (module docstring: Derivatives).
     """
     p, _, control = checked(model, p, None, control)
-    grid = jnp.asarray(speed_grid(speed_range, step))
+    lohi = jnp.asarray(speed_limits(model, speed_range))
     if _is_traced(model, p):
-        return _boundaries_jit(p, grid, model=model, control=control)
-    return boundaries_to_list(*_boundaries_jit(p, grid, model=model, control=control))
+        return _boundaries_jit(p, lohi, model=model, control=control)
+    return boundaries_to_list(*_boundaries_jit(p, lohi, model=model, control=control))
 
 
-def stable_intervals(model: LinearModel, p, control=None, speed_range=SPEED_RANGE, *, step: float = GRID_STEP):
+@model_first
+def stable_intervals(model: LinearModel, p, control=None, speed_range=None):
     """Speed intervals ``[(low, high), ...]`` (m/s) within ``speed_range`` where ``control`` is stable.
 
     Parameters
     ----------
     model : jaxmoto.LinearModel
-        The model.
+        The model; may be left out when ``p`` is a parameter pytree that names it
+        (``f(p, ...)``: :func:`jaxmoto.core.protocol.model_of`).
     p : pytree or mapping
         One design.
     control : str, optional
         A control of the model.
-    speed_range : (float, float)
-        Speeds searched, m/s; an interval touching an end of the range is cut there.
-    step : float
-        No effect: boundaries are found without a speed grid (kept so that existing calls run).
+    speed_range : (float, float), optional
+        Speeds searched, m/s (default the model's); an interval touching an end of the range is
+        cut there.
 
     Returns
     -------
@@ -342,18 +375,20 @@ def stable_intervals(model: LinearModel, p, control=None, speed_range=SPEED_RANG
     (module docstring: Derivatives).
     """
     p, _, control = checked(model, p, None, control)
-    grid = speed_grid(speed_range, step)
+    lo, hi = speed_limits(model, speed_range)
+    lohi = jnp.asarray((lo, hi))
     if _is_traced(model, p):
-        return _nan_tangent_where_nan(_intervals_jit(p, jnp.asarray(grid), model=model, control=control))
-    bounds = boundaries_to_list(*_boundaries_jit(p, jnp.asarray(grid), model=model, control=control))
+        return _nan_tangent_where_nan(_intervals_jit(p, lohi, model=model, control=control))
+    bounds = boundaries_to_list(*_boundaries_jit(p, lohi, model=model, control=control))
 
     def stable(U):
         return int(_classify_jit(p, jnp.float64(U), model=model, control=control)) == StabilityClass.STABLE
 
-    return intervals_between(bounds, grid[0], grid[-1], stable)
+    return intervals_between(bounds, lo, hi, stable)
 
 
-def critical_speeds(model: LinearModel, p, speed_range=SPEED_RANGE, *, step: float = GRID_STEP) -> dict[str, float]:
+@model_first
+def critical_speeds(model: LinearModel, p, speed_range=None) -> dict[str, float]:
     """The model's named critical speeds (m/s) of one design; NaN where none lies in ``speed_range``.
 
     What each name means is the model's (:attr:`LinearModel.critical_speed_docs`): the lowest
@@ -362,13 +397,12 @@ def critical_speeds(model: LinearModel, p, speed_range=SPEED_RANGE, *, step: flo
     Parameters
     ----------
     model : jaxmoto.LinearModel
-        The model.
+        The model; may be left out when ``p`` is a parameter pytree that names it
+        (``f(p, ...)``: :func:`jaxmoto.core.protocol.model_of`).
     p : pytree or mapping
         One design.
-    speed_range : (float, float)
-        Speeds searched, m/s.
-    step : float
-        No effect: boundaries are found without a speed grid (kept so that existing calls run).
+    speed_range : (float, float), optional
+        Speeds searched, m/s (default the model's).
 
     Returns
     -------
@@ -376,13 +410,91 @@ def critical_speeds(model: LinearModel, p, speed_range=SPEED_RANGE, *, step: flo
     where the speed is (module docstring: Derivatives).
     """
     p, _, _ = checked(model, p, need_control=False, validity=False)
-    grid = jnp.asarray(speed_grid(speed_range, step))
+    lohi = jnp.asarray(speed_limits(model, speed_range))
     if _is_traced(model, p):
-        out = _design_speeds_jit(p, grid, model=model)
+        out = _design_speeds_jit(p, lohi, model=model)
         return {k: _nan_with_nan_derivative(model, p, out[k]) for k in model.critical_speed_names}
     # One program for the validity check and the speeds, kept across processes (core.programs).
-    code, out = jax.device_get(call_compiled("critical-speeds", _checked_design_speeds_jit, (p, grid),
+    code, out = jax.device_get(call_compiled("critical-speeds", _checked_design_speeds_jit, (p, lohi),
                                              {"model": model}, model=model))  # fmt: skip
     if int(code) != 0:
         raise ValueError(f"non-physical input: {_describe(model, p, int(code))}")
     return {k: (float(out[k]) if math.isfinite(float(out[k])) else math.nan) for k in model.critical_speed_names}
+
+
+def _validity_batch(values, model):
+    return jax.vmap(lambda v: model.validity(model.to_params(v)))(values)
+
+
+_validity_batch_jit = jax.jit(_validity_batch, static_argnames="model")
+
+
+def _with_speed_codes(model: LinearModel, code, U):
+    """Add the speed's reason codes (non-finite, outside the model's speeds) to valid entries of ``code``."""
+    U = jnp.asarray(U)
+    code = jnp.broadcast_to(code, jnp.broadcast_shapes(jnp.shape(code), U.shape))
+    code = jnp.where((code == 0) & ~jnp.isfinite(U), jnp.int8(Validity.NONFINITE), code)
+    return jnp.where((code == 0) & ~speed_ok(model, U), jnp.int8(Validity.NONPOSITIVE_SPEED), code)
+
+
+@model_first
+def validity(model: LinearModel, p, U=None):
+    """:class:`jaxmoto.Validity` code of each design (and speed): 0 valid, else the reason.
+
+    The model's rules (:meth:`LinearModel.validity`: finite values, parameter domains, a positive
+    definite mass matrix, the model's own reason codes, and ``EQUATIONS_UNDEFINED`` where the
+    descriptor is not finite), then the speed's: ``NONFINITE``, or ``NONPOSITIVE_SPEED`` below the
+    model's lowest speed (U > 0, or U >= 0 for a model with ``min_speed="nonnegative"``).
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model (may be left out when ``p`` names it: ``validity(p)``).
+    p : pytree or mapping
+        Design(s); leaves may be arrays (broadcast together).
+    U : float or array, optional
+        Forward speed(s), m/s.
+
+    Returns
+    -------
+    int8 array of codes broadcast over the parameter leaves (and ``U``); works under jit and vmap.
+    Use :func:`check_valid` to raise instead.
+    """
+    values = {k: as_float64(v, f"p.{k}") for k, v in model.as_dict(p).items()}
+    shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in values.values()))
+    flat = {k: jnp.broadcast_to(v, shape).reshape(-1) for k, v in values.items()}
+    codes = _validity_batch_jit(flat, model=model).reshape(shape)
+    return codes if U is None else _with_speed_codes(model, codes, as_float64(U, "U"))
+
+
+@model_first
+def check_valid(model: LinearModel, p, U=None) -> None:
+    """Raise ``ValueError`` naming what is wrong if a design of ``p`` (or a speed ``U``) is not
+    valid (:func:`validity`); nothing for traced values (inside jit or vmap: use :func:`validity`).
+
+    Parameters
+    ----------
+    model : jaxmoto.LinearModel
+        The model (may be left out when ``p`` names it).
+    p : pytree or mapping
+        Design(s) to check.
+    U : float or array, optional
+        Forward speed(s), m/s.
+    """
+    values = model.as_dict(p)
+    if any(is_traced(v) for v in values.values()) or is_traced(U):
+        return
+    codes = np.asarray(validity(model, p)).reshape(-1)  # the designs first, then the speeds
+    bad = np.flatnonzero(codes != 0)
+    if bad.size:
+        i = int(bad[0])
+        shape = np.broadcast_shapes(*(np.shape(v) for v in values.values()))
+        design = {k: np.float64(np.broadcast_to(np.asarray(v, np.float64), shape).reshape(-1)[i])
+                  for k, v in values.items()}  # fmt: skip
+        raise ValueError(f"non-physical input: {_describe(model, model.to_params(design), int(codes[i]))}")
+    if U is not None:
+        u = np.asarray(as_float64(U, "U")).reshape(-1)
+        wrong = u[~np.asarray(speed_ok(model, u))]
+        if wrong.size:
+            rule = ">= 0" if model.min_speed == "nonnegative" else "> 0"
+            raise ValueError(f"non-physical input: forward speed U = {float(wrong[0])} m/s must be finite and {rule}")

@@ -282,8 +282,7 @@ def _intervals(lo, hi, speed, after, first, found):
     return jnp.where(stable[order][:, None], rows, jnp.nan)
 
 
-def boundaries_from_poly(Q, grid, *, support=None, max_boundaries: int = MAX_BOUNDARIES, n_iter: int = N_REFINE):
-    """``(speed, kind, direction)`` of :func:`find_boundaries` on ``[grid[0], grid[-1]]`` (only the
-    grid's ends are used)."""
-    b = find_boundaries(Q, grid[0], grid[-1], support=support, max_boundaries=max_boundaries, n_iter=n_iter)
+def boundaries_from_poly(Q, lo, hi, *, support=None, max_boundaries: int = MAX_BOUNDARIES, n_iter: int = N_REFINE):
+    """``(speed, kind, direction)`` arrays of :func:`find_boundaries` on ``[lo, hi]`` (m/s)."""
+    b = find_boundaries(Q, lo, hi, support=support, max_boundaries=max_boundaries, n_iter=n_iter)
     return b.speed, b.kind, b.direction

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._checks import as_float64
-from .analysis import checked
+from .analysis import checked, model_first
 from .protocol import LinearModel, speed_ok
 from .stability import sorted_eigenvalues
 
@@ -135,6 +135,7 @@ class Modes(NamedTuple):
     control: str
 
 
+@model_first
 def modes(model: LinearModel, p, speeds, control=None) -> Modes:
     """Eigenvalues, frequencies, damping ratios, times to double or halve, normalised eigenvectors
     and (where the model names them: ``LinearModel(mode_names=...)``) names of every mode of one
@@ -143,7 +144,8 @@ def modes(model: LinearModel, p, speeds, control=None) -> Modes:
     Parameters
     ----------
     model : jaxmoto.LinearModel
-        The model.
+        The model; may be left out when ``p`` is a parameter pytree that names it
+        (``f(p, ...)``: :func:`jaxmoto.core.protocol.model_of`).
     p : pytree or mapping
         One design.
     speeds : float or 1-D array

@@ -87,7 +87,7 @@ def package_source_hash() -> str:
 @functools.lru_cache(maxsize=32)
 def model_source_hash(model) -> str:
     """Hash of the model's name and the source of every module defining one of its callables."""
-    callables = [model.descriptor, model.to_params, model.from_params, *model.extras.values()]
+    callables = model.callables()
     modules = sorted({getattr(f, "__module__", None) or "" for f in callables if callable(f)})
     h = hashlib.sha256(model.name.encode())
     for name in modules:

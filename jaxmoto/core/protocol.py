@@ -51,13 +51,20 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .extensions import Consistency, PerDesign, ReasonCodes, SteadyState
 from .linalg import positive_definite, solve_no_pivot
 from .polynomial import poly_det
-from .stability import BoundaryKind, lowest_where
+from .stability import SPEED_RANGE, BoundaryKind, lowest_where
 from .structure import charpoly_support, descriptor_structure, u_degree
 from .validity import RULES, ParamInfo, Validity, table_validity, violates
 
-__all__ = ["DOMAINS", "CriticalSpeed", "LinearModel", "check_values", "generic_validity", "speed_ok"]
+__all__ = ["DOMAINS", "SPEED_RANGE", "CriticalSpeed", "LinearModel", "check_values", "generic_validity", "model_of",
+           "speed_ok"]  # fmt: skip
+
+
+#: Parameter pytree type -> the model it belongs to (``LinearModel(params_type=...)``), for the
+#: single-point API's ``f(p, ...)`` spelling (:func:`model_of`).
+_MODEL_OF_TYPE: dict[type, LinearModel] = {}
 
 
 #: Parameter domains a model may declare (the rule a value must satisfy; :mod:`jaxmoto.yeh_chen.params`).
@@ -118,14 +125,24 @@ class LinearModel:
     to_params, from_params : callable, optional
         Convert a ``{name: value}`` dict to the model's parameter pytree and back (default: the
         dict itself).
-    extras : mapping, optional
-        Model-specific machinery the engine uses where present (built-in models):
-        ``validity`` ``(p) -> int8 code`` (richer reason codes; must include the generic rules),
-        ``state_space`` ``(p, U, control) -> (A, B)``, ``design_speeds``
-        ``(p, controls, lo, hi) -> {"critical_speed": {...}[, "strategy_case"]}`` with
-        ``critical_speed_docs`` and ``has_strategy``, ``steady_state`` ``(p, U, control) -> {input: {output: gain}}``
-        with ``gains`` ``{control: {input: outputs}}``, ``make_consistent`` ``(p, fields) -> p``
-        with ``consistent_fields``, ``parameter_info`` (a tuple of :class:`ParamInfo`).
+    speed_range : (float, float)
+        Default speed range (m/s) of the single-point API and of :func:`jaxmoto.elasticities`
+        (default 0.5-60 m/s).
+    params_type : type, optional
+        The model's parameter pytree class (what ``to_params`` returns): a design of this type
+        names its model, so the single-point API may be called as ``f(p, ...)`` (:func:`model_of`).
+    parameter_table : tuple of ParamInfo, optional
+        The parameters' units, meanings, domains and reason codes, one row per parameter in
+        order (default: from ``parameters`` and ``domains``).
+    reason_codes : ReasonCodes, optional
+        The model's own validity rules (richer reason codes than the generic ones).
+    per_design : PerDesign, optional
+        Critical speeds the model computes itself (closed forms) and categorical per-design
+        outputs with their code tables, instead of the lowest-boundary rule of ``critical_speeds``.
+    steady_state : SteadyState, optional
+        Steady-state gains and their units.
+    consistency : Consistency, optional
+        Derived parameters that ``consistent = [...]`` recomputes.
     inputs : callable, optional
         ``inputs(p, control) -> {name: {k: b_k}}``: the inputs ``u`` of
         ``M x' = sum_k U^k A_k x + sum_k U^k B_k u`` in the descriptor's speed-power form, one
@@ -153,10 +170,16 @@ class LinearModel:
     min_speed: str = "positive"
     to_params: Callable = _identity
     from_params: Callable = dict
-    extras: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     inputs: Callable | None = None
     outputs: Callable | None = None
     mode_names: Callable | None = None
+    speed_range: tuple[float, float] = SPEED_RANGE
+    params_type: type | None = None
+    parameter_table: tuple[ParamInfo, ...] | None = None
+    reason_codes: ReasonCodes | None = None
+    per_design: PerDesign | None = None
+    steady_state: SteadyState | None = None
+    consistency: Consistency | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.replace("_", "").isalnum():
@@ -189,12 +212,47 @@ class LinearModel:
                                  "and kind 'divergence' or 'oscillatory'")  # fmt: skip
         if self.min_speed not in ("positive", "nonnegative"):
             raise ValueError(f"{self.name}: min_speed must be 'positive' or 'nonnegative', got {self.min_speed!r}")
-        for rule in self.extras:
-            if rule not in _EXTRAS:
-                raise ValueError(f"{self.name}: unknown extra {rule!r}; known: {', '.join(sorted(_EXTRAS))}")
         for k in ("inputs", "outputs", "mode_names"):
             if getattr(self, k) is not None and not callable(getattr(self, k)):
                 raise ValueError(f"{self.name}: {k} must be a function (see LinearModel), got {getattr(self, k)!r}")
+        self._check_extensions(params)
+
+    def _check_extensions(self, params):
+        """The typed extension points, each of its type and consistent with the parameters and
+        controls (one-line errors at construction)."""
+        try:
+            lo, hi = (float(x) for x in self.speed_range)
+        except (TypeError, ValueError):
+            raise ValueError(f"{self.name}: speed_range must be (low, high) in m/s, got {self.speed_range!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+            raise ValueError(f"{self.name}: speed_range must satisfy 0 < low < high, got {self.speed_range!r}")
+        object.__setattr__(self, "speed_range", (lo, hi))
+        for field, kind in (("reason_codes", ReasonCodes), ("per_design", PerDesign),
+                            ("steady_state", SteadyState), ("consistency", Consistency)):  # fmt: skip
+            value = getattr(self, field)
+            if value is not None and not isinstance(value, kind):
+                raise ValueError(f"{self.name}: {field} must be a jaxmoto.core.extensions.{kind.__name__}, "
+                                 f"got {type(value).__name__}")  # fmt: skip
+        if self.per_design is not None and self.critical_speeds:
+            raise ValueError(f"{self.name}: give critical_speeds or per_design, not both")
+        if self.steady_state is not None:
+            unknown = sorted(set(self.steady_state.gains) - set(self.controls))
+            if unknown:
+                raise ValueError(f"{self.name}: steady_state.gains names unknown control(s) {unknown}")
+        if self.consistency is not None:
+            unknown = [f for f in self.consistency.fields if f not in params]
+            if unknown:
+                raise ValueError(f"{self.name}: consistency.fields names unknown parameter(s) {unknown}")
+        if self.parameter_table is not None:
+            table = tuple(self.parameter_table)
+            if [i.name for i in table] != list(params):
+                raise ValueError(f"{self.name}: parameter_table must list the parameters in order, "
+                                 f"got {[i.name for i in table]}")  # fmt: skip
+            object.__setattr__(self, "parameter_table", table)
+        if self.params_type is not None:
+            if not isinstance(self.params_type, type):
+                raise ValueError(f"{self.name}: params_type must be a class, got {self.params_type!r}")
+            _MODEL_OF_TYPE[self.params_type] = self
 
     # -- metadata ------------------------------------------------------------------------
     @property
@@ -204,8 +262,8 @@ class LinearModel:
     @functools.cached_property
     def parameter_info(self) -> tuple[ParamInfo, ...]:
         """:class:`ParamInfo` rows (units, meaning, domain, code) in parameter order."""
-        if "parameter_info" in self.extras:
-            return tuple(self.extras["parameter_info"])
+        if self.parameter_table is not None:
+            return self.parameter_table
         rows = []
         for k, (_, units, meaning) in self.parameters.items():
             rule = self.domains.get(k, "any")
@@ -240,22 +298,38 @@ class LinearModel:
 
     @property
     def critical_speed_names(self) -> tuple[str, ...]:
-        if "design_speeds" in self.extras:
-            return tuple(self.extras["critical_speed_docs"])
-        return tuple(self.critical_speeds)
+        return tuple(self.critical_speed_docs)
 
     @property
     def critical_speed_docs(self) -> dict[str, str]:
-        if "design_speeds" in self.extras:
-            return dict(self.extras["critical_speed_docs"])
+        """``name -> meaning`` of every named critical speed, in order."""
+        if self.per_design is not None:
+            return dict(self.per_design.speed_docs)
         return {k: cs.doc or f"lowest {cs.kind} boundary of {cs.control} control"
                 for k, cs in self.critical_speeds.items()}  # fmt: skip
 
-    has_strategy = property(lambda self: bool(self.extras.get("has_strategy")))
-    gains = property(lambda self: self.extras.get("gains"))
-    steady_state = property(lambda self: self.extras.get("steady_state"))
-    consistent_fields = property(lambda self: tuple(self.extras.get("consistent_fields", ())))
-    make_consistent = property(lambda self: self.extras.get("make_consistent"))
+    @property
+    def design_outputs(self) -> tuple:
+        """The model's categorical per-design outputs (:class:`~jaxmoto.core.extensions.DesignOutput`)."""
+        return self.per_design.outputs if self.per_design is not None else ()
+
+    @property
+    def consistent_fields(self) -> tuple[str, ...]:
+        return self.consistency.fields if self.consistency is not None else ()
+
+    def make_consistent(self, p, fields):
+        """``p`` with ``fields`` (of :attr:`consistent_fields`) recomputed from the other parameters."""
+        if self.consistency is None:
+            raise ValueError(f"{self.name} has no derived parameters to make consistent")
+        return self.consistency.function(p, tuple(fields))
+
+    def callables(self) -> tuple[Callable, ...]:
+        """Every function the model supplies (what a compiled program of it depends on)."""
+        out = [self.descriptor, self.to_params, self.from_params, self.inputs, self.outputs, self.mode_names]
+        for ext in (self.reason_codes, self.per_design, self.steady_state, self.consistency):
+            if ext is not None:
+                out += [getattr(ext, f.name) for f in dataclasses.fields(ext)]
+        return tuple(f for f in out if callable(f) and not isinstance(f, type))
 
     def as_dict(self, p) -> dict:
         """The parameter pytree ``p`` as ``{name: value}``."""
@@ -308,9 +382,7 @@ class LinearModel:
         return jnp.asarray(ok)
 
     def state_space(self, p, U, control: str):
-        """``(A, B)``: the state matrix ``M^-1 sum_k U^k A_k`` (B is ``None`` unless the model supplies one)."""
-        if "state_space" in self.extras:
-            return self.extras["state_space"](p, U, control)
+        """``(A, B)``: the state matrix ``M^-1 sum_k U^k A_k`` (B is ``None``: see :meth:`input_terms`)."""
         M, A = self.terms(p, control)
         total = sum(U**k * a for k, a in A.items())
         return solve_no_pivot(M, total), None
@@ -372,8 +444,8 @@ class LinearModel:
     def design_speeds(self, p, controls: dict, lo, hi) -> dict:
         """Per-design outputs from the boundaries of each control (``controls[c]["boundary_*"]``):
         ``{"critical_speed": {name: m/s or NaN}}`` (plus the model's extras, e.g. a strategy case)."""
-        if "design_speeds" in self.extras:
-            return self.extras["design_speeds"](p, controls, lo, hi)
+        if self.per_design is not None:
+            return self.per_design.function(p, controls, lo, hi)
         crit = {}
         for k, cs in self.critical_speeds.items():
             ctrl = controls[cs.control]
@@ -387,9 +459,9 @@ class LinearModel:
         """:class:`Validity` code (int8) of a design: the model's own rules, else the generic ones;
         a design that passes them but whose descriptor has a non-finite entry is
         ``EQUATIONS_UNDEFINED`` (its equations do not exist there: never classified)."""
-        if "validity" not in self.extras:
+        if self.reason_codes is None:
             return generic_validity(self, p)
-        code = self.extras["validity"](p)
+        code = self.reason_codes.kernel(p)
         return jnp.where((code == 0) & ~self.equations_defined(p), jnp.int8(Validity.EQUATIONS_UNDEFINED), code)
 
     def describe_undefined(self, p) -> str:
@@ -405,10 +477,6 @@ class LinearModel:
         return f"equations undefined (non-finite descriptor) of {self.name}: {shown}"
 
 
-_EXTRAS = {"validity", "describe_invalid", "state_space", "design_speeds", "has_strategy", "critical_speed_docs",
-           "steady_state", "gains", "gain_units", "make_consistent", "consistent_fields", "parameter_info"}  # fmt: skip
-
-
 def generic_validity(model: LinearModel, p):
     """Finite values and each parameter in its domain (the lowest failing code), then, for a
     design that passes those, a finite descriptor (else ``EQUATIONS_UNDEFINED``) and M positive
@@ -421,6 +489,22 @@ def generic_validity(model: LinearModel, p):
     code = jnp.where((code == 0) & ~pd, jnp.int8(Validity.INERTIA_NOT_POSITIVE_DEFINITE), code)
     undefined = (code == 0) | (code == Validity.INERTIA_NOT_POSITIVE_DEFINITE)
     return jnp.where(undefined & ~model.equations_defined(p), jnp.int8(Validity.EQUATIONS_UNDEFINED), code)
+
+
+def model_of(p) -> LinearModel:
+    """The model a design belongs to, by its parameter pytree's type (``LinearModel(params_type=...)``).
+
+    Parameters
+    ----------
+    p : pytree
+        One design, e.g. :func:`jaxmoto.weir_125cc` or :func:`jaxmoto.whipple.meijaard_2007`.
+    """
+    model = _MODEL_OF_TYPE.get(type(p))
+    if model is None:
+        known = ", ".join(sorted(t.__name__ for t in _MODEL_OF_TYPE)) or "none"
+        raise TypeError(f"cannot tell the model of a {type(p).__name__} design: pass the model first, "
+                        f"f(model, p, ...) (parameter types that name their model: {known})")  # fmt: skip
+    return model
 
 
 def speed_ok(model: LinearModel, U):

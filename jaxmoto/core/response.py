@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._checks import as_float64, is_traced
-from .analysis import checked
+from .analysis import checked, model_first
 from .linalg import solve_no_pivot
 from .protocol import LinearModel, speed_ok
 
@@ -203,6 +203,7 @@ def _speeds(model, U):
     return U
 
 
+@model_first
 def frequency_response(model: LinearModel, p, U, omega, *, control=None) -> FrequencyResponse:
     """Complex gains ``C (i omega M - A(U))^-1 B(U)`` of every input -> output pair (module docstring).
 
@@ -237,6 +238,7 @@ def frequency_response(model: LinearModel, p, U, omega, *, control=None) -> Freq
     return FrequencyResponse(np.asarray(U), np.asarray(omega), G, inputs, outputs)
 
 
+@model_first
 def simulate(model: LinearModel, p, U, t, inputs, *, x0=None, control=None) -> Simulation:
     """Response of one design to inputs held between samples (zero-order hold), exact (module docstring).
 

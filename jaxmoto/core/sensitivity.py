@@ -23,20 +23,9 @@ import jax
 import numpy as np
 
 from . import analysis
-from .protocol import LinearModel
-from .stability import GRID_STEP, SPEED_RANGE
+from .protocol import LinearModel, model_of
 
 __all__ = ["elasticities"]
-
-
-def _model_of(p, model):
-    if model is not None:
-        return model
-    from ..whipple.model import WHIPPLE
-    from ..whipple.params import WhippleParams
-    from ..yeh_chen.model import YEH_CHEN
-
-    return WHIPPLE if isinstance(p, WhippleParams) else YEH_CHEN
 
 
 class _CriticalSpeeds(NamedTuple):
@@ -44,18 +33,9 @@ class _CriticalSpeeds(NamedTuple):
 
     model: LinearModel
     speed_range: tuple
-    step: float
 
     def __call__(self, p):
-        return analysis.critical_speeds(self.model, p, self.speed_range, step=self.step)
-
-
-def _default_range(model):
-    if model.name == "whipple_meijaard_2007":
-        from ..whipple.params import SPEED_RANGE as WHIPPLE_RANGE
-
-        return WHIPPLE_RANGE
-    return SPEED_RANGE
+        return analysis.critical_speeds(self.model, p, self.speed_range)
 
 
 def _value_and_jacobian_kernel(values, model, q_of):
@@ -71,8 +51,8 @@ def _value_and_jacobian_kernel(values, model, q_of):
 _value_and_jacobian = jax.jit(_value_and_jacobian_kernel, static_argnames=("model", "q_of"))
 
 
-def elasticities(p, quantity: str | Callable, model: LinearModel | None = None, *, speed_range=None,
-                 step: float = GRID_STEP) -> dict[str, float]:  # fmt: skip
+def elasticities(p, quantity: str | Callable, model: LinearModel | None = None, *,
+                 speed_range=None) -> dict[str, float]:  # fmt: skip
     r"""Elasticities ``d ln q / d ln p_i`` of one design, largest first.
 
     .. math::  E_i = \frac{p_i}{q}\,\frac{\partial q}{\partial p_i}  \quad \text{(dimensionless)}
@@ -88,16 +68,14 @@ def elasticities(p, quantity: str | Callable, model: LinearModel | None = None, 
         ``"free_oscillatory"`` for Yeh & Chen (the keys of :func:`jaxmoto.critical_speeds`),
         ``"weave"``, ``"capsize"`` for the Whipple bicycle.  Or a function ``q(p) -> scalar``
         of the model's parameter pytree, differentiable with JAX (e.g.
-        ``lambda p: jaxmoto.steady_state(p, 10.0, "fixed")["delta"]["curvature"]``).
+        ``lambda p: jaxmoto.yeh_chen.steady_state(p, 10.0, "fixed")["delta"]["curvature"]``).
     model : jaxmoto.LinearModel, optional
-        The model; default Yeh & Chen (:data:`jaxmoto.yeh_chen.YEH_CHEN`), or the Whipple bicycle
-        if ``p`` is a :class:`jaxmoto.whipple.WhippleParams`.
+        The model; default the one ``p``'s type names (:func:`jaxmoto.core.protocol.model_of`:
+        Yeh & Chen for :class:`jaxmoto.yeh_chen.Params`, the Whipple bicycle for
+        :class:`jaxmoto.whipple.WhippleParams`); needed for a design given as a mapping.
     speed_range : (float, float), optional
-        Speeds searched for the critical speed, m/s (default: the model's own, as its
-        ``critical_speeds``: 0.5-60 m/s, Whipple 0.5-10 m/s).
-    step : float
-        Spacing (m/s) of the grid that starts the refinement (a performance hint: no effect on
-        what is found).
+        Speeds searched for the critical speed, m/s (default the model's own
+        :attr:`~jaxmoto.LinearModel.speed_range`: 0.5-60 m/s, Whipple 0.5-10 m/s).
 
     Returns
     -------
@@ -112,10 +90,9 @@ def elasticities(p, quantity: str | Callable, model: LinearModel | None = None, 
         If ``quantity`` is not a critical speed of the model, or it is NaN (does not exist in
         ``speed_range``) or zero for this design.
     """
-    model = _model_of(p, model)
+    model = model_of(p) if model is None else model
     p, _, _ = analysis.checked(model, p, need_control=False)
-    if speed_range is None:
-        speed_range = _default_range(model)
+    speed_range = analysis.speed_limits(model, speed_range)
     if callable(quantity):
         q_of = quantity
         label = getattr(quantity, "__name__", "quantity")
@@ -125,7 +102,7 @@ def elasticities(p, quantity: str | Callable, model: LinearModel | None = None, 
             raise ValueError(f"unknown quantity {quantity!r} of {model.name}; expected a critical speed: "
                              f"{', '.join(map(repr, names))} (or a function q(p) -> scalar)")  # fmt: skip
 
-        q_of = _CriticalSpeeds(model, tuple(float(x) for x in speed_range), float(step))
+        q_of = _CriticalSpeeds(model, speed_range)
 
         label = quantity
     values = model.as_dict(p)

@@ -45,6 +45,7 @@ __all__ = [
     "BoundaryKind",
     "StabilityClass",
     "boundaries_to_list",
+    "check_range",
     "class_from_counts",
     "counts_from_eigenvalues",
     "intervals_between",
@@ -169,12 +170,13 @@ def boundaries_to_list(speed, kind, direction) -> list[Boundary]:
 
 def speed_grid(speed_range=SPEED_RANGE, step: float = GRID_STEP) -> np.ndarray:
     """The bracketing grid: ``speed_range`` split into steps of at most ``step`` m/s."""
-    lo, hi = _check_range(speed_range)
+    lo, hi = check_range(speed_range)
     n = max(2, math.ceil((hi - lo) / step) + 1)
     return np.linspace(lo, hi, n)
 
 
-def _check_range(speed_range):
+def check_range(speed_range) -> tuple[float, float]:
+    """``(low, high)`` floats of a speed range (m/s); a ``ValueError`` unless ``0 < low < high``."""
     try:
         lo, hi = (float(x) for x in speed_range)
     except (TypeError, ValueError):

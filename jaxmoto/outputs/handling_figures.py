@@ -24,7 +24,7 @@ _CRIT_STYLE = {
 
 
 def plot_handling_diagram(hd, *, title=None) -> Figure:
-    """Handling diagram (Figs 9 and 15) from :func:`jaxmoto.handling_diagram` data.
+    """Handling diagram (Figs 9 and 15) from :func:`jaxmoto.yeh_chen.handling_diagram` data.
 
     The shaded band is where constant-speed lines are stable: below the U_c line for fixed
     control, between the U_c'' and U_c' lines for free control.  In the linear model the

@@ -6,7 +6,7 @@ into the 8-bit RGB triple rerun takes.  The colours are matplotlib's ``tab10``:
 * stability classes (:data:`CLASS_COLOURS`, keyed by :class:`jaxmoto.StabilityClass` code, and
   ``-2`` = not computed yet, :data:`jaxmoto.outputs.schema.CLASS_UNSET`): stable green,
   divergent red, oscillatory blue, both purple, invalid grey, not computed black;
-* strategy cases (:data:`STRATEGY_COLOURS`, keyed by :class:`jaxmoto.StrategyCase` code);
+* strategy cases (:data:`STRATEGY_COLOURS`, keyed by :class:`jaxmoto.yeh_chen.StrategyCase` code);
 * critical speeds (:data:`CRITICAL_SPEED_COLOURS`, keyed by name: the lines marking them in the
   paper's figures, the bars of their histograms in the survey figures and the rerun stream);
 * the modes named from eigenvectors (:data:`MODE_COLOURS`, :func:`jaxmoto.yeh_chen.modes.mode_names`);
@@ -45,7 +45,7 @@ CLASS_COLOURS = {
     2: "#1f77b4",  # oscillatory: blue
     3: "#9467bd",  # both: purple
 }
-#: Strategy case code (section 4.5; jaxmoto.outputs.schema.STRATEGY_CODES) -> colour.
+#: Strategy case code (section 4.5; jaxmoto.yeh_chen.closed_forms.STRATEGY_CODES) -> colour.
 STRATEGY_COLOURS = {0: "#2ca02c", 1: "#ff7f0e", 2: "#1f77b4", 3: "#bcbd22", 4: "#e377c2", 5: "#8c564b", -1: "#7f7f7f"}
 #: Critical speed name -> colour (Yeh & Chen: U_c, U_c', U_c''; Whipple: weave, capsize).
 #: U_c is brown, not black, so that its bars show on rerun's dark background too.

@@ -122,7 +122,7 @@ def plot_responses(speeds, gains, output, *, critical=None, title=None) -> Figur
     speeds : array
         Speeds, m/s.
     gains : dict
-        ``{input: {output: array}}`` as from :func:`jaxmoto.response_sweep`.
+        ``{input: {output: array}}`` as from :func:`jaxmoto.yeh_chen.response_sweep`.
     output : str
         "curvature", "roll", "sideslip" or "steer".
     critical : dict, optional
@@ -206,7 +206,7 @@ def plot_real_parts(speeds, eigenvalues, *, modes=None, critical=None, title=Non
     speeds : array
         Speeds, m/s.
     eigenvalues : array
-        ``(len(speeds), n)`` complex (as :func:`jaxmoto.eigenvalue_sweep`).
+        ``(len(speeds), n)`` complex (as :func:`jaxmoto.yeh_chen.eigenvalue_sweep`).
     modes : array of str, optional
         Mode name of each eigenvalue (as :func:`jaxmoto.yeh_chen.modes.mode_names`): the curves
         are then coloured and labelled by mode.  Without it, one line per rank of the real part,
@@ -288,7 +288,7 @@ def paper_figure_objects(p) -> dict[str, Figure]:
 
     Parameters
     ----------
-    p : jaxmoto.Params
+    p : jaxmoto.yeh_chen.Params
         The design (Table 1: :func:`jaxmoto.weir_125cc`).
     """
     import jaxmoto
@@ -299,8 +299,8 @@ def paper_figure_objects(p) -> dict[str, Figure]:
     U50 = np.linspace(0.5, 50.0, 996)
     U40 = np.linspace(0.5, 40.0, 791)
     U30 = np.linspace(0.5, 30.0, 591)
-    gf = _to_numpy(jaxmoto.response_sweep(p, U50, "fixed"))
-    gr = _to_numpy(jaxmoto.response_sweep(p, U50, "free"))
+    gf = _to_numpy(jaxmoto.yeh_chen.response_sweep(p, U50, "fixed"))
+    gr = _to_numpy(jaxmoto.yeh_chen.response_sweep(p, U50, "free"))
     n30 = len(U30)
     figs = {
         "fig03_fixed_curvature": plot_responses(U50, gf, "curvature", critical=fixed_crit,
@@ -321,7 +321,7 @@ def paper_figure_objects(p) -> dict[str, Figure]:
             p, U50, "fixed", critical=fixed_crit,
             title="Fig. 8. Real parts of eigenvalues of fixed control"),
         "fig09_fixed_handling_diagram": plot_handling_diagram(
-            jaxmoto.handling_diagram(p, "fixed", speeds=(10, 20, 30, 40, 50), max_lateral_acceleration=8.0),
+            jaxmoto.yeh_chen.handling_diagram(p, "fixed", speeds=(10, 20, 30, 40, 50), max_lateral_acceleration=8.0),
             title="Fig. 9. Handling diagram of fixed control"),
         "fig10_free_real_parts": _real_parts_by_mode(
             p, U40, "free", critical=free_crit, ylim=(-6.0, 4.0),
@@ -335,7 +335,7 @@ def paper_figure_objects(p) -> dict[str, Figure]:
         "fig14_free_steer": plot_responses(U50, gr, "steer", critical=free_crit,
                                            title="Fig. 14. Steer response of free control"),
         "fig15_free_handling_diagram": plot_handling_diagram(
-            jaxmoto.handling_diagram(p, "free", speeds=(4, 6, 8, 10, 20), max_lateral_acceleration=4.0,
+            jaxmoto.yeh_chen.handling_diagram(p, "free", speeds=(4, 6, 8, 10, 20), max_lateral_acceleration=4.0,
                                      curvature=0.05),
             title="Fig. 15. Handling diagram of free control"),
     }  # fmt: skip

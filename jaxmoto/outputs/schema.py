@@ -25,7 +25,8 @@ names as words: ``not computed`` -> ``not_computed``)::
     /designs/critical_speed/<name>     (D,)      float64  m/s, NaN = none in the speed range
                                                           Yeh & Chen: fixed, free_divergence,
                                                           free_oscillatory; Whipple: weave, capsize
-    /designs/strategy_case             (D,)      int8     Yeh & Chen only; jaxmoto.StrategyCase
+    /designs/<output>                  (D,)      int8     the model's categorical outputs (LinearModel.per_design):
+                                                          Yeh & Chen: strategy_case (jaxmoto.yeh_chen.StrategyCase)
     /designs/stable_intervals/<ctrl>   (D, 5, 2) float64  m/s, [low, high] rows, NaN-padded
     /designs/stable_width/<ctrl>       (D,)      float64  m/s, width of the widest stable interval
                                                           in the speed range, 0 = none, NaN = invalid
@@ -100,7 +101,6 @@ import numpy as np
 
 from ..core.stability import MAX_BOUNDARIES, MAX_INTERVALS, BoundaryKind, StabilityClass
 from ..core.validity import Validity
-from ..yeh_chen.closed_forms import StrategyCase
 
 __all__ = [
     "CHUNK_CODES",
@@ -114,7 +114,6 @@ __all__ = [
     "QUANTITY_UNITS",
     "SCHEMA_VERSION",
     "SENSITIVITY_GROUP",
-    "STRATEGY_CODES",
     "VALIDITY_CODES",
     "DatasetSpec",
     "Dimension",
@@ -166,9 +165,6 @@ CLASS_CODES = {int(c): c.name.lower() for c in StabilityClass} | {CLASS_UNSET: "
 
 
 VALIDITY_CODES = {int(c): c.name.lower() for c in Validity}
-
-
-STRATEGY_CODES = {int(c): (c.name if c.name in "ABC" else c.name.lower()) for c in StrategyCase}
 
 
 KIND_CODES = {int(c): c.name.lower() for c in BoundaryKind}
@@ -235,9 +231,8 @@ def layout(spec, model: LinearModel) -> list[DatasetSpec]:
     for name in model.critical_speed_names:
         doc = model.critical_speed_docs[name] + "; NaN = none in the speed range"
         out.append(DatasetSpec(f"designs/critical_speed/{name}", (D,), "f8", np.nan, "m/s", doc, dims=d1))
-    if model.has_strategy:
-        out.append(DatasetSpec("designs/strategy_case", (D,), "i1", -1, "1",
-                               "steering strategy case of section 4.5", STRATEGY_CODES, d1))  # fmt: skip
+    for o in model.design_outputs:  # the model's own categorical outputs, with its code tables
+        out.append(DatasetSpec(f"designs/{o.name}", (D,), "i1", o.fill, "1", o.doc, dict(o.codes), d1))
     out += gradient_datasets(spec, model)
     db = ("design", "boundary")
     for c in model.controls:
@@ -269,10 +264,10 @@ def layout(spec, model: LinearModel) -> list[DatasetSpec]:
                                    f"eigenvalues of {c} control, sorted by decreasing real part",
                                    dims=(*d2, f"mode_{c}")))  # fmt: skip
         if spec.store.gains:
-            gain_units = model.extras["gain_units"]
-            for inp, outputs in model.gains[c].items():
+            steady = model.steady_state
+            for inp, outputs in steady.gains[c].items():
                 for o in outputs:
-                    units = f"{gain_units['outputs'][o]}/{_per_unit(gain_units['inputs'][inp])}"
+                    units = f"{steady.output_units[o]}/{_per_unit(steady.input_units[inp])}"
                     out.append(DatasetSpec(f"points/gains/{c}/{inp}/{o}", (D, S), "f8", np.nan, units,
                                            f"steady-state {o} per unit {inp}, {c} control", dims=d2))  # fmt: skip
     return out

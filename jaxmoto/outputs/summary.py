@@ -20,7 +20,7 @@ def summarise(path, result=None) -> dict:
     import numpy as np
 
     from .reader import open_survey
-    from .schema import CLASS_CODES, STRATEGY_CODES, invalid_counts
+    from .schema import CLASS_CODES, invalid_counts
 
     r = open_survey(path) if result is None else result
     a = r.attrs
@@ -62,12 +62,31 @@ def summarise(path, result=None) -> dict:
             "stable_somewhere": f"{int(np.sum(w > 0))}/{w.size}",
             **({"min": float(w.min()), "median": float(np.median(w)), "max": float(w.max())} if w.size else {}),
         }
-    if "strategy_case" in r.designs:
-        u, n = np.unique(r.designs["strategy_case"][computed], return_counts=True)
-        out["strategy_cases"] = {STRATEGY_CODES[int(k)]: int(c) for k, c in zip(u, n, strict=True)}
+    for name in _design_outputs(r):  # the model's categorical outputs (Yeh & Chen: strategy_case)
+        codes = {int(k): v for k, v in json.loads(r.variable_attrs[f"designs/{name}"]["codes"]).items()}
+        u, n = np.unique(r.designs[name][computed], return_counts=True)
+        out[f"{name}s"] = {codes[int(k)]: int(c) for k, c in zip(u, n, strict=True)}
         if D > out["computed_designs"]:
-            out["strategy_cases"]["not computed"] = D - out["computed_designs"]
+            out[f"{name}s"]["not computed"] = D - out["computed_designs"]
     return out
+
+
+#: Keys of :func:`summarise`'s dict that are not the counts of a model's categorical output.
+_SUMMARY_KEYS = ("file", "bytes", "stage", "model", "survey", "designs", "speeds", "points", "chunks_complete",
+                 "computed_designs", "valid_designs", "invalid_designs", "speed_range", "class_fractions",
+                 "critical_speeds", "base", "stable_widths")  # fmt: skip
+
+
+#: Keys of the base design's results that are not a model's categorical output.
+_BASE_KEYS = ("set", "design", "valid", "critical_speed", "stable_intervals", "stable_width")
+
+
+def _design_outputs(r) -> list[str]:
+    """Names of the file's per-design categorical outputs: ``/designs/<name>`` datasets with a code
+    table, other than ``valid`` (the file describes itself: no model needed to read it)."""
+    attrs = r.variable_attrs
+    return [k for k, v in r.designs.items()
+            if k != "valid" and not isinstance(v, dict) and "codes" in attrs.get(f"designs/{k}", {})]  # fmt: skip
 
 
 def format_summary(s: dict) -> str:
@@ -92,7 +111,7 @@ def format_summary(s: dict) -> str:
         crit = ", ".join(f"{k} {_speed(v)}" for k, v in b["critical_speed"].items())
         stable = "; ".join(f"{c} " + (", ".join(f"{lo:.4g}-{hi:.4g}" for lo, hi in iv) or "none")
                            for c, iv in b["stable_intervals"].items())  # fmt: skip
-        case = f"; strategy case {b['strategy_case']}" if "strategy_case" in b else ""
+        case = "".join(f"; {k.replace('_', ' ')} {v}" for k, v in b.items() if k not in _BASE_KEYS)
         out.append(f"  base design ({b['set']}, overrides and consistent applied): critical speeds {crit} m/s; "
                    f"stable {stable} m/s{case}")  # fmt: skip
     for c, fr in s["class_fractions"].items():
@@ -100,8 +119,9 @@ def format_summary(s: dict) -> str:
     for name, d in s["critical_speeds"].items():
         rng = f", min {d['min']:.4g} / median {d['median']:.4g} / max {d['max']:.4g} m/s" if "min" in d else ""
         out.append(f"  critical speed {name}: exists for {d['exists']} computed designs{rng}")
-    if "strategy_cases" in s:
-        out.append("  strategy cases: " + ", ".join(f"{k} {v}" for k, v in s["strategy_cases"].items()))
+    for key, counts in s.items():  # the counts of the model's categorical outputs: "<output>s"
+        if key not in _SUMMARY_KEYS:
+            out.append(f"  {key.replace('_', ' ')}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     return "\n".join(out)
 
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..yeh_chen.closed_forms import STRATEGY_CODES
 from .palette import CLASS_COLOURS, SPEED_COLORMAP, STRATEGY_COLOURS, critical_speed_colour
 from .paper_figures import mark_speeds
-from .schema import CLASS_CODES, STRATEGY_CODES
+from .schema import CLASS_CODES
 
 #: Designs without the critical speed (none in the speed range, or invalid): a light grey, not the
 #: figure's white, with a legend entry saying so.
@@ -162,8 +163,16 @@ def plot_strategy_map(result, x, y, *, title=None, max_points=50_000) -> Figure:
         ax.set_ylim(*_extent(_shown(result, y)))
         name = STRATEGY_NAMES[int(codes[0])]
         name = f"case {name}" if name in ("A", "B", "C") else name
-        ax.text(0.5, 0.5, f"every design is {name}\n({n:,} designs)", ha="center",
-                va="center", transform=ax.transAxes, fontsize=13, color=STRATEGY_COLOURS.get(int(codes[0]), "k"))
+        ax.text(
+            0.5,
+            0.5,
+            f"every design is {name}\n({n:,} designs)",
+            ha="center",
+            va="center",
+            transform=ax.transAxes,
+            fontsize=13,
+            color=STRATEGY_COLOURS.get(int(codes[0]), "k"),
+        )
         ax.set_xlabel(_label(result, x))
         ax.set_ylabel(_label(result, y))
         fig.suptitle(title or "Steering strategy case")

@@ -52,8 +52,6 @@ from ..core import analysis
 from ..core.boundaries import find_boundaries
 from ..core.modes import modes_of_matrices
 from ..core.protocol import LinearModel
-from ..core.stability import GRID_STEP, SPEED_RANGE, speed_grid
-from ..whipple import SPEED_RANGE as WHIPPLE_SPEED_RANGE
 from ..whipple import WHIPPLE, read_bicycleparameters
 from .exported import call_exported_program
 from .registry import MODELS, get_model
@@ -121,10 +119,9 @@ def _from_toml(path: Path) -> Design:
     bad = [k for k in overrides if k not in model.parameters]
     if bad:
         raise ValueError(f"{path}: overrides: unknown parameter(s) {', '.join(bad)} of {model.name}")
-    p = model.base_sets[base](**{k: float(v) for k, v in overrides.items()})
     consistent = tuple(data.get("consistent", ()))
-    if consistent:
-        p = model.make_consistent(p, consistent)
+    p = model.base_sets[base](**{k: float(v) for k, v in overrides.items()})
+    p = model.replace(p, {}, consistent)
     return Design(str(data.get("name", path.stem)), str(path), model, p, _check_std(model, std, str(path)), consistent)
 
 
@@ -160,7 +157,7 @@ def default_speeds(model: LinearModel) -> tuple[float, float, int]:
     model : jaxmoto.LinearModel
         The design's model.
     """
-    lo, hi = WHIPPLE_SPEED_RANGE if model is WHIPPLE else SPEED_RANGE
+    lo, hi = model.speed_range
     return float(lo), float(hi), 200
 
 
@@ -178,16 +175,16 @@ def _report(x, base, model, names, consistent, speed_range):
     traced route of :func:`jaxmoto.core.analysis.stable_intervals`: Routh counts between the
     boundaries, as surveys classify) of one design.  One boundary search per control serves the
     speeds and the intervals (the search is most of the compiled program, and of loading it)."""
-    grid = jnp.asarray(speed_grid(speed_range, GRID_STEP))
+    lo, hi = (jnp.float64(v) for v in speed_range)
 
     def f(x):
         p = _params(x, base, model, names, consistent)
         controls, intervals = {}, []
         for c in model.controls:
-            b = find_boundaries(model.charpoly_in_speed(p, c), grid[0], grid[-1], support=model.charpoly_support(c))
+            b = find_boundaries(model.charpoly_in_speed(p, c), lo, hi, support=model.charpoly_support(c))
             controls[c] = {"boundary_speed": b.speed, "boundary_kind": b.kind, "boundary_direction": b.direction}
             intervals.append(b.intervals)
-        speeds = model.design_speeds(p, controls, grid[0], grid[-1])["critical_speed"]
+        speeds = model.design_speeds(p, controls, lo, hi)["critical_speed"]
         out = jnp.stack([speeds[k] for k in model.critical_speed_names])
         return out, (out, model.validity(p), tuple(intervals))
 
@@ -333,8 +330,9 @@ def analyze_design(design: Design, speeds=None, at=(), *, monte_carlo: int = 0, 
     out = {"name": design.name, "source": design.source, "model": model.name}
     x0, base, names, sigma = _inputs(design)
     static = dict(model=model, names=names, consistent=design.consistent, speed_range=(float(lo), float(hi)))
-    code, value, J, intervals = jax.device_get(call_exported_program("analyze", _report_jit, (x0, base), static,
-                                                                     model=model))
+    code, value, J, intervals = jax.device_get(
+        call_exported_program("analyze", _report_jit, (x0, base), static, model=model)
+    )
     if int(code) != 0:
         try:
             analysis.checked(model, design.p, need_control=False)
@@ -355,7 +353,12 @@ def analyze_design(design: Design, speeds=None, at=(), *, monte_carlo: int = 0, 
                                for c, iv in zip(model.controls, intervals, strict=True)}  # fmt: skip
     out["modes"] = {}
     if at:
-        matrices = call_exported_program("analyze-modes", _mode_matrices_jit, (x0, base, jnp.asarray(at)),
-                                         dict(model=model, names=names, consistent=design.consistent), model=model)
+        matrices = call_exported_program(
+            "analyze-modes",
+            _mode_matrices_jit,
+            (x0, base, jnp.asarray(at)),
+            dict(model=model, names=names, consistent=design.consistent),
+            model=model,
+        )
         out["modes"] = _mode_rows(model, jax.device_get(matrices), at)
     return out

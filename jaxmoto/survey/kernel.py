@@ -8,7 +8,7 @@ validity, classes, boundaries and critical speeds.  :func:`design_kernel` is a p
 of one design and the speed grid; the engine vmaps it over the designs of a chunk and
 jit-compiles it once.
 
-Built in: ``"yeh_chen_1990"`` (fixed and free control, :mod:`jaxmoto.yeh_chen.equations`; extras: the closed
+Built in: ``"yeh_chen_1990"`` (fixed and free control, :mod:`jaxmoto.yeh_chen.equations`; extension points: the closed
 forms U_c and U_c', the strategy case, steady-state gains, consistent derived parameters) and
 ``"whipple_meijaard_2007"`` (the Whipple bicycle benchmark, :mod:`jaxmoto.whipple`, control
 ``"free"``: hands-off, steer free), the engine's outside check.  Any other model is named by
@@ -24,7 +24,7 @@ grid, to ~1e-13 m/s), the stable speed intervals and the width of the widest
 request (``[store] gradients``) the derivatives of these per-design quantities with respect to
 the varied parameters, by forward mode (:func:`_chunk_kernel`).  An invalid
 design is replaced by the base design inside the kernel (so the solvers never see NaN) and its
-outputs are masked: class ``-1``, NaN speeds, strategy ``-1``.
+outputs are masked: class ``-1``, NaN speeds, a model's categorical outputs their fill code (-1).
 """
 
 from __future__ import annotations
@@ -96,17 +96,19 @@ def _control_outputs(model: LinearModel, p, speeds, control: str, opts: dict):
         out["eigenvalues"] = roots_along_speed(Q0, speeds)
     if opts.get("gains") and model.steady_state is not None:
         p0 = jax.lax.stop_gradient(p)
-        out["gains"] = jax.vmap(lambda U: model.steady_state(p0, U, control))(speeds)
+        out["gains"] = jax.vmap(lambda U: model.steady_state.kernel(p0, U, control))(speeds)
     return out
 
 
-def _mask_invalid(tree, valid):
+def _mask_invalid(tree, valid, fills: dict):
     """Outputs of an invalid design: class -1, NaN floating values, zero integer codes."""
 
     def one(path, x):
         key = getattr(path[-1], "key", None)
-        if key in ("class", "strategy_case"):
+        if key == "class":
             return jnp.where(valid, x, jnp.int8(StabilityClass.INVALID))
+        if key in fills:  # the model's categorical outputs: their own fill code
+            return jnp.where(valid, x, jnp.int8(fills[key]))
         if jnp.issubdtype(x.dtype, jnp.inexact):
             return jnp.where(valid, x, jnp.nan)
         return jnp.where(valid, x, jnp.zeros((), x.dtype))
@@ -128,7 +130,8 @@ def design_kernel(model: LinearModel, p, base, speeds, opts: dict):
     safe = jax.tree_util.tree_map(lambda x, b: jnp.where(valid, x, b), p, base)
     controls = {c: _control_outputs(model, safe, speeds, c, opts) for c in model.controls}
     design = model.design_speeds(safe, controls, speeds[0], speeds[-1])
-    out = _mask_invalid({"design": design, "controls": controls}, valid)
+    fills = {o.name: o.fill for o in model.design_outputs}
+    out = _mask_invalid({"design": design, "controls": controls}, valid, fills)
     out["valid"] = code
     return out
 
@@ -254,10 +257,9 @@ def base_design_results(spec: SurveySpec) -> dict:
     Computed by the survey's own kernel (a chunk of copies of the base design: same shapes, so no
     second compilation).  Returns ``{"design": {parameter: value}, "valid": code,
     "critical_speed": {name: m/s or None}, "stable_intervals": {control: [[low, high], ...]},
-    "stable_width": {control: m/s}}`` plus ``"strategy_case"`` where the model has one.
+    "stable_width": {control: m/s}}`` plus each of the model's categorical outputs by name (the
+    name of its code: Yeh & Chen's ``"strategy_case"``).
     """
-    from ..outputs.schema import STRATEGY_CODES
-
     require_x64()
     base = spec.base_params()
     values = spec.model_info.as_dict(base)
@@ -278,8 +280,8 @@ def base_design_results(spec: SurveySpec) -> dict:
         },
         "stable_width": {c: num(rows[f"designs/stable_width/{c}"][0]) for c in model.controls},
     }
-    if model.has_strategy:
-        out["strategy_case"] = STRATEGY_CODES[int(rows["designs/strategy_case"][0])]
+    for o in model.design_outputs:  # the model's categorical outputs, by name (Yeh & Chen: strategy_case)
+        out[o.name] = o.codes[int(rows[f"designs/{o.name}"][0])]
     return out
 
 
@@ -309,8 +311,8 @@ def _collect(spec: SurveySpec, p, out, n: int, *, eigenvalues: bool) -> dict[str
     rows["designs/valid"] = valid
     for name, v in out["design"]["critical_speed"].items():
         rows[f"designs/critical_speed/{name}"] = np.asarray(v)[:n]
-    if model.has_strategy:
-        rows["designs/strategy_case"] = np.asarray(out["design"]["strategy_case"])[:n]
+    for o in model.design_outputs:
+        rows[f"designs/{o.name}"] = np.asarray(out["design"][o.name])[:n]
     for q, by_param in out.get("gradient", {}).items():
         for name in spec.varied:  # only the varied parameters are differentiated (and stored)
             rows[f"designs/gradient/{q}/{name}"] = np.asarray(by_param[name])[:n]

@@ -63,7 +63,7 @@ import jax
 import numpy as np
 from msgspec import structs
 
-from ..core.analysis import _validity_jit
+from ..core.analysis import validity
 from ..core.protocol import LinearModel
 from .objective import Objective, objective_from_table
 from .registry import get_model, model_path
@@ -365,7 +365,7 @@ class SurveySpec:
                 _check_power_of_two(self.sampling.count)
         if not (isinstance(self.chunk, int) and self.chunk >= 1):
             raise SpecError(f"chunk must be a positive integer, got {self.chunk!r}")
-        if self.store.gains and model.gains is None:
+        if self.store.gains and model.steady_state is None:
             raise SpecError(f"store.gains: {model.name} has no steady-state gains")
         if self.store.gradients:
             self._validate_gradients(model)
@@ -385,7 +385,7 @@ class SurveySpec:
         p = self.base_params()
         # Compiled once per model (core.analysis): run eagerly, each of its few hundred small JAX
         # operations would be compiled and dispatched on its own, seconds of every start-up.
-        code = int(_validity_jit(jax.tree_util.tree_map(np.float64, p), model=model))
+        code = int(validity(model, jax.tree_util.tree_map(np.float64, p)))
         if code != 0:
             from ..core.validity import Validity
 

@@ -38,7 +38,6 @@ eigenvalues); negative speeds are refused as ``NONPOSITIVE_SPEED`` to keep the e
 of :mod:`jaxmoto.core.stability`.
 """
 
-from .api import boundaries_kernel as boundaries_kernel  # kernels: jit-/vmap-able, unchecked
 from .api import (
     canonical_matrices,
     classify,

@@ -1,41 +1,18 @@
-"""Single-point API of the Whipple benchmark: matrices, eigenvalues, classes, boundaries,
-stable intervals and the weave and capsize speeds (generic machinery of :mod:`jaxmoto.core.analysis`).
+"""Single-point API of the Whipple benchmark: the generic functions of :mod:`jaxmoto.core.analysis`
+bound to :data:`jaxmoto.whipple.model.WHIPPLE` with the paper's spelling (speed ``v``, default range
+0.5-10 m/s, the model's), plus its canonical matrices.  ``jaxmoto.critical_speeds(p)`` is the same call.
 
-Derivatives: :func:`state_matrix`, :func:`eigenvalues` (distinct eigenvalues only),
-:func:`stability_boundaries`, :func:`stable_intervals` and :func:`critical_speeds` are
-differentiable in the parameters with JAX (``jax.grad``, ``jax.jacfwd``, under ``jax.vmap``); the
-weave and capsize speeds by the implicit-function theorem at the boundary.  Under a
-transformation they return JAX arrays (NaN where a speed does not exist, with NaN derivative);
-see :mod:`jaxmoto.core.analysis` (Derivatives) and :func:`jaxmoto.elasticities`.
+Derivatives: see :mod:`jaxmoto.core.analysis` (Derivatives) and :func:`jaxmoto.elasticities`; the
+weave and capsize speeds come by the implicit-function theorem at the boundary.
 """
 
 from __future__ import annotations
 
-import math
-
-import jax
-import jax.numpy as jnp
-
-from .._checks import as_float64, is_traced, require_one_design
 from ..core import analysis
-from ..core.boundaries import boundaries_from_poly
-from ..core.stability import (
-    GRID_STEP,
-    Boundary,
-    StabilityClass,
-    class_from_counts,
-    counts_from_eigenvalues,
-    sorted_eigenvalues,
-)
-from .matrices import (
-    CanonicalMatrices,
-    _canonical_jit,
-    _describe_invalid,
-    state_space_kernel,
-    validity_kernel,
-)
+from ..core.stability import Boundary, StabilityClass
+from .matrices import CanonicalMatrices, _canonical_jit
 from .model import WHIPPLE
-from .params import SPEED_RANGE, WhippleParams, _as_float64_params
+from .params import WhippleParams, _as_float64_params
 
 __all__ = [
     "canonical_matrices",
@@ -46,61 +23,6 @@ __all__ = [
     "stable_intervals",
     "state_matrix",
 ]
-
-
-def boundaries_kernel(p: WhippleParams, grid):
-    """Unchecked stability boundaries ``(speed, kind, direction)`` of one design on ``grid`` (m/s):
-    :func:`jaxmoto.core.boundaries.boundaries_from_poly` of the model's characteristic polynomial."""
-    return boundaries_from_poly(WHIPPLE.charpoly_in_speed(p, "free"), grid, support=WHIPPLE.charpoly_support("free"))
-
-
-def eigenvalues_kernel(p: WhippleParams, v):
-    """Eigenvalues of the state matrix, sorted by decreasing real part (then imaginary part)."""
-    return sorted_eigenvalues(state_space_kernel(p, v)[0])
-
-
-def classify_kernel(p: WhippleParams, v):
-    """:class:`~jaxmoto.core.stability.StabilityClass` code (int8) with jaxmoto.core.stability's tolerances."""
-    return class_from_counts(*counts_from_eigenvalues(eigenvalues_kernel(p, v)))
-
-
-_state_space_jit = jax.jit(state_space_kernel)
-
-
-_eig_jit = jax.jit(eigenvalues_kernel)
-
-
-_eig_sweep_jit = jax.jit(jax.vmap(eigenvalues_kernel, in_axes=(None, 0)))
-
-
-_classify_jit = jax.jit(classify_kernel)
-
-
-_validity_jit = jax.jit(validity_kernel)
-
-
-def _checked(p: WhippleParams, v=None):
-    """Convert to float64 and raise ``ValueError`` for a non-physical design or speed.
-
-    Value checks are skipped for traced inputs (inside jit/vmap): there the kernels return
-    NaN or meaningless numbers, and :func:`validity_kernel` gives the reason.
-    """
-    p = _as_float64_params(p)
-    v = None if v is None else as_float64(v, "v")
-    leaves = p.to_dict()
-    if not any(is_traced(x) for x in leaves.values()):
-        require_one_design(leaves)
-        code = int(_validity_jit(p))
-        if code != 0:
-            raise ValueError(f"non-physical input: {_describe_invalid(p, code)}")
-    if v is not None and not is_traced(v):
-        if jnp.ndim(v) != 0:
-            raise ValueError(f"one speed expected (a scalar; use jax.vmap for batches), got shape {v.shape}")
-        if not math.isfinite(float(v)):
-            raise ValueError(f"non-physical input: forward speed v = {float(v)} is not finite")
-        if not float(v) >= 0:
-            raise ValueError(f"non-physical input: forward speed v = {float(v)} m/s must be >= 0")
-    return p, v
 
 
 def canonical_matrices(p: WhippleParams) -> CanonicalMatrices:
@@ -120,7 +42,7 @@ def canonical_matrices(p: WhippleParams) -> CanonicalMatrices:
         every term is N m).  For :func:`meijaard_2007` they are the published values of
         section 4 / eq. (A 23).
     """
-    p, _ = _checked(p)
+    p, _, _ = analysis.checked(WHIPPLE, _as_float64_params(p), need_control=False)
     return _canonical_jit(p)
 
 
@@ -142,8 +64,7 @@ def state_matrix(p: WhippleParams, v):
     -------
     (4, 4) float64 array, 1/s and 1/s^2 entries.
     """
-    p, v = _checked(p, v)
-    return _state_space_jit(p, v)[0]
+    return analysis.state_matrix(WHIPPLE, _as_float64_params(p), v)
 
 
 def eigenvalues(p: WhippleParams, v):
@@ -161,14 +82,7 @@ def eigenvalues(p: WhippleParams, v):
     (4,) complex128 array, or (len(v), 4) for an array of speeds: for the benchmark, the weave
     pair, capsize and castering modes.
     """
-    speeds = as_float64(v, "v")
-    if jnp.ndim(speeds) == 1 and not is_traced(speeds):
-        p, _ = _checked(p)
-        if not bool(jnp.all(jnp.isfinite(speeds) & (speeds >= 0))):
-            raise ValueError(f"non-physical input: every forward speed v must be finite and >= 0 m/s, got {speeds}")
-        return _eig_sweep_jit(p, speeds)
-    p, v = _checked(p, v)
-    return _eig_jit(p, v)
+    return analysis.eigenvalues(WHIPPLE, _as_float64_params(p), v)
 
 
 def classify(p: WhippleParams, v) -> StabilityClass:
@@ -184,11 +98,10 @@ def classify(p: WhippleParams, v) -> StabilityClass:
     v : float
         Forward speed, m/s (>= 0).
     """
-    p, v = _checked(p, v)
-    return StabilityClass(int(_classify_jit(p, v)))
+    return analysis.classify(WHIPPLE, _as_float64_params(p), v)
 
 
-def stability_boundaries(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = GRID_STEP) -> list[Boundary]:
+def stability_boundaries(p: WhippleParams, speed_range=None) -> list[Boundary]:
     """Every stability boundary of one design within ``speed_range``.
 
     Every root of det A and of the Hurwitz determinant in the range is isolated (no grid
@@ -199,10 +112,8 @@ def stability_boundaries(p: WhippleParams, speed_range=SPEED_RANGE, *, step: flo
     ----------
     p : WhippleParams
         One design (scalar leaves, SI units).
-    speed_range : (float, float)
+    speed_range : (float, float), optional
         Speeds searched, m/s (default 0.5-10); ``0 < low < high``.
-    step : float
-        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------
@@ -210,30 +121,28 @@ def stability_boundaries(p: WhippleParams, speed_range=SPEED_RANGE, *, step: flo
     speed (``"oscillatory"``, stabilising) and the capsize speed (``"divergence"``,
     destabilising).
     """
-    return analysis.stability_boundaries(WHIPPLE, _as_float64_params(p), "free", speed_range, step=step)
+    return analysis.stability_boundaries(WHIPPLE, _as_float64_params(p), "free", speed_range)
 
 
-def stable_intervals(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = GRID_STEP):
+def stable_intervals(p: WhippleParams, speed_range=None):
     """Speed intervals ``[(low, high), ...]`` (m/s) within ``speed_range`` where the bicycle is stable.
 
     Parameters
     ----------
     p : WhippleParams
         One design (scalar leaves, SI units).
-    speed_range : (float, float)
+    speed_range : (float, float), optional
         Speeds searched, m/s (default 0.5-10); an interval touching an end of the range is
         cut there.
-    step : float
-        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------
     list of (float, float).  For the benchmark: ``[(weave speed, capsize speed)]``.
     """
-    return analysis.stable_intervals(WHIPPLE, _as_float64_params(p), "free", speed_range, step=step)
+    return analysis.stable_intervals(WHIPPLE, _as_float64_params(p), "free", speed_range)
 
 
-def critical_speeds(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = GRID_STEP) -> dict[str, float]:
+def critical_speeds(p: WhippleParams, speed_range=None) -> dict[str, float]:
     """Weave and capsize speeds (m/s) of one design; NaN where none lies in ``speed_range``.
 
     * ``"weave"``: the lowest speed where a complex pair crosses into the left half-plane as
@@ -250,10 +159,8 @@ def critical_speeds(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = 
     ----------
     p : WhippleParams
         One design (scalar leaves, SI units).
-    speed_range : (float, float)
+    speed_range : (float, float), optional
         Speeds searched, m/s (default 0.5-10).
-    step : float
-        No effect: boundaries are found without a speed grid (kept so that existing calls run).
 
     Returns
     -------
@@ -261,4 +168,4 @@ def critical_speeds(p: WhippleParams, speed_range=SPEED_RANGE, *, step: float = 
     ``jax.jacfwd`` or ``jax.vmap`` scalar JAX arrays (differentiable; NaN with NaN derivative
     where a speed does not exist).
     """
-    return analysis.critical_speeds(WHIPPLE, _as_float64_params(p), speed_range, step=step)
+    return analysis.critical_speeds(WHIPPLE, _as_float64_params(p), speed_range)

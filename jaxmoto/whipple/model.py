@@ -6,9 +6,10 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from ..core.extensions import ReasonCodes
 from ..core.protocol import CriticalSpeed, LinearModel
 from .matrices import _describe_invalid, descriptor_kernel, validity_kernel
-from .params import INPUTS, MEIJAARD_2007, PARAMETERS, STATES, WhippleParams, meijaard_2007
+from .params import INPUTS, MEIJAARD_2007, PARAMETERS, SPEED_RANGE, STATES, WhippleParams, meijaard_2007
 
 __all__ = ["WHIPPLE", "name_modes"]
 
@@ -80,7 +81,10 @@ WHIPPLE = LinearModel(
     min_speed="nonnegative",
     to_params=lambda d: WhippleParams(**d),
     from_params=lambda p: p.to_dict(),
-    extras={"parameter_info": PARAMETERS, "validity": validity_kernel, "describe_invalid": _describe_invalid},
+    speed_range=SPEED_RANGE,
+    params_type=WhippleParams,
+    parameter_table=PARAMETERS,
+    reason_codes=ReasonCodes(validity_kernel, _describe_invalid),
     inputs=_inputs,
     mode_names=name_modes,
 )

@@ -10,7 +10,8 @@ with Added Cambering of the Front Frame", Vehicle System Dynamics 19, 49-70.
 * :mod:`~jaxmoto.yeh_chen.handling` -- handling diagrams, semi-direct steering;
 * :mod:`~jaxmoto.yeh_chen.modes` -- the modes' names, from the eigenvectors.
 
-Its public names are also those of the top-level :mod:`jaxmoto` namespace.
+The generic single-point functions (``jaxmoto.critical_speeds(p)`` and the others) take its designs
+as they take any model's; the names here add the paper's own analysis.
 """
 
 from .closed_forms import StrategyCase

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 from .params import Params
 from .steady import curvature_coefficients_kernel
 
-__all__ = ["StrategyCase", "closed_form_critical_speeds_kernel", "strategy_kernel"]
+__all__ = ["STRATEGY_CODES", "StrategyCase", "closed_form_critical_speeds_kernel", "strategy_kernel"]
 
 
 class StrategyCase(enum.IntEnum):
@@ -33,6 +33,11 @@ class StrategyCase(enum.IntEnum):
     FIXED_UNDERSTEER = 3
     FREE_UNDERSTEER = 4
     BOTH_UNDERSTEER = 5
+
+
+#: Code table of the stored ``/designs/strategy_case`` (CF ``flag_meanings``): the case letters and
+#: the named outcomes in lower case.
+STRATEGY_CODES = {int(c): (c.name if c.name in "ABC" else c.name.lower()) for c in StrategyCase}
 
 
 def closed_form_critical_speeds_kernel(p: Params):

@@ -35,7 +35,7 @@ where ``Ixx = Ix + Ixx1 c^2 + Izz1 s^2 + m1 h1^2 + m2 h2^2``,
 The front contact moves sideways by ``-t delta`` (its lateral velocity picks up
 ``-t delta'``) and by ``-hb theta``; the front mass centre by ``c1 delta - j theta``.  The
 paper's H, j, Z1 and c1 are used as printed where the paper uses them (see
-:func:`jaxmoto.consistent`).  Fixed control is the lateral, yaw and roll equations with delta
+:func:`jaxmoto.yeh_chen.consistent`).  Fixed control is the lateral, yaw and roll equations with delta
 a constant input; free control adds the steer equation.
 
 The independent check of every coefficient is ``tests/test_symbolic_derivation.py`` (Kane's

@@ -21,7 +21,7 @@ def name_modes(lam, vectors, U, control):
     lam : (n,) complex array
         Eigenvalues (1/s) of the state matrix, any order.
     vectors : (n, n) complex array
-        Their eigenvectors as columns, on the states :data:`jaxmoto.STATES` [control].
+        Their eigenvectors as columns, on the states :data:`jaxmoto.yeh_chen.STATES` [control].
     U : float
         Forward speed, m/s.
     control : {"fixed", "free"}

@@ -1,7 +1,7 @@
 """The Yeh & Chen (1990) motorcycle as an instance of the model protocol (:class:`jaxmoto.LinearModel`).
 
 Its descriptor is eqs (1)-(4) in first-order form (:func:`jaxmoto.yeh_chen.equations.descriptor_kernel`);
-its extras are the paper's reason codes, the closed-form critical speeds U_c and U_c' and the
+its extension points are the paper's reason codes, the closed-form critical speeds U_c and U_c' and the
 strategy case, the steady-state gains, and the derived parameters that ``consistent`` recomputes.
 """
 
@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from ..core.extensions import Consistency, DesignOutput, PerDesign, ReasonCodes, SteadyState
 from ..core.protocol import LinearModel
-from ..core.stability import BoundaryKind, lowest_where
-from .closed_forms import closed_form_critical_speeds_kernel, strategy_kernel
-from .equations import INPUTS, STATES, descriptor_kernel, speed_terms_kernel, validity_kernel
+from ..core.stability import SPEED_RANGE, BoundaryKind, lowest_where
+from .closed_forms import STRATEGY_CODES, closed_form_critical_speeds_kernel, strategy_kernel
+from .equations import CONTROLS, INPUTS, STATES, descriptor_kernel, speed_terms_kernel, validity_kernel
 from .mode_rules import name_modes
 from .params import PARAMETERS, WEIR_125CC, Params, consistent, describe_invalid, weir_125cc
 from .steady import INPUT_UNITS, OUTPUT_UNITS, OUTPUTS, steady_state_kernel
@@ -62,23 +63,26 @@ YEH_CHEN = LinearModel(
     parameter_sets={"weir_125cc": weir_125cc},
     to_params=lambda d: Params(**d),
     from_params=lambda p: p.to_dict(),
-    extras={
-        "parameter_info": PARAMETERS,
-        "validity": validity_kernel,  # the generic rules with the paper's reason codes
-        "describe_invalid": describe_invalid,
-        "design_speeds": _yeh_chen_design_speeds,
-        "has_strategy": True,
-        "critical_speed_docs": {
+    speed_range=SPEED_RANGE,
+    params_type=Params,
+    parameter_table=PARAMETERS,
+    reason_codes=ReasonCodes(validity_kernel, describe_invalid),  # the generic rules with the paper's codes
+    per_design=PerDesign(
+        _yeh_chen_design_speeds,
+        speed_docs={
             "fixed": "U_c, eq (10): a real eigenvalue of fixed control crosses zero",
             "free_divergence": "U_c', eq (20): a real eigenvalue of free control crosses zero",
             "free_oscillatory": "U_c'': lowest speed where a complex pair of free control crosses the imaginary axis",
         },
-        "steady_state": steady_state_kernel,
-        "gain_units": {"inputs": INPUT_UNITS, "outputs": OUTPUT_UNITS},
-        "gains": {c: {i: OUTPUTS[c] for i in INPUTS[c]} for c in ("fixed", "free")},
-        "make_consistent": consistent,
-        "consistent_fields": ("H", "j", "Z1", "c1"),
-    },
+        outputs=(DesignOutput("strategy_case", "steering strategy case of section 4.5", STRATEGY_CODES),),
+    ),
+    steady_state=SteadyState(
+        steady_state_kernel,
+        gains={c: {i: OUTPUTS[c] for i in INPUTS[c]} for c in CONTROLS},
+        input_units=INPUT_UNITS,
+        output_units=OUTPUT_UNITS,
+    ),
+    consistency=Consistency(consistent, ("H", "j", "Z1", "c1")),
     inputs=_inputs,
     mode_names=name_modes,
 )

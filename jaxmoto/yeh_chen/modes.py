@@ -33,7 +33,7 @@ def mode_names(p, speeds, control):
 
     Parameters
     ----------
-    p : jaxmoto.Params
+    p : jaxmoto.yeh_chen.Params
         One design.
     speeds : array of float
         Forward speeds, m/s.

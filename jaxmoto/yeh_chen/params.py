@@ -256,7 +256,7 @@ def describe_invalid(p: Params, code: int, U=None) -> str:
         return (
             f"inertia not positive definite: Ix = {values['Ix']}, Iz = {values['Iz']}, "
             f"Ixz = {values['Ixz']} (need Ix*Iz > Ixz^2), or the system mass matrix of eqs (1)-(4) "
-            "is singular (check H and c1 against the masses and geometry; see jaxmoto.consistent)"
+            "is singular (check H and c1 against the masses and geometry; see jaxmoto.yeh_chen.consistent)"
         )
     offenders = []
     for info in PARAMETERS:
