@@ -60,8 +60,8 @@ _LAZY = {
     "LocalExecutor": ("executors", "LocalExecutor"),
     "DaskExecutor": ("executors", "DaskExecutor"),
     "sobol_indices": ("outputs.sobol", "sobol_indices"),
-    "optimize": ("design.run", "optimize"),
-    "OptimizeResult": ("design.run", "OptimizeResult"),
+    "optimize": ("optimization.run", "optimize"),
+    "OptimizeResult": ("optimization.run", "OptimizeResult"),
     "frequency_response": ("core.response", "frequency_response"),
     "simulate": ("core.response", "simulate"),
     "FrequencyResponse": ("core.response", "FrequencyResponse"),
@@ -69,7 +69,7 @@ _LAZY = {
     "modes": ("core.modes", "modes"),
     "Modes": ("core.modes", "Modes"),
 }
-_SUBMODULES = ("core", "design", "executors", "outputs", "survey", "whipple", "yeh_chen")
+_SUBMODULES = ("core", "executors", "optimization", "outputs", "survey", "whipple", "yeh_chen")
 
 
 def __getattr__(name):

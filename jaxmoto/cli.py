@@ -385,8 +385,8 @@ def _sensitivity(args) -> int:
 
 
 def _optimize(args) -> int:
-    from .design.run import optimize
-    from .design.store import write_result
+    from .optimization.run import optimize
+    from .optimization.store import write_result
     from .survey.spec import SurveySpec
 
     spec = SurveySpec.from_toml(args.spec)
@@ -397,7 +397,7 @@ def _optimize(args) -> int:
     if args.rerun_bind is not None and not (args.rerun and args.rerun[0] == "spawn"):
         raise ValueError("--rerun-bind needs --rerun spawn (only a spawned viewer listens)")
     if args.rerun:
-        from .design.stream import OptimizeStream
+        from .optimization.stream import OptimizeStream
 
         mode, *rest = args.rerun
         if mode not in ("save", "spawn", "connect") or len(rest) > 1 or (mode == "save" and rest):
@@ -437,7 +437,7 @@ def _invalid_line(path) -> str:
 
 
 def _inspect(args) -> int:
-    from .design.store import is_optimisation_file, summarise_result
+    from .optimization.store import is_optimisation_file, summarise_result
     from .outputs.summary import format_optimisation, format_summary, summarise
 
     optimisation = is_optimisation_file(args.file)

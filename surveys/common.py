@@ -89,7 +89,7 @@ def run_optimisation_script(make_spec, report, argv=None, description=""):
     """Optimise ``make_spec(quick)`` (a spec with an ``[objective]``) with :func:`jaxmoto.optimize`,
     write ``results/<name>/<name>.optimize.h5`` and ``.rrd``, print ``report(result)`` (Markdown
     tables) and the best design as TOML ``[overrides]``; options ``--out-dir``, ``--no-rerun``, ``--quick``."""
-    from jaxmoto.design.store import write_result
+    from jaxmoto.optimization.store import write_result
 
     ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--out-dir", type=Path, help="output folder (default results/<name>/)")
@@ -102,7 +102,7 @@ def run_optimisation_script(make_spec, report, argv=None, description=""):
     h5 = out_dir / f"{spec.name}.optimize.h5"
     stream = None
     if not args.no_rerun:
-        from jaxmoto.design.stream import OptimizeStream
+        from jaxmoto.optimization.stream import OptimizeStream
 
         stream = OptimizeStream("save", h5.with_suffix(".rrd"))
     t0 = time.perf_counter()

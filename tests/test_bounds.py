@@ -2,8 +2,8 @@
 
 import dataclasses
 
-from jaxmoto.design.bounds import speed_range_bound
-from jaxmoto.design.run import Design, OptimizeResult
+from jaxmoto.optimization.bounds import speed_range_bound
+from jaxmoto.optimization.run import Design, OptimizeResult
 from jaxmoto.survey.spec import SurveySpec
 
 SPEC = {"name": "edge", "model": "yeh_chen_1990", "speeds": {"start": 1.0, "stop": 40.0, "count": 40},
@@ -24,7 +24,7 @@ def test_a_stable_interval_ending_at_stop_is_bounded_by_the_range_and_an_interio
 
 def test_the_result_reports_it_and_inspect_shows_it(tmp_path, capsys):
     from jaxmoto.cli import main
-    from jaxmoto.design.store import write_result
+    from jaxmoto.optimization.store import write_result
 
     spec = SurveySpec.from_dict(SPEC)
     d = Design(values={"t": 0.1}, quantities={"stable_width/free": 33.929}, independent={"stable_width/free": 33.929},

@@ -135,7 +135,7 @@ def test_an_unknown_parameter_in_rerun_map_is_named_as_unknown(tmp_path):
 
 def test_inspect_recognises_an_optimisation_file_and_summarises_it(tmp_path, capsys):
     path = tmp_path / "o.optimize.h5"
-    with h5py.File(path, "w") as f:  # the attributes write_result stores (jaxmoto.design.store)
+    with h5py.File(path, "w") as f:  # the attributes write_result stores (jaxmoto.optimization.store)
         f.attrs.update({"file_kind": OPTIMISATION_KIND, "model": "yeh_chen_1990",
                         "survey": json.dumps({"name": "widest", "speeds": {"start": 1.0, "stop": 40.0}}),
                         "objective": "maximise stable_width/free", "quantity": "stable_width/free",

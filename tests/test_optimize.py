@@ -16,9 +16,9 @@ import pytest
 
 import jaxmoto
 from jaxmoto.cli import main
-from jaxmoto.design.kernels import batch_quantities
-from jaxmoto.design.run import _Problem
-from jaxmoto.design.store import read_result
+from jaxmoto.optimization.kernels import batch_quantities
+from jaxmoto.optimization.run import _Problem
+from jaxmoto.optimization.store import read_result
 from jaxmoto.survey.sampling import design_values
 from jaxmoto.survey.spec import SpecError, SurveySpec
 
@@ -219,7 +219,7 @@ def test_steps_into_designs_without_the_quantity_are_taken_back_and_never_report
 
 
 def test_an_optimum_the_independent_route_contradicts_is_refused(monkeypatch, constrained):
-    import jaxmoto.design.run as run
+    import jaxmoto.optimization.run as run
 
     real = run.independent_quantities
 

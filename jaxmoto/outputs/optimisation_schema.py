@@ -1,7 +1,7 @@
 """The optimisation file's schema (``python -m jaxmoto optimize``): the one owner of its dataset names.
 
 ``python -m jaxmoto optimize SPEC.toml`` (:func:`jaxmoto.optimize`, written by
-:mod:`jaxmoto.design.store`) writes a small file of its own, not a survey file: its root attribute
+:mod:`jaxmoto.optimization.store`) writes a small file of its own, not a survey file: its root attribute
 ``file_kind`` is ``"optimisation"`` and its ``schema_version`` counts
 :data:`OPTIMISATION_SCHEMA_VERSION` (independent of the survey's).  ``E`` evaluations (iterations + 1;
 0 is the starts), ``K`` gradient runs, ``T`` reported designs, best first; ``<q>`` a quantity name
@@ -16,7 +16,7 @@ is a nested group.  Datasets carry ``units`` and ``meaning``::
                                       independent_value, tolerance (m/s), n_sampled,
                                       n_sampled_feasible, seconds (JSON: sampling, descent, check),
                                       bounded_by (only where the optimum sits at an end of the speed
-                                      range: jaxmoto.design.bounds)
+                                      range: jaxmoto.optimization.bounds)
     /history/value             (E,)  float64  best feasible objective quantity so far (NaN: none yet)
     /history/feasible_runs     (E,)  int32    runs at a feasible design
     /history/penalty           (E,)  float64  weight of the constraint violations

@@ -106,7 +106,7 @@ def format_summary(s: dict) -> str:
 
 
 def format_optimisation(s: dict) -> str:
-    """The text ``inspect`` prints for an optimisation file (:func:`jaxmoto.design.store.summarise_result`)."""
+    """The text ``inspect`` prints for an optimisation file (:func:`jaxmoto.optimization.store.summarise_result`)."""
     out = []
     out.append(f"{s['file']}: optimisation of survey {s['survey']} ({s['model']}), {s['bytes'] / 1e6:.2f} MB")
     out.append(f"  objective: {s['objective']}")

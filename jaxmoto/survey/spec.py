@@ -101,7 +101,7 @@ class Speeds:
     Every stability boundary between ``start`` and ``stop`` is found whatever the grid
     (:func:`jaxmoto.core.boundaries.find_boundaries` uses none).  ``bracket_step`` (m/s) has no
     effect on a survey's results: it sets the grid on which the optimiser's independent check
-    (:mod:`jaxmoto.design.independent`) brackets boundaries between LAPACK eigenvalue counts.
+    (:mod:`jaxmoto.optimization.independent`) brackets boundaries between LAPACK eigenvalue counts.
     """
 
     start: float
@@ -274,7 +274,7 @@ class SurveySpec:
         return np.linspace(self.speeds.start, self.speeds.stop, self.speeds.count)
 
     def bracket_grid(self) -> np.ndarray | None:
-        """The independent check's bracketing grid (:func:`jaxmoto.design.independent.route_grid`):
+        """The independent check's bracketing grid (:func:`jaxmoto.optimization.independent.route_grid`):
         the stored grid if its spacing is at most ``speeds.bracket_step`` (``None`` is returned),
         else a finer one.  The survey kernel uses no grid for its boundaries."""
         s = self.speeds

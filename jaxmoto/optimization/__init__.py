@@ -25,4 +25,4 @@ def __getattr__(name):
         import importlib
 
         return getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
-    raise AttributeError(f"module 'jaxmoto.design' has no attribute {name!r}")
+    raise AttributeError(f"module 'jaxmoto.optimization' has no attribute {name!r}")

@@ -234,7 +234,7 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
         A survey definition with an ``[objective]`` table (a TOML path is read with
         :meth:`SurveySpec.from_toml`).  ``[sampling]`` gives the candidate starting designs,
         ``[speeds]`` the speed range of every quantity (and the independent check's grid).
-    stream : jaxmoto.design.stream.OptimizeStream, optional
+    stream : jaxmoto.optimization.stream.OptimizeStream, optional
         Receives the convergence (``start``, ``log_iteration`` after every evaluation, ``finish``).
     progress : bool
         A progress bar over the iterations on stderr.

@@ -1,4 +1,4 @@
-"""The optimisation file: an :class:`~jaxmoto.design.run.OptimizeResult` in HDF5, and back.
+"""The optimisation file: an :class:`~jaxmoto.optimization.run.OptimizeResult` in HDF5, and back.
 
 The layout (dataset names, types, units) is :mod:`jaxmoto.outputs.optimisation_schema`
 (:func:`~jaxmoto.outputs.optimisation_schema.optimisation_layout`), with its own ``schema_version``.
@@ -116,6 +116,6 @@ def summarise_result(path) -> dict:
         "n_sampled_feasible": int(a["n_sampled_feasible"]),
         "speed_range": [float(survey["speeds"]["start"]), float(survey["speeds"]["stop"])],
     }  # fmt: skip
-    if "bounded_by" in a:  # an optimum at the end of the speed range (design.run: bounded_by)
+    if "bounded_by" in a:  # an optimum at the end of the speed range (optimization.run: bounded_by)
         out["bounded_by"] = str(a["bounded_by"])
     return out
