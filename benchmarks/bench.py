@@ -268,8 +268,9 @@ def _critical_vs_classification(spec):
         out = [closed_form_critical_speeds_kernel(q)]
         for c in ("fixed", "free"):
             Q = YEH_CHEN.charpoly_in_speed(q, c)
-            out.append(find_boundaries(Q, U[0], U[-1], support=YEH_CHEN.charpoly_support(c),
-                                       max_boundaries=MAX_BOUNDARIES))
+            out.append(
+                find_boundaries(Q, U[0], U[-1], support=YEH_CHEN.charpoly_support(c), max_boundaries=MAX_BOUNDARIES)
+            )
         return out
 
     times = {}
@@ -458,6 +459,11 @@ if __name__ == "__main__":
     a = ap.parse_args()
     configure = __import__("jaxmoto").configure_jax
     configure()
-    raise SystemExit(main(points=a.points, as_json=a.json, scaling=a.scaling, workers=a.workers,
-                          shapes=parse_shapes(a.shapes), repeats=a.repeats, memory=a.memory,
-                          exported_kernel=not a.no_exported_kernel))  # fmt: skip
+    try:
+        status = main(points=a.points, as_json=a.json, scaling=a.scaling, workers=a.workers,
+                      shapes=parse_shapes(a.shapes), repeats=a.repeats, memory=a.memory,
+                      exported_kernel=not a.no_exported_kernel)  # fmt: skip
+    except ValueError as exc:  # a bad argument (python -m jaxmoto bench runs this): one line, status 2
+        print(f"error: {exc}", file=sys.stderr)
+        status = 2
+    raise SystemExit(status)

@@ -57,9 +57,40 @@ class _RerunArgs(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None):
         toml = next((v for v in values if v.endswith(".toml")), None)
         if toml is not None:
-            parser.error(f"{option_string} took {toml!r} as its argument: put the survey definition before "
-                         f"{option_string} (... {toml} {option_string} {' '.join(v for v in values if v != toml)})")
+            parser.error(
+                f"{option_string} took {toml!r} as its argument: put the survey definition before "
+                f"{option_string} (... {toml} {option_string} {' '.join(v for v in values if v != toml)})"
+            )
         setattr(namespace, self.dest, values)
+
+
+def _add_sink_options(p, what: str) -> None:
+    """The sink options of a command that writes HDF5 (``survey``, ``optimize``): ``--rerun``,
+    ``--rerun-bind``; :func:`_rerun_stream` makes the sink of what they say."""
+    p.add_argument("--rerun", nargs="+", metavar="MODE", action=_RerunArgs,
+                   help=f"stream {what} to rerun: save (<out>.rrd) | spawn [PORT] (start a viewer listening on "
+                   "--rerun-bind's address, port PORT, default 127.0.0.1:9876) "
+                   "| connect [URL] (connects out; default rerun+http://127.0.0.1:9876/proxy)")  # fmt: skip
+    p.add_argument("--rerun-bind", metavar="ADDR",
+                   help="IP address the --rerun spawn viewer listens on (default 127.0.0.1, this machine only); "
+                   "e.g. 0.0.0.0 lets anyone who can reach this machine read the stream and push data "
+                   "into the viewer")  # fmt: skip
+
+
+def _rerun_stream(args, stream_class):
+    """The rerun sink that ``--rerun`` and ``--rerun-bind`` ask for, or ``None``: an instance of
+    ``stream_class()`` (a :class:`jaxmoto.outputs.sinks.RerunSink`; loaded only then, since rerun
+    is a heavy import); the recording of ``save`` goes beside the command's HDF5 file."""
+    if args.rerun_bind is not None and not (args.rerun and args.rerun[0] == "spawn"):
+        raise ValueError("--rerun-bind needs --rerun spawn (only a spawned viewer listens)")
+    if not args.rerun:
+        return None
+    from .outputs.sinks import MODES
+
+    mode, *rest = args.rerun
+    if mode not in MODES or len(rest) > 1 or (mode == "save" and rest):
+        raise ValueError("--rerun takes save, spawn [PORT], or connect [URL]")
+    return stream_class()(mode, rest[0] if rest else None, bind=args.rerun_bind)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -71,14 +102,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--out", type=Path, help="output HDF5 file (default results/<name>/<name>.h5)")
     s.add_argument("--resume", action="store_true", help="continue an interrupted run from its first incomplete chunk")
     s.add_argument("--overwrite", action="store_true", help="replace an existing output file")
-    s.add_argument("--rerun", nargs="+", metavar="MODE", action=_RerunArgs,
-                   help="stream to rerun: save | spawn [PORT] (start a viewer listening on --rerun-bind's "
-                   "address, port PORT, default 127.0.0.1:9876) "
-                   "| connect [URL] (connects out; default rerun+http://127.0.0.1:9876/proxy)")  # fmt: skip
-    s.add_argument("--rerun-bind", metavar="ADDR",
-                   help="IP address the --rerun spawn viewer listens on (default 127.0.0.1, this machine only); "
-                   "e.g. 0.0.0.0 lets anyone who can reach this machine read the stream and push data "
-                   "into the viewer")  # fmt: skip
+    _add_sink_options(s, "the survey")
     s.add_argument("--chunk", type=int, help="designs per chunk (memory is bounded by it)")
     s.add_argument(
         "--workers",
@@ -105,11 +129,7 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("spec", type=Path, help="survey definition with an [objective] table, TOML")
     o.add_argument("--out", type=Path, help="output HDF5 file (default results/<name>/<name>.optimize.h5)")
     o.add_argument("--overwrite", action="store_true", help="replace an existing output file")
-    o.add_argument("--rerun", nargs="+", metavar="MODE", action=_RerunArgs,
-                   help="stream the convergence to rerun: save (<out>.rrd) | spawn [PORT] (a viewer on "
-                   "--rerun-bind's address, default 127.0.0.1:9876) | connect [URL]")  # fmt: skip
-    o.add_argument("--rerun-bind", metavar="ADDR", help="IP address the --rerun spawn viewer listens on "
-                   "(default 127.0.0.1, this machine only)")  # fmt: skip
+    _add_sink_options(o, "the convergence")
     o.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     b = sub.add_parser("bench", help="throughput of jaxmoto against the NumPy baseline")
@@ -141,7 +161,7 @@ def main(argv=None) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
         warnings.showwarning = shown
-    from .executors.interruptible import busy
+    from .survey.interruptible import busy
 
     if argv is None and busy():
         # A command stopped while XLA still compiles (or computes) on a helper thread: end the
@@ -234,29 +254,26 @@ def _python() -> str:
     return "python" if shutil.which("python") == sys.executable else sys.executable
 
 
-def _bench_module():
-    """``benchmarks.bench`` of the source tree (the benchmark is not part of the package)."""
-    import importlib
+def _bench(args) -> int:
+    """``bench``: ``python -m benchmarks.bench`` of the source tree this package was imported from,
+    as a child process.  The benchmark (a NumPy/LAPACK baseline, whole CLI surveys timed end to
+    end) is developer tooling that an installed package does not ship: where the source tree is
+    absent the command says so and how to get it, rather than putting the tree on this process's
+    import path (where another project's ``benchmarks`` package could stand in for it)."""
+    import subprocess
 
     root = Path(__file__).resolve().parents[1]
     if not (root / "benchmarks" / "bench.py").is_file():
-        raise RuntimeError("the benchmark lives in the source tree, benchmarks/bench.py: run it from a clone of "
-                           "the repository (python benchmarks/bench.py)")  # fmt: skip
-    # Imported as the module benchmarks.bench (not run as a file): its worker processes unpickle
-    # its functions by module name, and spawned children inherit this sys.path.
-    sys.path.insert(0, str(root))  # first: not another project's benchmarks package
-    bench = importlib.import_module("benchmarks.bench")
-    if Path(bench.__file__).resolve() != root / "benchmarks" / "bench.py":
-        raise RuntimeError(f"python -m jaxmoto bench found another benchmarks package ({bench.__file__}); "
-                           f"run python {root / 'benchmarks' / 'bench.py'} instead")  # fmt: skip
-    return bench
-
-
-def _bench(args) -> int:
-    bench = _bench_module()
-    return bench.main(points=args.points, as_json=args.json, scaling=args.scaling, workers=args.workers,
-                      shapes=bench.parse_shapes(args.shapes), repeats=args.repeats, memory=args.memory,
-                      exported_kernel=not args.no_exported_kernel)  # fmt: skip
+        raise RuntimeError(f"python -m jaxmoto bench runs benchmarks/bench.py of jaxmoto's source tree, which this "
+                           f"installation ({root}) does not have: run it from a clone of the repository (an "
+                           "editable install, pip install -e .)")  # fmt: skip
+    cmd = [sys.executable, "-m", "benchmarks.bench", "--points", str(args.points), "--shapes", args.shapes,
+           "--repeats", str(args.repeats)]  # fmt: skip
+    cmd += ["--workers", str(args.workers)] if args.workers is not None else []
+    cmd += [flag for flag, on in (("--json", args.json), ("--scaling", args.scaling), ("--memory", args.memory),
+                                  ("--no-exported-kernel", args.no_exported_kernel)) if on]  # fmt: skip
+    # cwd: python -m puts it first on the child's path, so the tree's own benchmarks package is found
+    return subprocess.run(cmd, cwd=root).returncode
 
 
 def _resume_command(args, out) -> str:
@@ -285,18 +302,7 @@ def _survey(args) -> int:
         raise ValueError(f"--workers takes a positive number of worker processes, got {args.workers}")
     spec = SurveySpec.from_toml(args.spec)
     out = args.out or default_output(spec)
-    stream = None
-    if args.rerun:
-        from .outputs.rerun import SurveyStream
-
-        mode, *rest = args.rerun
-        if mode not in ("save", "spawn", "connect") or len(rest) > 1 or (mode == "save" and rest):
-            raise ValueError("--rerun takes save, spawn [PORT], or connect [URL]")
-        if args.rerun_bind is not None and mode != "spawn":
-            raise ValueError("--rerun-bind needs --rerun spawn (only a spawned viewer listens)")
-        stream = SurveyStream(mode, rest[0] if rest else None, bind=args.rerun_bind)
-    elif args.rerun_bind is not None:
-        raise ValueError("--rerun-bind needs --rerun spawn (only a spawned viewer listens)")
+    stream = _rerun_stream(args, _survey_stream)
     if args.executor == "dask":
         from .executors.dask import DaskExecutor
 
@@ -384,35 +390,31 @@ def _sensitivity(args) -> int:
     return 0
 
 
+def _survey_stream():
+    from .outputs.rerun import SurveyStream
+
+    return SurveyStream
+
+
+def _optimize_stream():
+    from .optimization.stream import OptimizeStream
+
+    return OptimizeStream
+
+
 def _optimize(args) -> int:
     from .optimization.run import optimize
-    from .optimization.store import write_result
+    from .optimization.store import OptimisationFile
     from .survey.spec import SurveySpec
 
     spec = SurveySpec.from_toml(args.spec)
     out = args.out or Path("results") / spec.name / f"{spec.name}.optimize.h5"
-    if out.exists() and not args.overwrite:
-        raise FileExistsError(f"{out} exists: pass --overwrite or another --out")
-    stream = None
-    if args.rerun_bind is not None and not (args.rerun and args.rerun[0] == "spawn"):
-        raise ValueError("--rerun-bind needs --rerun spawn (only a spawned viewer listens)")
-    if args.rerun:
-        from .optimization.stream import OptimizeStream
-
-        mode, *rest = args.rerun
-        if mode not in ("save", "spawn", "connect") or len(rest) > 1 or (mode == "save" and rest):
-            raise ValueError("--rerun takes save, spawn [PORT], or connect [URL]")
-        target = out.with_suffix(".rrd") if mode == "save" else (rest[0] if rest else None)
-        stream = OptimizeStream(mode, target, bind=args.rerun_bind)
+    OptimisationFile(out, overwrite=args.overwrite).start(spec)  # refused before the header line
+    stream = _rerun_stream(args, _optimize_stream)
     obj = spec.objective
     print(f"optimize {spec.name}: {obj.describe() if obj else 'no [objective]'}; {spec.n_designs} "
           f"{spec.sampling.method} designs -> {obj.starts if obj else 0} runs -> {out}", file=sys.stderr)  # fmt: skip
-    try:
-        result = optimize(spec, stream=stream, progress=not args.no_progress)
-    finally:
-        if stream is not None:
-            stream.close()
-    write_result(result, out)
+    result = optimize(spec, out, overwrite=args.overwrite, stream=stream, progress=not args.no_progress)
     b = next(d for d in result.top if d.verified)
     print(f"done: {out}; {obj.quantity} = {result.value:.10g} (independent route {result.independent_value:.10g}, "
           f"tolerance {result.tolerance:g} m/s); {sum(d.verified for d in result.top)} of {len(result.top)} "

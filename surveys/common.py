@@ -89,8 +89,6 @@ def run_optimisation_script(make_spec, report, argv=None, description=""):
     """Optimise ``make_spec(quick)`` (a spec with an ``[objective]``) with :func:`jaxmoto.optimize`,
     write ``results/<name>/<name>.optimize.h5`` and ``.rrd``, print ``report(result)`` (Markdown
     tables) and the best design as TOML ``[overrides]``; options ``--out-dir``, ``--no-rerun``, ``--quick``."""
-    from jaxmoto.optimization.store import write_result
-
     ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--out-dir", type=Path, help="output folder (default results/<name>/)")
     ap.add_argument("--no-rerun", action="store_true", help="do not write the .rrd recording")
@@ -104,11 +102,10 @@ def run_optimisation_script(make_spec, report, argv=None, description=""):
     if not args.no_rerun:
         from jaxmoto.optimization.stream import OptimizeStream
 
-        stream = OptimizeStream("save", h5.with_suffix(".rrd"))
+        stream = OptimizeStream("save")  # beside h5
     t0 = time.perf_counter()
-    result = jaxmoto.optimize(spec, stream=stream)
+    result = jaxmoto.optimize(spec, h5, overwrite=True, stream=stream)
     wall = time.perf_counter() - t0
-    write_result(result, h5)
     text = report(result)
     print(text)
     print(f"wall time {wall:.1f} s (sampling {result.seconds['sampling']:.1f} s incl. compilation, descent "

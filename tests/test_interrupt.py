@@ -10,7 +10,7 @@ import h5py
 import pytest
 from test_cli import SPEC_TOML
 
-from jaxmoto.executors import interruptible
+from jaxmoto.survey import interruptible
 
 # Stands in for a long compile: the base design's computation (the run's first call of the
 # kernel) sleeps, in XLA's place, where no signal handler can run.

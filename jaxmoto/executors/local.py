@@ -5,25 +5,21 @@ from __future__ import annotations
 import functools
 import json
 import signal
-import sys
 
 from .._checks import configure_jax
 from ..survey import kernel
-from .interruptible import Abandoned, call
+from ..survey.inprocess import pipelined_chunks
+from ..survey.interruptible import STOP_SIGNALS
 
 __all__ = ["LocalExecutor", "pin_to_core", "worker_compute", "worker_init"]
-
-
-#: Signals after which a survey stops once the chunks in flight are written (SIGTERM is what a
-#: cluster scheduler sends before it kills a job); worker processes ignore them.
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class LocalExecutor:
     """Chunks computed in this process (``workers=1``, the default: one process already keeps
     every core busy with the classification kernel; chunk k+1 is dispatched before chunk k is
-    handed over, so that writing overlaps computing) or in ``workers`` spawned processes, each
-    pinned to its own core.  Processes are spawned, never forked: JAX is not fork-safe.
+    handed over, so that writing overlaps computing: :func:`jaxmoto.survey.inprocess.pipelined_chunks`)
+    or in ``workers`` spawned processes, each pinned to its own core.  Processes are spawned,
+    never forked: JAX is not fork-safe.
 
     Parameters
     ----------
@@ -54,58 +50,9 @@ class LocalExecutor:
         """
         workers = min(self.workers, len(pending))  # no point spawning idle processes
         if workers <= 1:
-            yield from _pipelined_chunks(spec, pending, stop)
+            yield from pipelined_chunks(spec, pending, stop)
             return
         yield from _process_pool_chunks(spec, pending, workers, stop)
-
-
-def _pipelined_chunks(spec, pending, stop):
-    """Chunks in this process, two deep: chunk k+1 is dispatched (XLA computes it on its own
-    threads) before chunk k is handed over, so that writing chunk k overlaps computing k+1.
-    After ``stop``, nothing more is dispatched and the chunk in flight is still handed over; so
-    it is if dispatching the next one fails (the error is raised after it).
-
-    A chunk's ``seconds`` run from its dispatch or the previous chunk's hand-over, whichever is
-    later, to its own: the time the loop waited for it, so that they add up to the loop's.
-
-    Dispatching and collecting run on a helper thread (:mod:`jaxmoto.executors.interruptible`) so that a signal is
-    handled at once: a dispatch still running after ``stop`` (the first chunk's, compiling the
-    kernel) is abandoned; the chunk in flight is waited for (a second signal's handler raises)."""
-    import time
-
-    in_flight, handed = None, 0.0
-
-    def hand_over(chunk):
-        nonlocal handed
-        rows, _ = call(kernel.collect_chunk, chunk)
-        now = time.perf_counter()
-        seconds, handed = now - max(chunk.started, handed), now
-        return chunk.k, rows, seconds
-
-    for k in pending:
-        if stop.is_set():  # e.g. Ctrl-C while the first chunk's kernel compiled: start no other
-            break
-        # The first dispatch of a resumed run compiles the kernel: run_survey may hand a notice
-        # (stop.kernel_notice) that says so if it is slow.
-        notice = getattr(stop, "kernel_notice", None) if in_flight is None and handed == 0.0 else None
-        try:  # looked up here, as collect_chunk: tests wrap them
-            if notice is not None:
-                notice.start()
-            dispatched = call(kernel.dispatch_chunk, spec, k, stop=stop, slow=1.0,
-                              on_slow=notice.slow if notice is not None else None)  # fmt: skip
-            if notice is not None:
-                notice.ready()
-        except Abandoned:  # stopped while it compiled: nothing of it to hand over
-            break
-        except BaseException:
-            if in_flight is not None and not isinstance(sys.exc_info()[1], KeyboardInterrupt):
-                yield hand_over(in_flight)  # computed work is written before the error propagates
-            raise
-        if in_flight is not None:
-            yield hand_over(in_flight)
-        in_flight = dispatched
-    if in_flight is not None:
-        yield hand_over(in_flight)
 
 
 def _process_pool_chunks(spec, pending, workers, stop):

@@ -43,5 +43,7 @@ def speed_range_bound(spec, quantity: str, value: float, stable_intervals: dict)
     if end is None:
         return ""
     edge = hi if end == "stop" else lo
-    return (f"{what} reaches the end of the speed range ([speeds] {end} = {edge:g} m/s): the optimum is bounded by "
-            f"the speed range, not by the physics; widen [speeds] {end}")
+    return (
+        f"{what} reaches the end of the speed range ([speeds] {end} = {edge:g} m/s): the optimum is bounded by "
+        f"the speed range, not by the physics; widen [speeds] {end}"
+    )

@@ -49,6 +49,7 @@ import optax
 
 from .._checks import require_x64
 from ..survey.objective import DISTANCE
+from ..survey.progress import reporter
 from ..survey.sampling import design_values
 from ..survey.spec import SurveySpec
 from ..survey.spec_schema import SpecError
@@ -225,7 +226,7 @@ def _select_rows(ok, new, old):
                                   if a.ndim else a, new, old)  # fmt: skip
 
 
-def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
+def optimize(spec, out=None, *, overwrite: bool = False, stream=None, progress=False) -> OptimizeResult:
     """Maximise, minimise or target the spec's ``[objective]`` over its ``[parameters]`` ranges.
 
     Parameters
@@ -234,10 +235,18 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
         A survey definition with an ``[objective]`` table (a TOML path is read with
         :meth:`SurveySpec.from_toml`).  ``[sampling]`` gives the candidate starting designs,
         ``[speeds]`` the speed range of every quantity (and the independent check's grid).
-    stream : jaxmoto.optimization.stream.OptimizeStream, optional
-        Receives the convergence (``start``, ``log_iteration`` after every evaluation, ``finish``).
-    progress : bool
-        A progress bar over the iterations on stderr.
+    out : str or Path, optional
+        Write the result there (the optimisation file, :class:`.store.OptimisationFile`); an
+        existing file is refused before anything is computed unless ``overwrite``.
+    overwrite : bool
+        Replace an existing ``out``.
+    stream : sink, optional
+        Receives the convergence (:mod:`jaxmoto.outputs.sinks`: ``start``, ``log_iteration``
+        after every evaluation, ``finish`` with the result, ``close``); e.g.
+        :class:`jaxmoto.optimization.stream.OptimizeStream`.
+    progress : bool or reporter
+        A progress bar over the iterations on stderr; or the reporter to show it with
+        (:class:`jaxmoto.survey.progress.Progress`, the survey's too).
 
     Returns
     -------
@@ -257,6 +266,29 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
         raise TypeError(f"spec must be a jaxmoto.SurveySpec or a TOML definition's path, got {type(spec).__name__}")
     if spec.objective is None:
         raise SpecError("objective: the spec has no [objective] table: say which quantity to optimise")
+    shown = reporter(progress)
+    out = Path(out) if out is not None else None
+    sinks = [] if stream is None else [stream]
+    if out is not None:
+        from .store import OptimisationFile  # h5py only where a file is written
+
+        sinks.insert(0, OptimisationFile(out, overwrite=overwrite))
+    try:
+        for sink in sinks:  # the file first: an existing one is refused before a rerun sink opens
+            sink.start(spec, out)
+        result = _optimize(spec, sinks, shown)
+        for sink in sinks:
+            sink.finish(result)
+    finally:
+        if shown is not None:
+            shown.end()  # idempotent
+        for sink in sinks:
+            sink.close()  # idempotent: after finish() it does nothing
+    return result
+
+
+def _optimize(spec: SurveySpec, sinks: list, shown) -> OptimizeResult:
+    """:func:`optimize`'s method (the module docstring), reporting to ``sinks`` and ``shown``."""
     obj = spec.objective
     problem = _Problem(spec)
     K, N = obj.starts, obj.iterations
@@ -264,8 +296,6 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
     u, n_sampled, n_feasible = _pick_starts(problem, K)
     starts = {n: problem.lo[i] + u[:, i] * (problem.hi[i] - problem.lo[i]) for i, n in enumerate(problem.varied)}
     t1 = time.perf_counter()
-    if stream is not None:
-        stream.start(spec)
     lr = optax.cosine_decay_schedule(obj.learning_rate, max(N, 1), alpha=FINAL_LR_FRACTION)
     state = state_good = adam_init(jnp.asarray(u))
     u_good, g_good = u.copy(), np.zeros_like(u)
@@ -276,11 +306,8 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
         k: np.full(N + 1, np.nan)
         for k in ("value", "feasible_runs", "penalty", "learning_rate", "seconds", "rejected_steps")
     }
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=N + 1, desc=f"optimize {spec.name}", unit="it")
+    if shown is not None:
+        shown.begin(N + 1, desc=f"optimize {spec.name}", unit="it")
     for i in range(N + 1):
         mu = PENALTY[0] * (PENALTY[1] / PENALTY[0]) ** (i / max(N, 1))
         q, jac = problem.evaluate(u)
@@ -301,10 +328,10 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
         hist["feasible_runs"][i], hist["penalty"][i] = feasible.sum(), mu
         hist["learning_rate"][i] = float(lr(i))
         hist["seconds"][i] = time.perf_counter() - t0
-        if stream is not None:
-            stream.log_iteration(i, float(hist["value"][i]), int(feasible.sum()), q[obj.quantity], feasible)
-        if bar is not None:
-            bar.update(1)
+        for sink in sinks:
+            sink.log_iteration(i, float(hist["value"][i]), int(feasible.sum()), q[obj.quantity], feasible)
+        if shown is not None:
+            shown.advance(1)
         if i == N:
             break
         # A step into a non-finite design is taken back and retried at half the length.
@@ -314,8 +341,8 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
         step = np.where(ok, step, 0.5 * step)
         direction, state = adam_update(jnp.asarray(g_good), state_good)
         u = np.clip(u_good - float(lr(i)) * step[:, None] * np.asarray(direction), 0.0, 1.0)
-    if bar is not None:
-        bar.close()
+    if shown is not None:
+        shown.end()
     if obj.mode == "target":
         _polish_target(problem, best_u, best_score, best_q)
         hist["value"][-1] = best_q[int(np.argmax(best_score))][obj.quantity]
@@ -340,13 +367,10 @@ def optimize(spec, *, stream=None, progress: bool = False) -> OptimizeResult:
         d = designs[0]
         raise OptimizeError(f"the independent route does not confirm any of the {len(designs)} best designs; the "
                             f"best: {d.note}")  # fmt: skip
-    result = OptimizeResult(spec=spec, best=dict(best.values), value=best.value,
-                            independent_value=best.independent.get(obj.quantity, best.value), top=tuple(designs),
-                            history=hist, starts=starts, n_sampled=n_sampled, n_sampled_feasible=n_feasible,
-                            seconds={"sampling": t1 - t0, "descent": t2 - t1, "check": t3 - t2})  # fmt: skip
-    if stream is not None:
-        stream.finish(result)
-    return result
+    return OptimizeResult(spec=spec, best=dict(best.values), value=best.value,
+                          independent_value=best.independent.get(obj.quantity, best.value), top=tuple(designs),
+                          history=hist, starts=starts, n_sampled=n_sampled, n_sampled_feasible=n_feasible,
+                          seconds={"sampling": t1 - t0, "descent": t2 - t1, "check": t3 - t2})  # fmt: skip
 
 
 #: Gauss-Newton steps that polish each run's best design onto the target (target mode).

@@ -12,14 +12,61 @@ import datetime
 import json
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import h5py
 import numpy as np
 
 from ..outputs.optimisation_schema import OPTIMISATION_KIND, OPTIMISATION_SCHEMA_VERSION, optimisation_layout
-from .run import OptimizeResult
+from ..outputs.sinks import Sink
 
-__all__ = ["is_optimisation_file", "read_result", "summarise_result", "write_result"]
+if TYPE_CHECKING:
+    from .run import OptimizeResult
+
+__all__ = ["OptimisationFile", "is_optimisation_file", "read_result", "summarise_result", "write_result"]
+
+
+class OptimisationFile(Sink):
+    """The optimiser's HDF5 sink (:mod:`jaxmoto.outputs.sinks`): :func:`jaxmoto.optimize` hands
+    it the run, and it writes the result to ``path`` at ``finish`` (:func:`write_result`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The optimisation file.
+    overwrite : bool
+        Replace an existing file; without it, one is refused at ``start``, before anything is computed.
+    """
+
+    def __init__(self, path, *, overwrite: bool = False):
+        self.path, self.overwrite = Path(path), overwrite
+
+    def start(self, spec, out=None) -> None:
+        """Refuse a path that cannot be written: a folder, or an existing file without ``overwrite``.
+
+        Parameters
+        ----------
+        spec : jaxmoto.SurveySpec
+            The optimisation's definition (unused).
+        out : Path, optional
+            The run's output (unused: :attr:`path` is where this sink writes).
+        """
+        del spec, out
+        if self.path.is_dir():
+            raise ValueError(f"{self.path} is a directory; --out takes the path of the optimisation file")
+        if self.path.exists() and not self.overwrite:
+            raise FileExistsError(f"{self.path} exists: pass --overwrite or another --out (optimize: "
+                                  "overwrite=True or another out)")  # fmt: skip
+
+    def finish(self, result: OptimizeResult) -> None:
+        """Write ``result`` (:func:`write_result`).
+
+        Parameters
+        ----------
+        result : OptimizeResult
+            What the optimisation found.
+        """
+        write_result(result, self.path)
 
 
 def _column(result: OptimizeResult, path: str) -> np.ndarray:

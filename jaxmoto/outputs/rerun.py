@@ -2,10 +2,11 @@
 
 :class:`SurveyStream` is the ``stream`` that :func:`jaxmoto.survey.run_survey` calls: ``start``
 once, ``log_chunk`` after every chunk is written (chunks may arrive out of order; a resumed run
-sees only its remaining chunks), ``finish`` once every chunk is done.  It writes a ``.rrd`` file
-(mode ``"save"``), spawns a viewer (``"spawn"``) or connects to a running one (``"connect"``),
-always through its own :class:`rerun.RecordingStream`, never the global one.  This module is
-the only one that imports rerun; ``import jaxmoto`` does not import it.
+sees only its remaining chunks), ``finish`` once every chunk is done (the sink protocol of
+:mod:`jaxmoto.outputs.sinks`).  Where the recording goes -- a ``.rrd`` file (mode ``"save"``), a
+viewer it spawns (``"spawn"``) or a running one (``"connect"``) -- is
+:class:`~jaxmoto.outputs.sinks.RerunSink`'s, shared with the optimiser's stream.  ``import
+jaxmoto`` does not import rerun.
 
 Only ``"spawn"`` opens a listening socket: the viewer's gRPC server, bound to 127.0.0.1 unless
 ``bind`` says otherwise (:mod:`jaxmoto.outputs.viewer`; ``rerun.spawn`` would bind it to 0.0.0.0).
@@ -90,89 +91,38 @@ histograms always cover the whole survey.
 from __future__ import annotations
 
 import json
-import sys
-import warnings
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from . import viewer as _viewer
 from .palette import class_colors, critical_speed_colour, rgb, speed_colours
+from .sinks import RerunSink
 from .tally import HISTOGRAM_BINS, MAX_SCATTER, Locus, SurveyTally, design_eigenvalues
 
 __all__ = [
     "HISTOGRAM_BINS",
     "MAX_SCATTER",
-    "MODES",
     "SurveyStream",
     "class_colors",
     "design_eigenvalues",
-]  # all but MODES and SurveyStream live in jaxmoto.outputs.palette and .tally
-
-MODES = ("save", "spawn", "connect")
+]  # all but SurveyStream live in jaxmoto.outputs.palette and .tally
 
 
-class SurveyStream:
+class SurveyStream(RerunSink):
     """Streams a survey's progress and results to rerun (see the module docstring for the entities).
 
-    Parameters
-    ----------
-    mode : {"save", "spawn", "connect"}
-        ``"save"``: write a ``.rrd`` file; ``"spawn"``: start a rerun viewer listening on
-        ``bind`` and stream to it over gRPC (without a display: a window-less gRPC server, see
-        :mod:`jaxmoto.outputs.viewer`; it outlives the run, see :attr:`viewer`); ``"connect"``: stream
-        to a running viewer over gRPC (connects out; listens on nothing).
-    target : str, optional
-        ``"save"``: the ``.rrd`` path (default: the HDF5 file's path with suffix ``.rrd``, set in
-        :meth:`start`).  ``"connect"``: the viewer's gRPC URL (default rerun's,
-        ``"rerun+http://127.0.0.1:9876/proxy"``).  ``"spawn"``: the viewer's TCP port, 1..65535
-        (default 9876).
-    application_id : str
-        rerun application id of the recording (the viewer groups recordings by it).
-    bind : str, optional
-        ``"spawn"`` only: the IP address the viewer listens on.  Default ``"127.0.0.1"``: only
-        processes on this machine can reach it.  Anything wider (``"0.0.0.0"``, ``"::"``, a
-        network address) is an explicit choice: anyone who can reach that address and port can
-        read the survey's stream and push data into the viewer.
-
-    Raises
-    ------
-    ValueError
-        For an unknown ``mode`` (naming it), a ``"spawn"`` target that is not a port number, a
-        ``bind`` that is not an IP address, or a ``bind`` with a mode other than ``"spawn"``.
+    Its parameters (``mode``, ``target``, ``application_id``, ``bind``) say where the recording
+    goes: :class:`jaxmoto.outputs.sinks.RerunSink`.  In mode ``"save"`` without a target the
+    recording is the survey file's path with suffix ``.rrd``.
 
     Examples
     --------
     >>> run_survey(spec, "rake_trail.h5", stream=SurveyStream("save"))  # doctest: +SKIP
     """
 
-    def __init__(self, mode: str = "save", target: str | None = None, *, application_id: str = "jaxmoto",
-                 bind: str | None = None):  # fmt: skip
-        if mode not in MODES:
-            raise ValueError(f"unknown rerun stream mode {mode!r}; expected one of {', '.join(map(repr, MODES))}")
-        if mode == "spawn" and target is not None:
-            try:
-                _viewer.check_port(target)
-            except ValueError:
-                raise ValueError(f"spawn mode: target must be a port number in 1..65535, got {target!r}") from None
-        if bind is not None and mode != "spawn":
-            raise ValueError(f"bind is the address a spawned viewer listens on: it needs mode 'spawn', not {mode!r}")
-        #: Address the spawned viewer listens on (mode "spawn").
-        self.bind = _viewer.check_bind(bind) if bind is not None else _viewer.LOOPBACK
-        #: The started viewer (:class:`jaxmoto.outputs.viewer.Viewer`, mode "spawn", once :meth:`start`
-        #: ran).  It keeps running after the survey; ``stream.viewer.stop()`` ends it.
-        self.viewer = None
-        self.mode = mode
-        self.target = target
-        self.application_id = application_id
-        #: The dedicated recording (never rerun's global one).
-        self.recording = rr.RecordingStream(application_id)
-        #: Path of the ``.rrd`` file (mode "save"), known once :meth:`start` ran.
-        self.path: Path | None = None
-        self.spec = None
-        self._closed = False
+    spec = None
 
     # -- the interface of run_survey -------------------------------------------------
     def start(self, spec, out_path) -> None:
@@ -193,21 +143,7 @@ class SurveyStream:
         self.tally = tally = SurveyTally(spec)
         self.model, self.controls, self.speeds = tally.model, tally.controls, tally.speeds
         S = len(self.speeds)
-
-        if self.mode == "save":
-            self.path = Path(self.target) if self.target is not None else out_path.with_suffix(".rrd")
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            rec.save(self.path)
-        elif self.mode == "spawn":
-            port = int(self.target) if self.target is not None else _viewer.DEFAULT_PORT
-            self.viewer = _viewer.connect_spawned(rec, port, self.bind)
-            what = "gRPC server without a window (no display)" if self.viewer.headless else "viewer"
-            print(f"rerun: {what} pid {self.viewer.process.pid} listening on {self.viewer.bind}:{port}"
-                  + (f"; view it with `rerun {self.viewer.url}`" if self.viewer.headless else ""),
-                  file=sys.stderr)  # fmt: skip
-        else:
-            rec.connect_grpc(self.target)  # None: rerun's default URL
-        rec.send_recording_name(spec.name)
+        self.open(spec.name, out_path)
         rec.send_blueprint(self._blueprint(), make_active=True, make_default=True)
 
         summary = (
@@ -304,23 +240,6 @@ class SurveyStream:
         )
         rec.reset_time()
         self.close()
-
-    # -- also public -------------------------------------------------------------------
-    def close(self) -> None:
-        """Flush and close the recording (idempotent; :meth:`finish` calls it).
-
-        Call it after an interrupted run to close the ``.rrd`` file cleanly.
-        """
-        if self._closed:
-            return
-        self._closed = True
-        try:
-            self.recording.flush(timeout_sec=60.0)
-        except RuntimeError as exc:  # e.g. a viewer that went away; a file sink never fails here
-            if self.mode == "save":
-                raise
-            warnings.warn(f"rerun stream: could not flush to the viewer: {exc}", RuntimeWarning, stacklevel=2)
-        self.recording.disconnect()
 
     # -- helpers ---------------------------------------------------------------------
     def _blueprint(self) -> rrb.Blueprint:

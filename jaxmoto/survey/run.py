@@ -1,24 +1,25 @@
 """Running a survey: chunks from an executor, written to HDF5 as they arrive, streamed to rerun.
 
 :func:`run_survey` is the one entry point; behaviour comes in as objects (cf. diffrax): an
-executor (:mod:`jaxmoto.executors`: this process, a pool of spawned processes, or Dask) and a
-stream (:class:`jaxmoto.outputs.rerun.SurveyStream`).
+executor (this process, or :mod:`jaxmoto.executors`: a pool of spawned processes, or Dask), a
+sink (:mod:`jaxmoto.outputs.sinks`, e.g. :class:`jaxmoto.outputs.rerun.SurveyStream`) and a
+progress reporter (:mod:`jaxmoto.survey.progress`), the same kinds of object as the optimiser's.
 """
 
 from __future__ import annotations
 
 import contextlib
 import signal
-import sys
 import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 from .._checks import require_x64
-from ..executors.interruptible import Abandoned, call
-from ..executors.local import STOP_SIGNALS
+from .inprocess import InProcess
+from .interruptible import STOP_SIGNALS, Abandoned, call
 from .kernel import base_design_results
+from .progress import reporter
 from .sampling import prefetch
 from .spec import SurveySpec
 
@@ -82,14 +83,18 @@ def run_survey(
     chunk : int, optional
         Designs per chunk (overrides the spec).
     executor : executor object, optional
-        Where chunks are computed: :class:`jaxmoto.executors.LocalExecutor` (default, this
-        process; ``LocalExecutor(workers=N)`` for N spawned processes, each pinned to its own
-        core) or :class:`jaxmoto.executors.DaskExecutor`.  Anything with a method
+        Where chunks are computed: this process by default
+        (:class:`jaxmoto.survey.inprocess.InProcess`, what :class:`jaxmoto.executors.LocalExecutor`
+        does with one worker; ``LocalExecutor(workers=N)`` for N spawned processes, each pinned to
+        its own core) or :class:`jaxmoto.executors.DaskExecutor`.  Anything with a method
         ``chunks(spec, pending, stop)`` yielding ``(k, rows, seconds)`` will do.
-    progress : bool
-        Show a progress bar (points/s, ETA) on stderr.
-    stream : jaxmoto.outputs.rerun.SurveyStream, optional
-        A rerun stream that receives every chunk.
+    progress : bool or reporter
+        Show a progress bar (points/s, ETA) on stderr; or the reporter to show it with
+        (:class:`jaxmoto.survey.progress.Progress`, the optimiser's too).
+    stream : sink, optional
+        Receives the run (:mod:`jaxmoto.outputs.sinks`): ``start``, ``log_chunk`` after every
+        chunk is written, ``finish`` with the complete file, ``close``; e.g.
+        :class:`jaxmoto.outputs.rerun.SurveyStream`.
     on_chunk : callable, optional
         ``on_chunk(k)`` after each chunk is written (used by tests to interrupt).
     log : callable, optional
@@ -123,10 +128,9 @@ def run_survey(
     from ..outputs.space import check_space
 
     require_x64()
+    shown = reporter(progress)
     if executor is None:
-        from ..executors import LocalExecutor
-
-        executor = LocalExecutor()
+        executor = InProcess()
     if not callable(getattr(executor, "chunks", None)):
         raise TypeError(f"executor must be an executor object (jaxmoto.executors.LocalExecutor or DaskExecutor), "
                         f"got {executor!r}")  # fmt: skip
@@ -144,7 +148,7 @@ def run_survey(
         if log is not None:
             log(message)
         elif bar is not None:
-            bar.write(message, file=sys.stderr)
+            bar.say(message)
 
     def on_signal(signum, frame):
         del frame
@@ -173,10 +177,10 @@ def run_survey(
             try:
                 if resume and out.exists():
                     writer = SurveyWriter(out, spec, spec.model_info, resume=True)
-                    bar = _progress(spec, len(writer.pending()), progress)
+                    bar = _progress(spec, len(writer.pending()), shown)
                     stop.kernel_notice = _KernelNotice(spec, say, bar)  # its first dispatch compiles
                 else:
-                    bar = _progress(spec, spec.n_chunks, progress)  # at once: compiling comes next
+                    bar = _progress(spec, spec.n_chunks, shown)  # at once: compiling comes next
                     base = _base_results(spec, stop, _KernelNotice(spec, say, bar))
                     writer = SurveyWriter(out, spec, spec.model_info, resume=resume, overwrite=overwrite,
                                           base_results=lambda: base)  # fmt: skip
@@ -191,14 +195,14 @@ def run_survey(
                         if stream is not None:
                             stream.log_chunk(k, rows, done=int(writer.done.sum()), elapsed=time.perf_counter() - t0)
                         if bar is not None:
-                            bar.update(spec.chunk * spec.speeds.count if k < spec.n_chunks - 1
+                            bar.advance(spec.chunk * spec.speeds.count if k < spec.n_chunks - 1
                                        else (spec.n_designs - k * spec.chunk) * spec.speeds.count)  # fmt: skip
                         if on_chunk is not None:
                             on_chunk(k)
                         # No break on Ctrl-C: the executors stop submitting and hand over the chunks
                         # already in flight, which are written rather than thrown away.
                 if bar is not None:
-                    bar.close()
+                    bar.end()
                 if writer.done.all():
                     writer.finalize()
                     if stream is not None:
@@ -214,7 +218,7 @@ def run_survey(
         if callable(close := getattr(executor, "close", None)):
             close()  # a connection made for this run and not taken over by its chunks (an early error)
         if bar is not None:
-            bar.close()  # idempotent
+            bar.end()  # idempotent
         if stream is not None:
             stream.close()  # idempotent: after finish() it does nothing
         for sig, handler in previous.items():
@@ -226,7 +230,7 @@ def run_survey(
 
 class _StopNow(KeyboardInterrupt):
     """A second stop signal: raised by the handler wherever the main thread is (never inside XLA:
-    long calls run on a helper thread, :mod:`jaxmoto.executors.interruptible`)."""
+    long calls run on a helper thread, :mod:`jaxmoto.survey.interruptible`)."""
 
 
 def _interrupted(out: Path, writer, spec: SurveySpec, received: list[int], now: bool = False) -> SurveyInterrupted:
@@ -256,16 +260,18 @@ class _KernelNotice:
     def slow(self) -> None:
         self.noticed = True
         # Not "compiling" alone: with the kernel in the cache, tracing it still takes seconds.
-        self.say("preparing the survey kernel for this shape (the first run compiles it; later runs load it "
-                 "from the cache) ...")
+        self.say(
+            "preparing the survey kernel for this shape (the first run compiles it; later runs load it "
+            "from the cache) ..."
+        )
         if self.bar is not None:
-            self.bar.set_description(f"{self.spec.name} (preparing the kernel)")
+            self.bar.describe(f"{self.spec.name} (preparing the kernel)")
 
     def ready(self) -> None:
         if self.noticed:
             self.say(f"kernel ready in {time.perf_counter() - self.t0:.1f} s")
             if self.bar is not None:
-                self.bar.set_description(self.spec.name)
+                self.bar.describe(self.spec.name)
         self.noticed = False
 
 
@@ -289,11 +295,11 @@ def _stored_chunk(out: Path, spec: SurveySpec) -> int:
         return spec.chunk
 
 
-def _progress(spec: SurveySpec, n_pending: int, enabled: bool):
-    if not enabled or n_pending == 0:
+def _progress(spec: SurveySpec, n_pending: int, shown):
+    """``shown`` with its bar begun over the survey's points, or ``None`` (no reporter, nothing to do)."""
+    if shown is None or n_pending == 0:
         return None
-    from tqdm import tqdm
-
     done_points = (spec.n_chunks - n_pending) * spec.chunk * spec.speeds.count
-    return tqdm(total=spec.n_points, initial=min(done_points, spec.n_points), unit="pt", unit_scale=True,
-                desc=spec.name, smoothing=0.1)  # fmt: skip
+    shown.begin(spec.n_points, initial=min(done_points, spec.n_points), unit="pt", desc=spec.name, unit_scale=True,
+                smoothing=0.1)  # fmt: skip
+    return shown

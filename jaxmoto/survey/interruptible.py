@@ -1,4 +1,5 @@
-"""Long calls into XLA made on a helper thread, so that Ctrl-C is heard while they run.
+"""How a run is stopped: the signals it stops after, and long calls into XLA made on a helper
+thread, so that Ctrl-C is heard while they run.
 
 Python runs a signal handler only in the main thread, between bytecodes: while the main thread
 sits inside XLA (compiling a survey kernel takes 10-60 s, waiting for a big chunk several seconds)
@@ -13,11 +14,16 @@ at once (``os._exit``) instead of letting the interpreter tear JAX down under a 
 
 from __future__ import annotations
 
+import signal
 import threading
 import time
 from collections.abc import Callable
 
-__all__ = ["Abandoned", "busy", "call"]
+__all__ = ["STOP_SIGNALS", "Abandoned", "busy", "call"]
+
+#: Signals after which a survey stops once the chunks in flight are written (SIGTERM is what a
+#: cluster scheduler sends before it kills a job); worker processes ignore them.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 #: Seconds between the main thread's checks of the stop event (and its signal handlers' chances to run).
 _SLICE = 0.05
