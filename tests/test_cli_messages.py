@@ -116,8 +116,10 @@ def _toml(tmp_path, extra):
 def test_a_sobol_count_that_is_not_a_power_of_two_warns(tmp_path):
     def sobol(n):
         path = tmp_path / f"sobol{n}.toml"
-        path.write_text(f'name = "s"\nmodel = "yeh_chen_1990"\n[speeds]\nstart = 2.0\nstop = 30.0\ncount = 12\n'
-                        f'[sampling]\nmethod = "sobol"\ncount = {n}\n[parameters]\nt = {{ min = 0.05, max = 0.11 }}\n')
+        path.write_text(
+            f'name = "s"\nmodel = "yeh_chen_1990"\n[speeds]\nstart = 2.0\nstop = 30.0\ncount = 12\n'
+            f'[sampling]\nmethod = "sobol"\ncount = {n}\n[parameters]\nt = {{ min = 0.05, max = 0.11 }}\n'
+        )
         return SurveySpec.from_toml(path)
 
     with pytest.warns(UserWarning, match=r"sampling\.count = 100: Sobol points are balanced only for a power of two"):
@@ -146,3 +148,27 @@ def test_inspect_recognises_an_optimisation_file_and_summarises_it(tmp_path, cap
     assert f"{path}: optimisation of survey widest (yeh_chen_1990)" in out
     assert "best stable_width/free = 30.5 (independent route 30.5000001" in out and "t = 0.1" in out
     assert "60 of 64 sampled designs feasible" in out
+
+
+@pytest.mark.parametrize("command", ["survey", "optimize"])
+def test_both_commands_parse_their_sink_options_alike(tmp_path, capsys, command):
+    path = tmp_path / "cli.toml"
+    path.write_text(SPEC_TOML)
+    out = str(tmp_path / "x.h5")
+    assert main([command, str(path), "--out", out, "--rerun", "save", "--rerun-bind", "0.0.0.0"]) == 2
+    assert capsys.readouterr().err == "error: --rerun-bind needs --rerun spawn (only a spawned viewer listens)\n"
+    assert main([command, str(path), "--out", out, "--rerun", "serve"]) == 2
+    assert capsys.readouterr().err == "error: --rerun takes save, spawn [PORT], or connect [URL]\n"
+    assert main([command, str(path), "--out", out, "--rerun", "spawn", "not-a-port"]) == 2
+    assert "spawn mode: target must be a port number in 1..65535, got 'not-a-port'" in capsys.readouterr().err
+
+
+def test_bench_without_the_source_tree_says_where_the_benchmark_lives(tmp_path, capsys, monkeypatch):
+    import jaxmoto.cli
+
+    (tmp_path / "site-packages" / "jaxmoto").mkdir(parents=True)  # an installed package: no benchmarks/ beside it
+    monkeypatch.setattr(jaxmoto.cli, "__file__", str(tmp_path / "site-packages" / "jaxmoto" / "cli.py"))
+    assert main(["bench", "--shapes", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "runs benchmarks/bench.py of jaxmoto's source tree, which this installation" in err
+    assert "run it from a clone of the repository" in err

@@ -231,3 +231,47 @@ def test_an_optimum_the_independent_route_contradicts_is_refused(monkeypatch, co
     spec, _ = constrained
     with pytest.raises(run.OptimizeError, match=r"independent route does not confirm .* stable_width/free: kernel"):
         jaxmoto.optimize(spec.replace(objective=dataclasses.replace(spec.objective, iterations=5, top=2)))
+
+
+class _Recorder:
+    """A progress reporter and a sink at once, recording what a run calls (:mod:`jaxmoto.survey.progress`,
+    :mod:`jaxmoto.outputs.sinks`)."""
+
+    def __init__(self):
+        self.calls = []
+
+    def __getattr__(self, name):
+        if name in ("begin", "advance", "describe", "say", "end", "start", "log_chunk", "log_iteration", "finish",
+                    "close"):  # fmt: skip
+            return lambda *args, **kw: self.calls.append((name, args, kw))
+        raise AttributeError(name)
+
+    def names(self):
+        return [c[0] for c in self.calls]
+
+
+def test_the_survey_and_the_optimiser_report_through_one_reporter_and_one_sink_protocol(tmp_path):
+    reporter = _Recorder()
+    survey_sink, optimise_sink = _Recorder(), _Recorder()
+    grid = copy.deepcopy(BASE) | {"sampling": {"method": "grid"}, "chunk": 4}
+    grid["parameters"] = {"c": {"min": 0.04, "max": 0.12, "count": 3}, "lam": {"values": [0.2, 0.5]}}
+    survey = SurveySpec.from_dict(grid)
+    out = jaxmoto.run_survey(survey, tmp_path / "s.h5", progress=reporter, stream=survey_sink)
+    n_survey = len(reporter.calls)
+    spec = _spec({"quantity": "stable_width/free", "sense": "max", "iterations": 3, "top": 2})
+    result = jaxmoto.optimize(spec, tmp_path / "o.h5", progress=reporter, stream=optimise_sink)
+    # One reporter object, reused: a bar over the survey's points, then one over the evaluations.
+    s, o = reporter.calls[:n_survey], reporter.calls[n_survey:]
+    assert s[0][0] == "begin" and s[0][1] == (survey.n_points,) and s[0][2]["unit"] == "pt"
+    assert sum(c[1][0] for c in s if c[0] == "advance") == survey.n_points and s[-1][0] == "end"
+    assert o[0][0] == "begin" and o[0][1] == (4,) and o[0][2]["unit"] == "it"
+    assert [c[0] for c in o].count("advance") == 4 and o[-1][0] == "end"
+    # The same sink protocol: start(spec, out), the run's own events, finish(result), close().
+    assert survey_sink.calls[0][:2] == ("start", (survey, out)) and survey_sink.names()[-2:] == ["finish", "close"]
+    assert set(survey_sink.names()[1:-2]) == {"log_chunk"} and survey_sink.calls[-2][1] == (out,)
+    assert optimise_sink.calls[0][:2] == ("start", (spec, tmp_path / "o.h5"))
+    assert optimise_sink.names()[1:-2] == ["log_iteration"] * 4 and optimise_sink.calls[-2][1] == (result,)
+    # ... and the optimiser's HDF5 file is a sink beside it: written at finish, refused if it exists.
+    assert read_result(tmp_path / "o.h5")["attrs"]["value"] == result.value
+    with pytest.raises(FileExistsError, match=r"o\.h5 exists: pass --overwrite"):
+        jaxmoto.optimize(spec, tmp_path / "o.h5", stream=optimise_sink)

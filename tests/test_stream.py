@@ -211,6 +211,27 @@ def test_unknown_mode_is_a_value_error_naming_it():
         SurveyStream("spawn", "not-a-port")
 
 
+def test_the_survey_and_the_optimiser_open_their_recordings_through_one_rerun_sink(tmp_path):
+    from jaxmoto.optimization.stream import OptimizeStream
+    from jaxmoto.outputs.sinks import RerunSink
+
+    for stream_class in (SurveyStream, OptimizeStream):
+        assert issubclass(stream_class, RerunSink)
+        with pytest.raises(ValueError, match=r"unknown rerun stream mode 'serve'; expected one of 'save', 'spawn'"):
+            stream_class("serve")
+        with pytest.raises(ValueError, match=r"spawn mode: target must be a port number in 1\.\.65535, got 'x'"):
+            stream_class("spawn", "x")
+        with pytest.raises(ValueError, match="bind is the address a spawned viewer listens on"):
+            stream_class("save", bind="127.0.0.1")
+    # save without a target: beside the run's file; a run that writes none must name one
+    sink = RerunSink("save")
+    sink.open("beside", tmp_path / "run.h5")
+    sink.close()
+    assert sink.path == tmp_path / "run.rrd" and sink.path.stat().st_size > 0
+    with pytest.raises(ValueError, match=r"needs the \.rrd path as target when the run writes no file"):
+        RerunSink("save").open("nowhere", None)
+
+
 def test_a_survey_without_stored_eigenvalues_still_logs_computed_root_loci(grid_run, tmp_path):
     _, with_eig, _ = grid_run
     # max_real stored, eigenvalues not: the file and the chunks' rows have no eigenvalues, so the

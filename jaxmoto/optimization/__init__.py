@@ -1,8 +1,8 @@
 """Inverse design: :func:`jaxmoto.optimize` (:mod:`.run`) optimises a spec's ``[objective]`` over its
 parameter ranges with JAX gradients of the survey kernel's per-design quantities (:mod:`.kernels`),
 and confirms each optimum by an independent route (:mod:`.independent`); :mod:`.store` writes the
-result to HDF5 (the optimisation file of :mod:`jaxmoto.outputs.schema`), :mod:`.stream` streams the
-convergence to rerun.
+result to HDF5 (the optimisation file of :mod:`jaxmoto.outputs.optimisation_schema`; its sink is
+:class:`.store.OptimisationFile`), :mod:`.stream` streams the convergence to rerun.
 
 Names are loaded on first use.
 """
@@ -13,6 +13,7 @@ _NAMES = {
     "OptimizeError": "run",
     "Design": "run",
     "independent_quantities": "independent",
+    "OptimisationFile": "store",
     "write_result": "store",
     "read_result": "store",
 }

@@ -26,17 +26,8 @@ class InProcess:
         return "InProcess()"
 
     def chunks(self, spec, pending, stop):
-        """Yield ``(k, rows, seconds)`` for each pending chunk (:func:`pipelined_chunks`).
-
-        Parameters
-        ----------
-        spec : jaxmoto.SurveySpec
-            The survey.
-        pending : list of int
-            Chunk indices still to compute.
-        stop : threading.Event
-            Set by the caller to stop (Ctrl-C, SIGTERM).
-        """
+        """Yield ``(k, rows, seconds)`` for each pending chunk: :func:`pipelined_chunks`, whose
+        arguments these are."""
         yield from pipelined_chunks(spec, pending, stop)
 
 
