@@ -459,6 +459,11 @@ if __name__ == "__main__":
     a = ap.parse_args()
     configure = __import__("jaxmoto").configure_jax
     configure()
-    raise SystemExit(main(points=a.points, as_json=a.json, scaling=a.scaling, workers=a.workers,
-                          shapes=parse_shapes(a.shapes), repeats=a.repeats, memory=a.memory,
-                          exported_kernel=not a.no_exported_kernel))  # fmt: skip
+    try:
+        status = main(points=a.points, as_json=a.json, scaling=a.scaling, workers=a.workers,
+                      shapes=parse_shapes(a.shapes), repeats=a.repeats, memory=a.memory,
+                      exported_kernel=not a.no_exported_kernel)  # fmt: skip
+    except ValueError as exc:  # a bad argument (python -m jaxmoto bench runs this): one line, status 2
+        print(f"error: {exc}", file=sys.stderr)
+        status = 2
+    raise SystemExit(status)
