@@ -4,6 +4,7 @@ API, survey kernel, HDF5, CLI by import path), and the built-in models are insta
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -141,7 +142,8 @@ def test_built_in_models_state_matrices_from_their_descriptor_equal_their_own_as
             np.testing.assert_allclose(A, own(jnp.float64(U), c), rtol=1e-11, atol=1e-12 * np.abs(A).max())
 
 
-def test_the_readme_shows_the_example_model_file_verbatim():
-    readme = (EXAMPLES.parent / "README.md").read_text()
-    block = readme.split("<!-- begin examples/single_track.py -->\n```python\n")[1].split("```\n<!-- end")[0]
-    assert block == (EXAMPLES / "single_track.py").read_text()
+def test_the_docs_show_the_example_model_file_itself():
+    # The page includes the file (literalinclude) rather than a copy that could drift from it.
+    page = EXAMPLES.parent / "docs" / "tutorial" / "your-model.md"
+    included = re.findall(r"```\{literalinclude\} (\S+)", page.read_text())
+    assert [(page.parent / p).resolve() for p in included] == [(EXAMPLES / "single_track.py").resolve()]

@@ -1,5 +1,5 @@
-"""Every ``python -m jaxmoto analyze`` command of the README runs (in-process, from the repository
-root, output under a temporary folder), and the output the README shows is what it prints."""
+"""Every ``python -m jaxmoto analyze`` command of the README and the docs pages runs (in-process, from
+the repository root, output under a temporary folder), and the output they show is what it prints."""
 
 import json
 import re
@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _examples():
     """``(command, shown output lines)`` of each ``$ python -m jaxmoto analyze`` line in a console block."""
-    text = (ROOT / "README.md").read_text()
+    text = "".join(p.read_text() for p in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))])
     out = []
     for block in re.findall(r"```console\n(.*?)```", text, re.S):
         lines = block.splitlines()
@@ -33,7 +33,7 @@ def _examples():
 EXAMPLES = _examples()
 
 
-def test_the_readme_has_analyze_examples():
+def test_the_readme_and_the_docs_have_analyze_examples():
     assert len(EXAMPLES) >= 3
 
 
@@ -46,7 +46,7 @@ def test_readme_analyze_command(command, shown, tmp_path, monkeypatch, capsys):
     printed = capsys.readouterr().out
     if "--json" in argv:
         assert json.loads(printed)["designs"]
-    # The README's text is the command's (trailing spaces aside): every shown line, in order.
+    # The page's text is the command's (trailing spaces aside): every shown line, in order.
     got = [line.rstrip() for line in printed.splitlines()]
     assert [line.rstrip() for line in shown] == got[: len(shown)]
     if "--out" in argv:

@@ -155,7 +155,7 @@ def code_tables() -> str:
 def _file_format_block() -> str:
     from ..survey.registry import get_model
 
-    parts = []
+    parts = [f"Schema version {schema.SCHEMA_VERSION} (the root attribute `schema_version`).", ""]
     for name, spec in representative_specs().items():
         model = get_model(name)
         varied = ", ".join(spec.varied)
