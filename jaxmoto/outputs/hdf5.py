@@ -52,7 +52,7 @@ import filelock
 import h5py
 import numpy as np
 
-from .schema import SCHEMA_VERSION, global_attributes, invalid_counts, layout
+from .schema import SCHEMA_VERSION, global_attributes, invalid_counts, layout, paths
 from .space import FINISHED_SUFFIX, OutputNotWritable, SurveyWriteError
 from .storage import FinishedFile, StagedRows, _GuardedFile, write_layout
 
@@ -62,7 +62,7 @@ __all__ = ["SurveyFileLocked", "SurveyWriter", "check_target", "writer_lock"]
 _NOT_WRITABLE = {errno.EROFS, errno.EACCES, errno.EPERM}
 
 #: The chunk record of the staged file, written after each chunk's rows.
-_RECORD = ("chunks/seconds", "chunks/complete")
+_RECORD = (paths.chunk_seconds, paths.chunk_complete)
 
 
 class SurveyFileLocked(RuntimeError):
@@ -211,7 +211,7 @@ class SurveyWriter:
             with h5py.File(self.path, "r") as f:
                 stored = f.attrs["survey"]
                 stage = f.attrs["stage"]
-                done = f["chunks/complete"][:].astype(bool)
+                done = f[paths.chunk_complete][:].astype(bool)
                 version = int(f.attrs.get("schema_version", 0))
                 made_by = f.attrs.get("jaxmoto_version", "?")
         except (OSError, KeyError) as exc:
@@ -259,8 +259,8 @@ class SurveyWriter:
             for path, arr in rows.items():
                 self.staged.write(path, lo, arr)
             self.io.check()  # the data is in the file before the flag says so
-            self.staged.write("chunks/seconds", k, seconds)
-            self.staged.write("chunks/complete", k, 1)
+            self.staged.write(paths.chunk_seconds, k, seconds)
+            self.staged.write(paths.chunk_complete, k, 1)
             self.io.check()
         except Exception as exc:
             if (cause := _cause(exc, self.io)) is None:

@@ -103,6 +103,7 @@ from ..core.stability import MAX_BOUNDARIES, MAX_INTERVALS, BoundaryKind, Stabil
 from ..core.validity import Validity
 
 __all__ = [
+    "BOUNDARY_KEYS",
     "CHUNK_CODES",
     "CLASS_CODES",
     "CLASS_UNSET",
@@ -125,6 +126,7 @@ __all__ = [
     "gradient_datasets",
     "invalid_counts",
     "layout",
+    "paths",
     "sensitivity_datasets",
     "side_datasets",
 ]
@@ -180,6 +182,72 @@ CHUNK_CODES = {0: "pending", 1: "complete"}
 SENSITIVITY_GROUP = "sensitivity"
 
 
+class paths:  # a namespace, lower case as it reads: schema.paths.critical_speed("fixed")
+    """The one owner of dataset names: every path of a survey file is built here, and the kernel's
+    rows, the layout, the tallies and the readers all take them from here."""
+
+    valid = "designs/valid"
+    speed = "points/speed"
+    chunk_complete = "chunks/complete"
+    chunk_seconds = "chunks/seconds"
+
+    @staticmethod
+    def parameter(name: str) -> str:
+        return f"designs/{name}"
+
+    @staticmethod
+    def critical_speed(name: str) -> str:
+        return f"designs/critical_speed/{name}"
+
+    @staticmethod
+    def design_output(name: str) -> str:
+        """A model's categorical per-design output (:class:`jaxmoto.core.extensions.DesignOutput`)."""
+        return f"designs/{name}"
+
+    @staticmethod
+    def quantity(quantity: str) -> str:
+        """A per-design quantity of :mod:`jaxmoto.survey.quantities` (``"critical_speed/fixed"``,
+        ``"stable_width/free"``)."""
+        return f"designs/{quantity}"
+
+    @staticmethod
+    def gradient(quantity: str, name: str) -> str:
+        return f"designs/gradient/{quantity}/{name}"
+
+    @staticmethod
+    def stable_intervals(control: str) -> str:
+        return f"designs/stable_intervals/{control}"
+
+    @staticmethod
+    def stable_width(control: str) -> str:
+        return f"designs/stable_width/{control}"
+
+    @staticmethod
+    def boundaries(control: str, key: str) -> str:
+        """``key``: ``speed``, ``kind``, ``direction`` or ``count``."""
+        return f"designs/boundaries/{control}/{key}"
+
+    @staticmethod
+    def point_class(control: str) -> str:
+        return f"points/class/{control}"
+
+    @staticmethod
+    def max_real(control: str) -> str:
+        return f"points/max_real/{control}"
+
+    @staticmethod
+    def eigenvalues(control: str) -> str:
+        return f"points/eigenvalues/{control}"
+
+    @staticmethod
+    def gain(control: str, inp: str, output: str) -> str:
+        return f"points/gains/{control}/{inp}/{output}"
+
+
+#: The per-control boundary datasets, in the order the layout creates them.
+BOUNDARY_KEYS = ("speed", "kind", "direction", "count")
+
+
 def flag_meanings(codes: dict) -> str:
     """CF ``flag_meanings``: the names of ``codes`` in code order, blank-separated words
     (``"not computed"`` -> ``"not_computed"``)."""
@@ -224,43 +292,43 @@ def layout(spec, model: LinearModel) -> list[DatasetSpec]:
     ``points/speed`` and the ``chunks/`` record are :func:`side_datasets`)."""
     D, S = spec.n_designs, spec.speeds.count
     d1, d2 = ("design",), ("design", "speed")
-    out = [DatasetSpec(f"designs/{i.name}", (D,), "f8", np.nan, i.unit, i.meaning, dims=d1)
+    out = [DatasetSpec(paths.parameter(i.name), (D,), "f8", np.nan, i.unit, i.meaning, dims=d1)
            for i in model.parameter_info]  # fmt: skip
     valid_codes = VALIDITY_CODES | {-1: "not computed"}  # -1: the fill value, rows of chunks still to come
-    out.append(DatasetSpec("designs/valid", (D,), "i1", -1, "1", "validity code, 0 = valid", valid_codes, d1))
+    out.append(DatasetSpec(paths.valid, (D,), "i1", -1, "1", "validity code, 0 = valid", valid_codes, d1))
     for name in model.critical_speed_names:
         doc = model.critical_speed_docs[name] + "; NaN = none in the speed range"
-        out.append(DatasetSpec(f"designs/critical_speed/{name}", (D,), "f8", np.nan, "m/s", doc, dims=d1))
+        out.append(DatasetSpec(paths.critical_speed(name), (D,), "f8", np.nan, "m/s", doc, dims=d1))
     for o in model.design_outputs:  # the model's own categorical outputs, with its code tables
-        out.append(DatasetSpec(f"designs/{o.name}", (D,), "i1", o.fill, "1", o.doc, dict(o.codes), d1))
+        out.append(DatasetSpec(paths.design_output(o.name), (D,), "i1", o.fill, "1", o.doc, dict(o.codes), d1))
     out += gradient_datasets(spec, model)
     db = ("design", "boundary")
     for c in model.controls:
         out += [
-            DatasetSpec(f"designs/stable_intervals/{c}", (D, MAX_INTERVALS, 2), "f8", np.nan, "m/s",
+            DatasetSpec(paths.stable_intervals(c), (D, MAX_INTERVALS, 2), "f8", np.nan, "m/s",
                         f"stable speed intervals [low, high] of {c} control, NaN-padded",
                         dims=("design", "interval", "interval_end")),
-            DatasetSpec(f"designs/stable_width/{c}", (D,), "f8", np.nan, QUANTITY_UNITS,
+            DatasetSpec(paths.stable_width(c), (D,), "f8", np.nan, QUANTITY_UNITS,
                         f"width of the widest stable speed interval of {c} control in the speed range; "
                         "0 = none, NaN = invalid design", dims=d1),
-            DatasetSpec(f"designs/boundaries/{c}/speed", (D, MAX_BOUNDARIES), "f8", np.nan, "m/s",
+            DatasetSpec(paths.boundaries(c, "speed"), (D, MAX_BOUNDARIES), "f8", np.nan, "m/s",
                         f"stability boundaries of {c} control in increasing speed, NaN-padded", dims=db),
-            DatasetSpec(f"designs/boundaries/{c}/kind", (D, MAX_BOUNDARIES), "i1", 0, "1",
+            DatasetSpec(paths.boundaries(c, "kind"), (D, MAX_BOUNDARIES), "i1", 0, "1",
                         "what crosses the imaginary axis", KIND_CODES, db),
-            DatasetSpec(f"designs/boundaries/{c}/direction", (D, MAX_BOUNDARIES), "i1", 0, "1",
+            DatasetSpec(paths.boundaries(c, "direction"), (D, MAX_BOUNDARIES), "i1", 0, "1",
                         "+1 destabilising with increasing speed, -1 stabilising", DIRECTION_CODES, db),
-            DatasetSpec(f"designs/boundaries/{c}/count", (D,), "i2", -1, "1",
+            DatasetSpec(paths.boundaries(c, "count"), (D,), "i2", -1, "1",
                         f"boundaries found in the speed range (more than the {MAX_BOUNDARIES} stored: truncated)",
                         dims=d1),
-            DatasetSpec(f"points/class/{c}", (D, S), "i1", CLASS_UNSET, "1",
+            DatasetSpec(paths.point_class(c), (D, S), "i1", CLASS_UNSET, "1",
                         f"stability class of {c} control", CLASS_CODES, d2),
         ]  # fmt: skip
         if spec.store.max_real or spec.store.eigenvalues:
-            out.append(DatasetSpec(f"points/max_real/{c}", (D, S), "f8", np.nan, "1/s",
+            out.append(DatasetSpec(paths.max_real(c), (D, S), "f8", np.nan, "1/s",
                                    f"largest real part of the eigenvalues of {c} control", dims=d2))  # fmt: skip
         if spec.store.eigenvalues:
             n = model.n_states(c)
-            out.append(DatasetSpec(f"points/eigenvalues/{c}", (D, S, n), "c16", np.nan, "1/s",
+            out.append(DatasetSpec(paths.eigenvalues(c), (D, S, n), "c16", np.nan, "1/s",
                                    f"eigenvalues of {c} control, sorted by decreasing real part",
                                    dims=(*d2, f"mode_{c}")))  # fmt: skip
         if spec.store.gains:
@@ -268,7 +336,7 @@ def layout(spec, model: LinearModel) -> list[DatasetSpec]:
             for inp, outputs in steady.gains[c].items():
                 for o in outputs:
                     units = f"{steady.output_units[o]}/{_per_unit(steady.input_units[inp])}"
-                    out.append(DatasetSpec(f"points/gains/{c}/{inp}/{o}", (D, S), "f8", np.nan, units,
+                    out.append(DatasetSpec(paths.gain(c, inp, o), (D, S), "f8", np.nan, units,
                                            f"steady-state {o} per unit {inp}, {c} control", dims=d2))  # fmt: skip
     return out
 
@@ -293,7 +361,7 @@ def gradient_datasets(spec, model: LinearModel) -> list[DatasetSpec]:
     D = spec.n_designs
     infos = {i.name: i for i in model.parameter_info}
     total = f", total derivative through the consistent fields {', '.join(spec.consistent)}" if spec.consistent else ""
-    return [DatasetSpec(f"designs/gradient/{q}/{n}", (D,), "f8", np.nan, _per_parameter(infos[n].unit),
+    return [DatasetSpec(paths.gradient(q, n), (D,), "f8", np.nan, _per_parameter(infos[n].unit),
                         f"derivative of {q} with respect to {n} ({infos[n].meaning}){total}; NaN where {q} is NaN",
                         dims=("design",))
             for q in spec.store.gradients for n in spec.varied]  # fmt: skip
@@ -304,11 +372,11 @@ def side_datasets(spec) -> list[DatasetSpec]:
     chunk completion record (written once per chunk, after its rows)."""
     C = spec.n_chunks
     return [
-        DatasetSpec("points/speed", (spec.speeds.count,), "f8", np.nan, "m/s", "forward speed of each point column",
+        DatasetSpec(paths.speed, (spec.speeds.count,), "f8", np.nan, "m/s", "forward speed of each point column",
                     dims=("speed",)),
-        DatasetSpec("chunks/complete", (C,), "u1", 0, "1", "1 once the chunk's rows are written and flushed",
+        DatasetSpec(paths.chunk_complete, (C,), "u1", 0, "1", "1 once the chunk's rows are written and flushed",
                     CHUNK_CODES, ("chunk",)),
-        DatasetSpec("chunks/seconds", (C,), "f8", 0, "s", "wall time of the chunk's computation", dims=("chunk",)),
+        DatasetSpec(paths.chunk_seconds, (C,), "f8", 0, "s", "wall time of the chunk's computation", dims=("chunk",)),
     ]  # fmt: skip
 
 

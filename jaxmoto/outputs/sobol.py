@@ -39,7 +39,7 @@ import numpy as np
 
 from ..survey.quantities import check_quantity
 from ..survey.registry import get_model
-from .schema import SENSITIVITY_GROUP
+from .schema import SENSITIVITY_GROUP, paths
 
 __all__ = ["INDICES", "SobolIndices", "read_sobol_indices", "sobol_indices", "store_sobol_indices"]
 
@@ -149,18 +149,18 @@ def sobol_indices(path_or_result, quantity: str, *, nan="raise", conf_level: flo
     check_quantity(model, quantity)
     names = list(survey["parameters"])
     D, N = len(names), int(survey["sampling"]["count"])
-    y = read(f"designs/{quantity}")
+    y = read(paths.quantity(quantity))
     if y is None:
         raise ValueError(
             f"{where} has no /designs/{quantity} (schema version {attrs['schema_version']}; "
             "stable_width is stored from schema 5 on): run the survey again with this jaxmoto"
         )
     y = np.asarray(y, dtype=np.float64)
-    X = np.column_stack([read(f"designs/{k}") for k in names])
+    X = np.column_stack([read(paths.parameter(k)) for k in names])
     if y.shape != (N * (2 * D + 2),) or not _is_saltelli(X, N, D):
         raise ValueError(f"{where}: its {y.size} designs are not a Saltelli design of N = {N} base samples over "
                          f"{D} parameters ({N * (2 * D + 2)} designs, SALib's order)")  # fmt: skip
-    y, dropped = _missing(y, nan, N, D, where, quantity, read("designs/valid"), survey["speeds"])
+    y, dropped = _missing(y, nan, N, D, where, quantity, read(paths.valid), survey["speeds"])
     if np.ptp(y) == 0:
         raise ValueError(f"{quantity} is the same ({y[0]:g}) for every design of {where}: no variance to apportion")
     from SALib.analyze import sobol as salib_sobol
@@ -195,11 +195,11 @@ def _source(path_or_result):
     data = {}
     with _open_survey_file(path) as f:
         attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
-        complete = f["chunks/complete"][()].astype(bool)
+        complete = f[paths.chunk_complete][()].astype(bool)
         survey = json.loads(attrs["survey"])
-        wanted = ["designs/valid", *(f"designs/{k}" for k in survey.get("parameters", {}))]
-        wanted += [f"designs/{g}/{n}" for g in ("critical_speed", "stable_width") if f"designs/{g}" in f
-                   for n in f[f"designs/{g}"]]  # fmt: skip
+        wanted = [paths.valid, *(paths.parameter(k) for k in survey.get("parameters", {}))]
+        wanted += [paths.quantity(f"{g}/{n}") for g in ("critical_speed", "stable_width") if paths.quantity(g) in f
+                   for n in f[paths.quantity(g)]]  # fmt: skip
         data = {p: f[p][()] for p in wanted if p in f}
     return str(path), attrs, complete, data.get
 

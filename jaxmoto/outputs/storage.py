@@ -47,7 +47,7 @@ import h5py
 import numpy as np
 from h5py import h5d, h5p
 
-from .schema import DatasetSpec, _chunk_shape, _fill, cf_attributes, dimensions, side_datasets
+from .schema import DatasetSpec, _chunk_shape, _fill, cf_attributes, dimensions, paths, side_datasets
 
 __all__ = ["DEFLATE_LEVEL", "FinishedFile", "StagedRows", "compressed", "write_layout"]
 
@@ -224,7 +224,7 @@ class FinishedFile:
             lo = int(k) * self.spec.chunk
             n = min(self.spec.chunk, self.spec.n_designs - lo)
             self.write_chunk(int(k), {d.path: staged.read(d.path, lo, n) for d in self.datasets})
-        for p in ("chunks/complete", "chunks/seconds"):
+        for p in (paths.chunk_complete, paths.chunk_seconds):
             self.f[p][:] = staged.read(p, 0, self.spec.n_chunks)
         for k, v in attrs.items():
             self.f.attrs[k] = v

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .schema import CLASS_UNSET
+from .schema import CLASS_UNSET, paths
 
 __all__ = ["HISTOGRAM_BINS", "MAX_SCATTER", "Locus", "SurveyTally", "design_eigenvalues", "map_axes"]
 
@@ -150,7 +150,7 @@ class SurveyTally:
             Seconds since the run started.
         """
         lo = k * self.spec.chunk
-        n = len(rows[f"points/class/{self.controls[0]}"])
+        n = len(rows[paths.point_class(self.controls[0])])
         self.seen.add(int(k))
         self.points_run += n * len(self.speeds)
         self.done, self.elapsed = int(done), float(elapsed)
@@ -158,7 +158,7 @@ class SurveyTally:
         if self.maps is not None:
             self._add_to_map(lo, n, rows)
         for name in self.counts:
-            self.counts[name] += self.histogram(rows[f"designs/critical_speed/{name}"])
+            self.counts[name] += self.histogram(rows[paths.critical_speed(name)])
         return loci
 
     def fill_from_file(self, path) -> list[Locus] | None:
@@ -187,7 +187,7 @@ class SurveyTally:
             if stage != "complete":
                 return None
             for name in self.counts:
-                self.counts[name] = self.histogram(f[f"designs/critical_speed/{name}"][:])
+                self.counts[name] = self.histogram(f[paths.critical_speed(name)][:])
             if self.maps is not None and self.grid:
                 first = next(iter(self.maps.values()))
                 r, col = np.nonzero(first[..., 0] == CLASS_UNSET)
@@ -198,13 +198,13 @@ class SurveyTally:
                     idx = np.ravel_multi_index(multi, self.spec.grid_shape)
                     order = np.argsort(idx)  # h5py reads increasing indices
                     for c in self.controls:
-                        self.maps[c][r[order], col[order]] = f[f"points/class/{c}"][idx[order]]
+                        self.maps[c][r[order], col[order]] = f[paths.point_class(c)][idx[order]]
             elif self.maps is not None:
                 N = next(iter(self.maps.values())).shape[0]
                 for c in self.controls:
-                    self.maps[c][:] = f[f"points/class/{c}"][:N]
+                    self.maps[c][:] = f[paths.point_class(c)][:N]
                 for p in self.axes:
-                    self.scatter_values[p][:] = f[f"designs/{p}"][:N]
+                    self.scatter_values[p][:] = f[paths.parameter(p)][:N]
             return [self._locus(i, f, i) for i in self.loci_wanted if i not in self.loci_done]
 
     def histogram(self, values) -> np.ndarray:
@@ -274,29 +274,29 @@ class SurveyTally:
             nb = next(iter(self.maps.values())).shape[0]
             r, col = nb - 1 - multi[ib][keep], multi[ia][keep]
             for c in self.controls:
-                self.maps[c][r, col] = rows[f"points/class/{c}"][keep]
+                self.maps[c][r, col] = rows[paths.point_class(c)][keep]
             return
         hi = min(lo + n, MAX_SCATTER)
         if hi <= lo:
             return
         for c in self.controls:
-            self.maps[c][lo:hi] = rows[f"points/class/{c}"][: hi - lo]
+            self.maps[c][lo:hi] = rows[paths.point_class(c)][: hi - lo]
         for p in self.axes:
-            self.scatter_values[p][lo:hi] = rows[f"designs/{p}"][: hi - lo]
+            self.scatter_values[p][lo:hi] = rows[paths.parameter(p)][: hi - lo]
 
     def _locus(self, i: int, source, j: int) -> Locus:
         """The locus of design ``i`` at row ``j`` of ``source`` (a chunk's rows or an h5py file)."""
         self.loci_done.add(i)
-        valid = int(source["designs/valid"][j])
+        valid = int(source[paths.valid][j])
         if valid != 0:
             return Locus(i, valid, {}, {})
         eigenvalues, extent = {}, {}
         for c in self.controls:
-            path = f"points/eigenvalues/{c}"
+            path = paths.eigenvalues(c)
             if path in source:
                 lam = np.asarray(source[path][j])
             else:
-                values = {name: np.float64(source[f"designs/{name}"][j]) for name in self.model.parameter_names}
+                values = {name: np.float64(source[paths.parameter(name)][j]) for name in self.model.parameter_names}
                 lam = design_eigenvalues(self.spec.model, values, self.speeds, c, base=self.spec.base_name)
             eigenvalues[c] = lam
             finite = np.isfinite(lam)

@@ -47,6 +47,7 @@ from ..core.polynomial import charpoly_at_speed, routh_count, sturm_positive_roo
 from ..core.protocol import LinearModel
 from ..core.roots import roots_along_speed
 from ..core.stability import MAX_BOUNDARIES, StabilityClass, class_from_counts, widest_stable_width
+from ..outputs.schema import BOUNDARY_KEYS, paths
 from .exported import call_exported
 from .quantities import quantity_names
 from .sampling import design_values
@@ -271,17 +272,17 @@ def base_design_results(spec: SurveySpec) -> dict:
 
     model = spec.model_info
     out = {
-        "design": {n: float(rows[f"designs/{n}"][0]) for n in model.parameter_names},
-        "valid": int(rows["designs/valid"][0]),
-        "critical_speed": {n: num(rows[f"designs/critical_speed/{n}"][0]) for n in model.critical_speed_names},
+        "design": {n: float(rows[paths.parameter(n)][0]) for n in model.parameter_names},
+        "valid": int(rows[paths.valid][0]),
+        "critical_speed": {n: num(rows[paths.critical_speed(n)][0]) for n in model.critical_speed_names},
         "stable_intervals": {
-            c: [[float(a), float(b)] for a, b in rows[f"designs/stable_intervals/{c}"][0] if np.isfinite(a)]
+            c: [[float(a), float(b)] for a, b in rows[paths.stable_intervals(c)][0] if np.isfinite(a)]
             for c in model.controls
         },
-        "stable_width": {c: num(rows[f"designs/stable_width/{c}"][0]) for c in model.controls},
+        "stable_width": {c: num(rows[paths.stable_width(c)][0]) for c in model.controls},
     }
     for o in model.design_outputs:  # the model's categorical outputs, by name (Yeh & Chen: strategy_case)
-        out[o.name] = o.codes[int(rows[f"designs/{o.name}"][0])]
+        out[o.name] = o.codes[int(rows[paths.design_output(o.name)][0])]
     return out
 
 
@@ -307,15 +308,15 @@ def _collect(spec: SurveySpec, p, out, n: int, *, eigenvalues: bool) -> dict[str
     finish it); ``eigenvalues=False`` drops the eigenvalues even if the spec stores them."""
     model = spec.model_info
     valid = np.asarray(out["valid"])[:n]
-    rows = {f"designs/{name}": np.asarray(p[name])[:n] for name in model.parameter_names}
-    rows["designs/valid"] = valid
+    rows = {paths.parameter(name): np.asarray(p[name])[:n] for name in model.parameter_names}
+    rows[paths.valid] = valid
     for name, v in out["design"]["critical_speed"].items():
-        rows[f"designs/critical_speed/{name}"] = np.asarray(v)[:n]
+        rows[paths.critical_speed(name)] = np.asarray(v)[:n]
     for o in model.design_outputs:
-        rows[f"designs/{o.name}"] = np.asarray(out["design"][o.name])[:n]
+        rows[paths.design_output(o.name)] = np.asarray(out["design"][o.name])[:n]
     for q, by_param in out.get("gradient", {}).items():
         for name in spec.varied:  # only the varied parameters are differentiated (and stored)
-            rows[f"designs/gradient/{q}/{name}"] = np.asarray(by_param[name])[:n]
+            rows[paths.gradient(q, name)] = np.asarray(by_param[name])[:n]
     # Per-control copies: the chunk's own outputs are left as they are (collect twice, same rows).
     out = {**out, "controls": {c: dict(o) for c, o in out["controls"].items()}}
     for o in out["controls"].values():
@@ -327,16 +328,16 @@ def _collect(spec: SurveySpec, p, out, n: int, *, eigenvalues: bool) -> dict[str
                 if spec.store.eigenvalues:
                     o["eigenvalues"] = lam
     for c, o in out["controls"].items():
-        rows[f"designs/stable_intervals/{c}"] = np.asarray(o["stable_intervals"])[:n]
-        rows[f"designs/stable_width/{c}"] = np.asarray(o["stable_width"])[:n]
-        for key in ("speed", "kind", "direction", "count"):
-            rows[f"designs/boundaries/{c}/{key}"] = np.asarray(o[f"boundary_{key}"])[:n]
-        rows[f"points/class/{c}"] = np.asarray(o["class"])[:n]
+        rows[paths.stable_intervals(c)] = np.asarray(o["stable_intervals"])[:n]
+        rows[paths.stable_width(c)] = np.asarray(o["stable_width"])[:n]
+        for key in BOUNDARY_KEYS:
+            rows[paths.boundaries(c, key)] = np.asarray(o[f"boundary_{key}"])[:n]
+        rows[paths.point_class(c)] = np.asarray(o["class"])[:n]
         if "max_real" in o:
-            rows[f"points/max_real/{c}"] = np.asarray(o["max_real"])[:n]
+            rows[paths.max_real(c)] = np.asarray(o["max_real"])[:n]
         if "eigenvalues" in o:
-            rows[f"points/eigenvalues/{c}"] = np.asarray(o["eigenvalues"])[:n]
+            rows[paths.eigenvalues(c)] = np.asarray(o["eigenvalues"])[:n]
         for inp, outs in o.get("gains", {}).items():
             for name, v in outs.items():
-                rows[f"points/gains/{c}/{inp}/{name}"] = np.asarray(v)[:n]
+                rows[paths.gain(c, inp, name)] = np.asarray(v)[:n]
     return rows
