@@ -1,89 +1,12 @@
-"""The survey file's schema: the one owner of dataset names, code tables and limits.
+"""The survey file's schema: the one owner of dataset names (:class:`paths`), their shapes,
+types, units and meanings (:func:`layout`), code tables and limits.
 
-Layout (``D`` designs, ``S`` speeds, ``n`` states, ``C`` chunks; every dataset carries ``units``
-(UDUNITS strings), ``meaning`` and the same text as CF ``long_name``; every code dataset a ``codes``
-attribute, a JSON object mapping codes to names, and CF ``flag_values``/``flag_meanings``, the
-names as words: ``not computed`` -> ``not_computed``)::
-
-    /                                  attrs: jaxmoto_version, schema_version, created (ISO 8601 UTC),
-                                              finished, stage ("running" | "complete"), model,
-                                              model_reference, survey (the whole definition, JSON),
-                                              parameter_names, varied_parameters, controls,
-                                              n_designs, n_speeds, chunk_size, n_chunks,
-                                              base_design (JSON: parameter -> value of the base
-                                              design, overrides and consistent applied),
-                                              base_results (JSON: its valid code, critical_speed,
-                                              stable_intervals, stable_width (schema >= 5),
-                                              strategy_case on this speed grid),
-                                              invalid_designs (JSON: Validity name -> count; set
-                                              when complete); CF: Conventions ("CF-1.10"), title,
-                                              source, references
-    /design, /interval, /interval_end, /boundary, /mode_<ctrl>, /chunk
-                                       netCDF dimensions without data (see below)
-    /designs/<parameter>               (D,)      float64  every parameter, fixed ones included
-    /designs/valid                     (D,)      int8     jaxmoto.Validity code, 0 = valid, -1 not computed
-    /designs/critical_speed/<name>     (D,)      float64  m/s, NaN = none in the speed range
-                                                          Yeh & Chen: fixed, free_divergence,
-                                                          free_oscillatory; Whipple: weave, capsize
-    /designs/<output>                  (D,)      int8     the model's categorical outputs (LinearModel.per_design):
-                                                          Yeh & Chen: strategy_case (jaxmoto.yeh_chen.StrategyCase)
-    /designs/stable_intervals/<ctrl>   (D, 5, 2) float64  m/s, [low, high] rows, NaN-padded
-    /designs/stable_width/<ctrl>       (D,)      float64  m/s, width of the widest stable interval
-                                                          in the speed range, 0 = none, NaN = invalid
-                                                          or not computed (schema >= 5)
-    /designs/gradient/<quantity>/<param> (D,)    float64  d quantity / d param, "m/s/<param units>"
-                                                          ("m/s/(kg m^2)"), for each [store] gradients
-                                                          quantity ("critical_speed/fixed",
-                                                          "stable_width/free") and each varied
-                                                          parameter; total derivative through the
-                                                          consistent fields; NaN where the quantity
-                                                          is NaN (if stored, schema >= 5)
-    /designs/boundaries/<ctrl>/speed   (D, 8)    float64  m/s, NaN-padded, increasing
-    /designs/boundaries/<ctrl>/kind    (D, 8)    int8     1 divergence, 2 oscillatory, 0 none
-    /designs/boundaries/<ctrl>/direction (D, 8)  int8     +1 destabilising with speed, -1, 0
-    /designs/boundaries/<ctrl>/count   (D,)      int16    boundaries found in the speed range, whatever
-                                                          the grid (more than stored: truncated; schema >= 6)
-    /points/speed                      (S,)      float64  m/s; the coordinate variable of dimension speed
-    /points/class/<ctrl>               (D, S)    int8     0 stable, 1 divergent, 2 oscillatory,
-                                                          3 both, -1 invalid point, -2 not computed
-    /points/max_real/<ctrl>            (D, S)    float64  1/s, largest real part (if stored)
-    /points/eigenvalues/<ctrl>         (D, S, n) complex128 1/s, sorted by decreasing real part
-    /points/gains/<ctrl>/<input>/<output> (D, S) float64  steady-state gain per unit input
-    /chunks/complete                   (C,)      uint8    1 once chunk k's rows are written
-    /chunks/seconds                    (C,)      float64  wall time of each chunk's computation
-                                                          (in one process, the chunk loop's wait
-                                                          for it: the times add up to the loop's)
-
-Optional (schema 5), written into a finished file only by ``python -m jaxmoto sensitivity``
-(:func:`jaxmoto.outputs.sobol.store_sobol_indices`), one group per quantity, ``P`` varied
-parameters; a second run for the same quantity replaces the group::
-
-    /sensitivity/<quantity>/           attrs: quantity (e.g. "critical_speed/fixed"), estimator,
-                                              n_base (base samples used), n_base_dropped,
-                                              nan (the NaN policy), conf_level, num_resamples,
-                                              seed, salib_version, created (ISO 8601 UTC)
-    /sensitivity/<quantity>/parameter  (P,)      string   parameter names, the coordinate of
-                                                          dimension parameter (its own scale)
-    /sensitivity/<quantity>/S1         (P,)      float64  1, first-order Sobol index
-    /sensitivity/<quantity>/ST         (P,)      float64  1, total-order Sobol index
-    /sensitivity/<quantity>/S1_conf    (P,)      float64  1, half-width of S1's bootstrap
-                                                          confidence interval (level conf_level)
-    /sensitivity/<quantity>/ST_conf    (P,)      float64  1, the same for ST
-
-netCDF-4 (schema >= 4).  The file is a netCDF-4 file: each axis of each dataset is attached to an
-HDF5 dimension scale named after its dimension (:func:`dimensions`, :func:`dims_of`) --
-``design`` (D), ``speed`` (S), ``interval`` (5), ``interval_end`` (2: low, high), ``boundary``
-(8), ``mode_<ctrl>`` (n, if eigenvalues are stored), ``chunk`` (C).  ``speed``'s scale is
-``/points/speed``; the others are netCDF's "dimension but not a variable" datasets at the root
-(float32, never written, so no storage; their ``NAME`` says so), where every group sees them.
-Every scale has a ``_Netcdf4Dimid``.  Complex eigenvalues are HDF5's compound ``{r, i}`` (h5py's,
-which h5netcdf reads as complex128 and netCDF4-python with ``auto_complex=True``).  So
-``xarray.open_datatree(path, engine="h5netcdf")`` opens the whole file lazily: a node per group,
-a variable per dataset with named dimensions, ``speed`` a coordinate of ``/points``.
-
-Chunk ``k`` holds designs ``[k * chunk_size, (k + 1) * chunk_size)``.
-
-The optimisation file of ``python -m jaxmoto optimize`` has its own layout: :mod:`jaxmoto.outputs.optimisation_schema`.
+The layout these functions declare is documented in ``docs/file-format.md``, whose tables are
+generated from them (:mod:`jaxmoto.outputs.layout_doc`; ``python -m jaxmoto.outputs.layout_doc
+--check`` compares, and a test keeps them equal), together with the file's netCDF-4/CF conventions,
+its crash safety and the history of :data:`SCHEMA_VERSION`.  Chunk ``k`` holds designs
+``[k * chunk_size, (k + 1) * chunk_size)``.  The optimisation file has its own layout:
+:mod:`jaxmoto.outputs.optimisation_schema`.
 """
 
 from __future__ import annotations
@@ -132,24 +55,7 @@ __all__ = [
 ]
 
 
-#: Version of the file layout.  2 added the root attributes ``base_design``, ``base_results`` and
-#: ``invalid_designs``; 3 widened boundaries to 8 slots and stable intervals to 5 (one
-#: ``MAX_BOUNDARIES`` for surveys and the single-point API); 4 made the file a valid netCDF-4 file
-#: with CF attributes (dimension scales attached to every dataset, ``long_name`` and CF ``units``
-#: on every variable, ``flag_values``/``flag_meanings`` on every code dataset, the root attributes
-#: ``Conventions``, ``title``, ``source``, ``references``; gain units of compound inputs in
-#: parentheses: ``rad/(N m)``), so that ``xarray.open_datatree(path, engine="h5netcdf")`` opens it.
-#: The datasets, their shapes, types and values are those of version 3.  5 added
-#: ``/designs/stable_width/<control>`` (every survey: the widest stable speed interval's width), the
-#: optional ``/designs/gradient/<quantity>/<parameter>`` (``[store] gradients``: derivatives of
-#: per-design quantities with respect to the varied parameters), the ``stable_width`` entry of the
-#: root attribute ``base_results``, and the optional ``/sensitivity/<quantity>`` group (Sobol
-#: indices written by ``python -m jaxmoto sensitivity``).  6: every boundary in the speed range,
-#: whatever the grid (:mod:`jaxmoto.core.boundaries`), so ``/designs/boundaries/<ctrl>/count``
-#: counts the boundaries found (not the grid's sign changes), and the ``valid`` code 13,
-#: ``equations_undefined`` (a non-finite descriptor); the layout is version 5's.  Files of
-#: versions 1-4 still open with :func:`jaxmoto.open_survey` (NumPy; without the datasets they
-#: predate); the xarray view needs version 4.
+#: Version of the file layout; each version's changes: ``docs/file-format.md`` (Schema versions).
 SCHEMA_VERSION = 6
 
 #: The first schema version that is a netCDF-4 file (``open_survey(path, xarray=True)``).
