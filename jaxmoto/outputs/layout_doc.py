@@ -35,12 +35,12 @@ _REPRESENTATIVE = {
     },
 }
 
-# Code tables of the schema, by the name a reader finds them under (longer ones are shown once,
+# Code tables of the schema, by the name a reader finds them under (a model's own, like Yeh & Chen's
+# strategy case, are short enough to be written into its row; longer ones are shown once,
 # below the datasets, and named in the dataset's row).
 _CODE_TABLES = {
     "VALIDITY_CODES": schema.VALIDITY_CODES,
     "CLASS_CODES": schema.CLASS_CODES,
-    "STRATEGY_CODES": schema.STRATEGY_CODES,
     "KIND_CODES": schema.KIND_CODES,
     "DIRECTION_CODES": schema.DIRECTION_CODES,
     "CHUNK_CODES": schema.CHUNK_CODES,
@@ -261,4 +261,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    from .._checks import configure_jax
+
+    configure_jax("off")  # an entry point: float64 (the specs are validated), no compilation cache
     raise SystemExit(main())
