@@ -63,10 +63,10 @@ def test_bench_rejects_an_unknown_end_to_end_shape_before_timing_anything():
 
 def test_the_bench_commands_functions_pickle_for_its_worker_processes():
     # ``python -m jaxmoto bench`` with its default workers crashed when the benchmark was run as
-    # a file (runpy): a pool worker could not unpickle the functions it was sent.
+    # a file (runpy): a pool worker could not unpickle the functions it was sent.  The command now
+    # runs ``python -m benchmarks.bench`` (a module of the source tree), whose functions pickle.
     import pickle
 
-    from jaxmoto import cli
+    import benchmarks.bench as bench
 
-    bench = cli._bench_module()
     assert pickle.loads(pickle.dumps(bench._noop)) is bench._noop

@@ -141,8 +141,8 @@ def _fake_result(n=4, case=None, speeds_crit=None):
 
 
 def test_a_uniform_strategy_map_is_one_sentence_and_angles_are_in_degrees():
-    from jaxmoto.outputs.schema import STRATEGY_CODES
     from jaxmoto.outputs.survey_figures import plot_strategy_map
+    from jaxmoto.yeh_chen.closed_forms import STRATEGY_CODES
 
     a = next(k for k, v in STRATEGY_CODES.items() if v == "A")
     ax = plot_strategy_map(_fake_result(case=a), "eps", "t").axes[0]

@@ -116,22 +116,17 @@ def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
         assert np.all(f["chunks/complete"][()] == 1)
 
 
-def test_per_design_shapes_in_the_store_docstring_match_the_file(reference):
-    # The documented layout is what other people's code is written against; keep it true.
-    import re
-
-    import jaxmoto.outputs.schema
-
+def test_every_dataset_of_the_file_has_the_shape_and_type_the_layout_declares(reference):
+    # The documented layout is what other people's code is written against: docs/file-format.md's
+    # tables are generated from schema.layout (tests/test_docs.py keeps them equal); here the file
+    # written is held to that layout.
     path, _ = reference
-    rows = re.findall(r"^\s+(/designs/\S+)\s+\(D,([ \d,]*)\)", jaxmoto.outputs.schema.__doc__, flags=re.M)
-    assert len(rows) >= 8
+    spec = SurveySpec.from_dict(json.loads(open_survey(path).attrs["survey"]))
+    declared = layout(spec, spec.model_info)
+    assert len(declared) >= 8
     with h5py.File(path, "r") as f:
-        for name, dims in rows:
-            if name.startswith("/designs/gradient/"):  # only with [store] gradients: tests/test_stored_gradients.py
-                continue
-            name = name.replace("<ctrl>", "free").replace("<parameter>", "t").replace("<name>", "fixed")
-            want = tuple(int(d) for d in dims.split(",") if d.strip())
-            assert f[name].shape[1:] == want, name
+        for d in declared:
+            assert f[d.path].shape == d.shape and f[d.path].dtype == np.dtype(d.dtype), d.path
 
 
 def test_open_survey_returns_arrays_and_an_xarray_datatree(reference):
