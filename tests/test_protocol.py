@@ -166,3 +166,15 @@ def test_the_docs_show_the_example_model_file_itself():
     page = EXAMPLES.parent / "docs" / "tutorial" / "your-model.md"
     included = re.findall(r"```\{literalinclude\} (\S+)", page.read_text())
     assert [(page.parent / p).resolve() for p in included] == [(EXAMPLES / "single_track.py").resolve()]
+
+
+def test_an_entry_zero_at_two_random_designs_but_not_a_third_is_refused_by_name():
+    # x is drawn at 0.905, 0.763 and 1.204 around its reference 1.0 (core.structure's seeds): this
+    # entry vanishes at the two designs the structural zeros are read off, and not at the third.
+    def descriptor(p, control):
+        return jnp.eye(1), {0: -jnp.eye(1), 1: jnp.where(p["x"] > 1.1, p["x"], 0.0) * jnp.eye(1)}
+
+    model = jaxmoto.LinearModel(name="switch", parameters={"x": (1.0, "1", "a switch")}, states=("a",),
+                                descriptor=descriptor)  # fmt: skip
+    with pytest.raises(ValueError, match=r"^switch: descriptor entry A_1\[0, 0\] \('default'\) is zero at two random"):
+        jaxmoto.critical_speeds(model, {"x": 1.0})

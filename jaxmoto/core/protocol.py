@@ -34,9 +34,9 @@ mass without inertia) is declared ``"nonnegative"``, not ``"positive"``.
 Structural zeros.  The descriptor returns dense arrays, but the determinant's Laplace expansion
 is cheap only where it knows which entries vanish.  The pattern is found once per (model,
 control) by evaluating the descriptor at two random designs around the reference values: an
-entry that is exactly 0.0 at both is structurally zero.  (An entry that vanishes at two random
-designs but not everywhere, say a ``where`` on a parameter, would be dropped: write such
-models with smooth expressions.)
+entry that is exactly 0.0 at both is structurally zero, and a third random design must agree (an
+entry that vanishes at two random designs but not everywhere, say a ``where`` on a parameter, is
+a ``ValueError`` naming it: write such models with smooth expressions).
 """
 
 from __future__ import annotations

@@ -19,17 +19,28 @@ __all__ = ["charpoly_support", "descriptor_structure", "u_degree"]
 def descriptor_structure(model, control: str):
     """Structural nonzeros of ``(M, A_k)`` and the U power that clears each row's negative powers."""
     rng = np.random.default_rng(20261215)
+    check = np.random.default_rng(20261221)  # the third design: its own stream, the first two unchanged
     names = list(model.reference_values)
     draws = {}
     for k in names:
         v = model.reference_values[k]
-        u, w = rng.uniform(-1.0, 1.0, (2, 2))  # two designs
+        u, w = np.append(rng.uniform(-1.0, 1.0, (2, 2)), check.uniform(-1.0, 1.0, (2, 1)), axis=1)
         draws[k] = np.asarray(v * (1.0 + 0.3 * u) + (0.1 * w if v == 0.0 else 0.0), np.float64)
-    # One compiled program for both designs: eager dispatch compiled each jnp op on its own (~4.6 s
-    # of start-up).  A Compiled object runs on concrete arrays even inside the kernel's trace.
+    # One compiled program for the three designs: eager dispatch compiled each jnp op on its own
+    # (~4.6 s of start-up).  A Compiled object runs on concrete arrays even inside the kernel's trace.
     f = jax.jit(jax.vmap(lambda values: model.terms(model.to_params(values), control)))
     M, A = f.lower(draws).compile()(draws)
-    nz = {"M": np.any(np.asarray(M) != 0, axis=0)} | {k: np.any(np.asarray(a) != 0, axis=0) for k, a in A.items()}
+    terms = {"M": np.asarray(M)} | {k: np.asarray(a) for k, a in A.items()}
+    nz = {k: np.any(m[:2] != 0, axis=0) for k, m in terms.items()}
+    # The pattern is read off two designs; a third must not contradict it (an entry that vanishes at
+    # two random designs but not everywhere, say a `where` on a parameter, would be dropped).
+    wrong = [(k, i, j) for k, m in terms.items() for i, j in zip(*np.nonzero((m[2] != 0) & ~nz[k]), strict=True)]
+    if wrong:
+        k, i, j = wrong[0]
+        name = "M" if k == "M" else f"A_{k}"
+        raise ValueError(f"{model.name}: descriptor entry {name}[{i}, {j}] ({control!r}) is zero at two random "
+                         "designs but not at a third, so its structural zeros cannot be read off: write it as "
+                         "a smooth expression of the parameters (no where or branch that zeroes it)")  # fmt: skip
     seen = {(k, i, j): bool(m[i, j]) for k, m in nz.items() for i in range(m.shape[0]) for j in range(m.shape[1])}
     n = model.n_states(control)
     powers = sorted(k for k in {key[0] for key in seen} if k != "M")
