@@ -1,4 +1,5 @@
-"""The package's layout: no import cycles between its modules, and modules readable in one sitting."""
+"""The package's layout: no import cycles between its modules, layers that only point down, and no
+module grown into several."""
 
 import ast
 from pathlib import Path
@@ -13,9 +14,10 @@ def _module_name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _imports(path: Path) -> set[str]:
-    """jaxmoto modules imported anywhere in the file, inside functions too: a deferred import
-    is still a dependency (only ``if TYPE_CHECKING:`` blocks, for annotations, are skipped)."""
+def _imported(path: Path, modules) -> set[tuple[str, str | None]]:
+    """(module, name) for every ``import``/``from ... import`` of jaxmoto in the file, at module
+    level and inside functions (``if TYPE_CHECKING:`` blocks skipped); name is None where a module
+    itself is imported (``from . import viewer`` imports the module jaxmoto.outputs.viewer)."""
     name = _module_name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     tree = ast.parse(path.read_text())
@@ -26,22 +28,21 @@ def _imports(path: Path) -> set[str]:
         if id(s) in skip:
             continue
         if isinstance(s, ast.Import):
-            out |= {a.name for a in s.names if a.name.startswith("jaxmoto")}
+            out |= {(a.name, None) for a in s.names if a.name.split(".")[0] == "jaxmoto"}
         elif isinstance(s, ast.ImportFrom):
             base = s.module or ""
             if s.level:
                 anchor = package.split(".")
-                anchor = anchor[: len(anchor) - (s.level - 1)]
-                base = ".".join(anchor + ([s.module] if s.module else []))
-            if base.startswith("jaxmoto"):
-                out.add(base)
-                out |= {f"{base}.{a.name}" for a in s.names}  # "from . import x" imports a module
+                base = ".".join(anchor[: len(anchor) - (s.level - 1)] + ([s.module] if s.module else []))
+            if base.split(".")[0] == "jaxmoto":
+                out |= {(f"{base}.{a.name}", None) if f"{base}.{a.name}" in modules else (base, a.name)
+                        for a in s.names}  # fmt: skip
     return out
 
 
 def _graph() -> dict[str, set[str]]:
     modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
-    return {m: {i for i in _imports(p) if i in modules and i != m} for m, p in modules.items()}
+    return {m: {t for t, _ in _imported(p, modules) if t in modules and t != m} for m, p in modules.items()}
 
 
 def test_no_module_imports_itself_through_a_cycle():
@@ -83,9 +84,126 @@ def test_the_cycle_check_finds_a_cycle_when_there_is_one(tmp_path, monkeypatch):
         test_no_module_imports_itself_through_a_cycle()
 
 
+# -- layers that only point down (issue 23.6) --------------------------------------------------
+# Each module belongs to one layer; a module may import from its own layer and from the layers
+# ALLOWED names for it, nothing else.  The schema (the one owner of dataset names and codes) sits
+# below the survey kernel that fills it and the outputs that read it.
+LAYERS = {  # module-name prefix -> layer; the longest prefix wins
+    "jaxmoto._checks": "checks",
+    "jaxmoto.core": "core",
+    "jaxmoto.yeh_chen": "yeh_chen",
+    "jaxmoto.whipple": "whipple",
+    "jaxmoto.survey": "survey",
+    "jaxmoto.executors": "executors",
+    "jaxmoto.outputs.schema": "schema",
+    "jaxmoto.outputs.optimisation_schema": "schema",
+    "jaxmoto.outputs": "outputs",
+    "jaxmoto.design": "optimize",
+    "jaxmoto.cli": "cli",
+    "jaxmoto.analyze_cli": "cli",
+    "jaxmoto.__main__": "cli",
+    "jaxmoto": "api",  # the package's __init__: the public names, re-exported from below
+}
+_BASE = {"checks"}  # input checks and JAX set-up: a leaf every layer may use
+ALLOWED = {
+    "checks": set(),
+    "core": _BASE,
+    "yeh_chen": _BASE | {"core"},
+    "whipple": _BASE | {"core"},
+    "schema": _BASE | {"core"},
+    "survey": _BASE | {"core", "yeh_chen", "whipple", "schema"},
+    "executors": _BASE | {"survey"},
+    "outputs": _BASE | {"schema", "core"},
+    "optimize": _BASE | {"survey", "outputs", "schema", "core"},
+    "api": _BASE | {"core", "yeh_chen", "whipple", "survey", "executors", "schema", "outputs", "optimize"},
+    "cli": _BASE | {"core", "yeh_chen", "whipple", "survey", "executors", "schema", "outputs", "optimize", "api"},
+}
+# The version string is a fact of the distribution, not of the API layer: any module may read it.
+ANYWHERE = {("jaxmoto", "__version__")}
+
+# Imports that break the rule today, each being fixed under the issue named: the test fails on any
+# other violation, and on an entry here that no longer occurs, so the list only shrinks.  An entry
+# is (importing module, imported module), or (importing module, "module:_name") for a private name
+# taken from another package.
+ALLOWED_FOR_NOW = {
+    # issue 23.6: run_survey drives the executors and the writer from inside the survey layer
+    # (another engineer is moving it above them).
+    ("jaxmoto.survey.run", "jaxmoto.executors"),
+    ("jaxmoto.survey.run", "jaxmoto.executors.interruptible"),
+    ("jaxmoto.survey.run", "jaxmoto.executors.local"),
+    ("jaxmoto.survey.run", "jaxmoto.outputs.hdf5"),
+    ("jaxmoto.survey.run", "jaxmoto.outputs.space"),
+    # issue 23.6: the spec checks a base design with core.analysis's private jitted check (the lead).
+    ("jaxmoto.survey.spec", "jaxmoto.core.analysis:_validity_jit"),
+    # issue 23.6: outputs look up a file's model in survey.registry (the registry of models belongs
+    # below both, or the model is passed in).
+    ("jaxmoto.outputs.sobol", "jaxmoto.survey.quantities"),
+    ("jaxmoto.outputs.sobol", "jaxmoto.survey.registry"),
+    ("jaxmoto.outputs.survey_figures", "jaxmoto.survey.registry"),
+    ("jaxmoto.outputs.tally", "jaxmoto.survey.registry"),
+    # issue 23.1: model specifics in generic code -- core.sensitivity picks its models by name, the
+    # schema owns Yeh & Chen's StrategyCase, and the paper's figures use the Yeh & Chen API that the
+    # package root re-exports (the lead's model-first API).
+    ("jaxmoto.core.sensitivity", "jaxmoto.whipple.model"),
+    ("jaxmoto.core.sensitivity", "jaxmoto.whipple.params"),
+    ("jaxmoto.core.sensitivity", "jaxmoto.yeh_chen.model"),
+    ("jaxmoto.outputs.schema", "jaxmoto.yeh_chen.closed_forms"),
+    ("jaxmoto.outputs.paper_figures", "jaxmoto"),
+    ("jaxmoto.outputs.paper_figures", "jaxmoto.yeh_chen.modes"),
+    ("jaxmoto.outputs.paper_figures", "jaxmoto.yeh_chen.steady"),
+}
+
+
+def _layer(module: str) -> str:
+    return LAYERS[max((p for p in LAYERS if module == p or module.startswith(p + ".")), key=len)]
+
+
+def _package(module: str) -> str:
+    return ".".join(module.split(".")[:2])
+
+
+def _violations() -> set[tuple[str, str]]:
+    modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    found = set()
+    for m, path in modules.items():
+        for target, name in _imported(path, modules):
+            if (target, name) in ANYWHERE:
+                continue
+            if _layer(target) != _layer(m) and _layer(target) not in ALLOWED[_layer(m)]:
+                found.add((m, target))
+            elif name is not None and name.startswith("_") and _package(target) != _package(m):
+                found.add((m, f"{target}:{name}"))  # a private name is its own package's business
+    return found
+
+
+def test_layers_only_import_downwards():
+    found = _violations()
+    new = sorted(found - ALLOWED_FOR_NOW)
+    assert not new, "imports against the layering (ALLOWED): " + "; ".join(f"{a} -> {b}" for a, b in new)
+    gone = sorted(ALLOWED_FOR_NOW - found)
+    assert not gone, "fixed, so delete from ALLOWED_FOR_NOW: " + "; ".join(f"{a} -> {b}" for a, b in gone)
+
+
+def test_the_layering_check_finds_an_upward_and_a_private_import(tmp_path, monkeypatch):
+    pkg = tmp_path / "jaxmoto"
+    for sub in ("core", "survey", "outputs"):
+        (pkg / sub).mkdir(parents=True)
+        (pkg / sub / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text("")
+    (pkg / "core" / "a.py").write_text("def f():\n    from ..survey.b import g\n")  # deferred: still an edge
+    (pkg / "survey" / "b.py").write_text("from ..core.a import _private, f\n")
+    (pkg / "outputs" / "c.py").write_text("from .. import __version__\nfrom ..core import a\n")  # both allowed
+    monkeypatch.setattr(__import__(__name__), "PACKAGE", pkg)
+    assert _violations() == {("jaxmoto.core.a", "jaxmoto.survey.b"), ("jaxmoto.survey.b", "jaxmoto.core.a:_private")}
+
+
+# Cohesion, not a line count, decides a module's size (issue 23): a module that does one thing may
+# be long.  This guard only catches a module that has plainly grown into several (the largest is
+# under 460 lines today).
+MAX_MODULE_LINES = 1000
+
+
 @pytest.mark.parametrize("path", sorted(PACKAGE.rglob("*.py")), ids=lambda p: str(p.relative_to(PACKAGE)))
-def test_modules_are_readable_in_one_sitting(path):
-    # The brief's "about 400 lines", with some slack for long docstrings; no module is exempt.
-    limit = 460
+def test_no_module_has_grown_into_several(path):
     n = len(path.read_text().splitlines())
-    assert n <= limit, f"{path.relative_to(PACKAGE)} has {n} lines"
+    assert n <= MAX_MODULE_LINES, f"{path.relative_to(PACKAGE)} has {n} lines: split it where its parts separate"
