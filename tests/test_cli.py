@@ -248,16 +248,14 @@ def test_resume_of_a_finished_file_says_it_is_complete_and_how_many_points_it_ho
     assert all(np.array_equal(before[k], after[k], equal_nan=before[k].dtype.kind in "fc") for k in before)
 
 
-def test_a_schema_1_file_without_the_new_attributes_still_opens_and_inspects(finished, tmp_path):
+def test_inspect_of_a_schema_1_file_is_one_line_naming_its_version(finished, tmp_path, capsys):
     old = tmp_path / "v1.h5"
     old.write_bytes(finished[0].read_bytes())
     with h5py.File(old, "r+") as f:
         f.attrs["schema_version"] = 1
-        for key in ("base_design", "base_results", "invalid_designs"):
-            del f.attrs[key]
-    s = summarise(old)
-    assert "base" not in s and s["invalid_designs"] == {"inertia_not_positive_definite": 4}
-    assert main(["inspect", str(old)]) == 0
+    assert main(["inspect", str(old)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{old} has schema version 1;" in err and "reads schema 5 to 6" in err, err
 
 
 def test_inspect_of_a_truncated_file_says_so_and_names_it(finished, tmp_path, capsys):

@@ -1,6 +1,6 @@
-"""The survey file is a netCDF-4 file with CF attributes (schema >= 4): xarray (h5netcdf) and netCDF-C
-open it -- running or finished -- with named dimensions, units, long names and CF flags; files of
-older schemas still open."""
+"""The survey file is a netCDF-4 file with CF attributes: xarray (h5netcdf) and netCDF-C
+open it -- running or finished -- with named dimensions, units, long names and CF flags; a file of
+a schema version not read is a one-line error."""
 
 import json
 import os
@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from jaxmoto.outputs.reader import NotANetCDFSurvey, open_survey
+import jaxmoto
+from jaxmoto.outputs.reader import NotASurveyFile, open_survey
 from jaxmoto.outputs.schema import SCHEMA_VERSION, dimensions, dims_of, flag_meanings, layout
 from jaxmoto.survey.run import SurveyInterrupted, run_survey
 from jaxmoto.survey.spec import SurveySpec
@@ -165,61 +166,35 @@ def test_the_running_file_is_netcdf_too_and_chunk_writes_never_grow_it(staged):
     check_netcdf_view(path)
 
 
-def _downgrade_to_schema_3(src, dst):
-    """What jaxmoto wrote before schema 4: the same datasets, no scales, no CF attributes."""
+def _with_schema_version(src, dst, version):
     dst.write_bytes(src.read_bytes())
     with h5py.File(dst, "r+") as f:
-        for name in h5_datasets(dst):
-            ds = f[name]
-            for axis in range(ds.ndim):
-                for scale in list(ds.dims[axis].values()):
-                    ds.dims[axis].detach_scale(scale)
-            for a in ("long_name", "flag_values", "flag_meanings", *SCALE_ATTRS):
-                if a in ds.attrs:
-                    del ds.attrs[a]
-        for d in list(f):
-            if isinstance(f[d], h5py.Dataset):
-                del f[d]
-        for a in ("Conventions", "title", "source", "references"):
-            del f.attrs[a]
-        f.attrs["schema_version"] = 3
+        f.attrs["schema_version"] = version
+    return dst
 
 
-def test_a_schema_3_file_still_opens_with_numpy_and_says_what_the_xarray_view_needs(finished, tmp_path):
-    old = tmp_path / "v3.h5"
-    _downgrade_to_schema_3(finished, old)
-    r = open_survey(old)
-    new = open_survey(finished)
-    np.testing.assert_array_equal(r.points["eigenvalues"]["free"], new.points["eigenvalues"]["free"])
-    assert r.attrs["schema_version"] == 3
-    with pytest.raises(NotANetCDFSurvey, match=r"schema version 3.*needs schema >= 4.*to_xarray"):
-        open_survey(old, xarray=True)
-    assert r.to_xarray()["points/class/free"].dims == ("design", "speed")  # in memory, any schema
+AGAIN = "run the survey again with this jaxmoto"
 
 
-def test_a_schema_4_file_without_stable_widths_still_opens_lazily_and_in_memory(finished, tmp_path):
-    # Schema 5 added /designs/stable_width: a file written before it has none (nor a base stable_width).
-    old = tmp_path / "v4.h5"
-    old.write_bytes(finished.read_bytes())
-    with h5py.File(old, "r+") as f:
-        for ds in f["designs/stable_width"].values():
-            for scale in list(ds.dims[0].values()):
-                ds.dims[0].detach_scale(scale)
-        del f["designs/stable_width"]
-        base = json.loads(f.attrs["base_results"])
-        del base["stable_width"]
-        f.attrs["base_results"] = json.dumps(base)
-        f.attrs["schema_version"] = 4
-    from jaxmoto.outputs.summary import summarise
+@pytest.mark.parametrize(("version", "what"), [(1, AGAIN), (4, AGAIN), (7, "upgrade jaxmoto")])
+def test_a_file_of_a_schema_not_read_is_a_one_line_error_naming_both_versions(finished, tmp_path, version, what):
+    # Nothing before schema 5 was released: no reader for schemas 1-4 is kept.
+    old = _with_schema_version(finished, tmp_path / f"v{version}.h5", version)
+    for xarray in (False, True):
+        with pytest.raises(NotASurveyFile) as err:
+            open_survey(old, xarray=xarray)
+        msg = str(err.value)
+        assert msg == f"{old} has schema version {version}; jaxmoto {jaxmoto.__version__} reads schema 5 to 6: {what}"
 
-    r = open_survey(old)
-    assert "stable_width" not in r.designs and r.attrs["schema_version"] == 4
-    np.testing.assert_array_equal(r.points["class"]["free"], open_survey(finished).points["class"]["free"])
+
+def test_a_schema_5_file_opens_as_the_current_layout(finished, tmp_path):
+    # Schema 6 changed what /designs/boundaries counts, not the layout: 5 is read as it is.
+    old = _with_schema_version(finished, tmp_path / "v5.h5", 5)
+    np.testing.assert_array_equal(
+        open_survey(old).points["class"]["free"], open_survey(finished).points["class"]["free"]
+    )
     with open_survey(old, xarray=True) as tree:
         assert tree["designs/critical_speed/fixed"].dims == ("design",)
-    s = summarise(old)
-    assert "stable_widths" not in s and "stable_width" not in s["base"]
-    assert set(summarise(finished)["stable_widths"]) == {"fixed", "free"}
 
 
 def test_netcdf_c_opens_it(finished):

@@ -1,5 +1,5 @@
 """Reading survey files back: NumPy arrays (:func:`open_survey`), a lazy :class:`xarray.DataTree`
-(``open_survey(path, xarray=True)``: the file is netCDF-4 from schema 4 on), or plain h5py."""
+(``open_survey(path, xarray=True)``: the file is netCDF-4), or plain h5py."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .schema import NETCDF_MIN_SCHEMA, SCHEMA_VERSION, dims_of
+from .schema import OLDEST_READABLE_SCHEMA, SCHEMA_VERSION, dims_of
 
-__all__ = ["NotANetCDFSurvey", "NotASurveyFile", "SurveyResult", "file_stage", "open_survey"]
+__all__ = ["NotASurveyFile", "SurveyResult", "file_stage", "open_survey"]
 
 #: HDF5 attributes that carry the netCDF-4 dimension-scale bookkeeping, not a variable's metadata.
 _SCALE_ATTRS = frozenset({"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcdf4Dimid", "_Netcdf4Coordinates"})
@@ -31,11 +31,7 @@ def file_stage(path) -> str | None:
 
 
 class NotASurveyFile(ValueError):
-    """A file that is not a (readable) jaxmoto survey file."""
-
-
-class NotANetCDFSurvey(ValueError):
-    """A survey file written before schema 4, which is not a netCDF-4 file (no named dimensions)."""
+    """A file that is not a (readable) jaxmoto survey file, or one of a schema version not read."""
 
 
 @contextlib.contextmanager
@@ -55,11 +51,13 @@ def _open_survey_file(path: Path):
         missing += [g for g in ("designs", "points", "chunks/complete") if g not in f]
         if missing:
             raise NotASurveyFile(f"{path} is an HDF5 file but not a jaxmoto survey (no {missing[0]!r})")
-        if int(f.attrs["schema_version"]) > SCHEMA_VERSION:
+        version = int(f.attrs["schema_version"])
+        if not OLDEST_READABLE_SCHEMA <= version <= SCHEMA_VERSION:
             from .. import __version__
 
-            raise NotASurveyFile(f"{path} has schema version {int(f.attrs['schema_version'])}; jaxmoto "
-                                 f"{__version__} reads up to {SCHEMA_VERSION}: upgrade jaxmoto")  # fmt: skip
+            what = "upgrade jaxmoto" if version > SCHEMA_VERSION else "run the survey again with this jaxmoto"
+            raise NotASurveyFile(f"{path} has schema version {version}; jaxmoto {__version__} reads schema "
+                                 f"{OLDEST_READABLE_SCHEMA} to {SCHEMA_VERSION}: {what}")  # fmt: skip
         yield f
 
 
@@ -85,8 +83,7 @@ class SurveyResult:
         dataset with the file's named dimensions (``design``, ``speed``, ``boundary``,
         ``interval``, ``interval_end``, ``mode_<control>``, ``chunk``) and attributes, ``speed`` a
         coordinate of ``points``; the chunk record is ``chunks/complete``.  The same tree as
-        ``open_survey(path, xarray=True)``, which reads the file lazily instead (schema >= 4);
-        this one also works for older files."""
+        ``open_survey(path, xarray=True)``, which reads the file lazily instead."""
         xr = _import_xarray()
         nodes: dict[str, dict] = {}
 
@@ -145,28 +142,25 @@ def open_survey(path, *, xarray: bool = False):
     xarray : bool
         Return ``xarray.open_datatree(path, engine="h5netcdf")`` instead: every array, lazily
         (nothing is read until used), with named dimensions and its attributes; the file stays
-        open until the tree is closed (``with open_survey(p, xarray=True) as tree: ...``).  Needs
-        a file of schema version >= 4 (:class:`NotANetCDFSurvey` otherwise: read older files with
-        ``open_survey(path).to_xarray()``, in memory).
+        open until the tree is closed (``with open_survey(p, xarray=True) as tree: ...``).
 
     Returns
     -------
     SurveyResult (or xarray.DataTree).  Plain h5py, h5netcdf or netCDF4 read the same file; see
     the layout in :mod:`jaxmoto.outputs.schema`.  Rows of chunks not marked complete hold fill values.
+
+    Raises
+    ------
+    NotASurveyFile
+        Not an HDF5 file, truncated or damaged, not a survey file, or of a schema version other
+        than :data:`~jaxmoto.outputs.schema.OLDEST_READABLE_SCHEMA` to ``SCHEMA_VERSION`` (the
+        message names both).
     """
     path = Path(path)
     with _open_survey_file(path) as f:
         attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
         attrs = {k: _attr(v) for k, v in attrs.items()}
-        if xarray:
-            version = int(attrs["schema_version"])
-            if version < NETCDF_MIN_SCHEMA:
-                raise NotANetCDFSurvey(
-                    f"{path} has schema version {version}; open_survey(path, xarray=True) needs schema >= "
-                    f"{NETCDF_MIN_SCHEMA} (a netCDF-4 file with named dimensions): use "
-                    "open_survey(path).to_xarray() (in memory), or run the survey again with this jaxmoto"
-                )
-        else:
+        if not xarray:
             var_attrs: dict = {}
             designs, points = _read_group(f["designs"], var_attrs), _read_group(f["points"], var_attrs)
             var_attrs["chunks/complete"] = {a: _attr(x) for a, x in f["chunks/complete"].attrs.items()

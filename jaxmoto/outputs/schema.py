@@ -34,7 +34,7 @@ __all__ = [
     "KIND_CODES",
     "MAX_BOUNDARIES",
     "MAX_INTERVALS",
-    "NETCDF_MIN_SCHEMA",
+    "OLDEST_READABLE_SCHEMA",
     "QUANTITY_UNITS",
     "SCHEMA_VERSION",
     "SENSITIVITY_GROUP",
@@ -58,8 +58,9 @@ __all__ = [
 #: Version of the file layout; each version's changes: ``docs/file-format.md`` (Schema versions).
 SCHEMA_VERSION = 6
 
-#: The first schema version that is a netCDF-4 file (``open_survey(path, xarray=True)``).
-NETCDF_MIN_SCHEMA = 4
+#: The oldest schema version :func:`jaxmoto.open_survey` reads: version 5's layout is this one's.
+#: Older files are refused with their version named (nothing before 5 was released).
+OLDEST_READABLE_SCHEMA = 5
 
 #: The CF conventions the file follows.
 CONVENTIONS = "CF-1.10"

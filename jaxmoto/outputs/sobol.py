@@ -151,10 +151,7 @@ def sobol_indices(path_or_result, quantity: str, *, nan="raise", conf_level: flo
     D, N = len(names), int(survey["sampling"]["count"])
     y = read(paths.quantity(quantity))
     if y is None:
-        raise ValueError(
-            f"{where} has no /designs/{quantity} (schema version {attrs['schema_version']}; "
-            "stable_width is stored from schema 5 on): run the survey again with this jaxmoto"
-        )
+        raise ValueError(f"{where} has no /designs/{quantity}")  # a SurveyResult built by hand; files have all
     y = np.asarray(y, dtype=np.float64)
     X = np.column_stack([read(paths.parameter(k)) for k in names])
     if y.shape != (N * (2 * D + 2),) or not _is_saltelli(X, N, D):

@@ -13,8 +13,8 @@ def summarise(path, result=None) -> dict:
 
     Designs of chunks not yet computed (an interrupted run) count as "not computed" everywhere:
     validity, strategy cases and critical speeds are over computed designs only, stable widths
-    (``"stable_widths"``, schema >= 5: {control: designs with a stable interval, min / median / max
-    m/s}) over valid computed designs; ``"base"`` has the base design's stable widths from schema 5.
+    (``"stable_widths"``: {control: designs with a stable interval, min / median / max m/s}) over
+    valid computed designs; ``"base"``: the base design's results, where the file holds them.
     ``result``: the file's :class:`jaxmoto.outputs.reader.SurveyResult` if the caller has read it already.
     """
     import numpy as np
@@ -44,7 +44,7 @@ def summarise(path, result=None) -> dict:
         "class_fractions": {},
         "critical_speeds": {},
     }
-    if "base_design" in a:  # schema 2: the baseline that per-design results compare against
+    if "base_design" in a:  # the baseline that per-design results compare against (run_survey writes it)
         out["base"] = {"set": json.loads(a["survey"]).get("base"), **json.loads(a["base_results"])}
     for c, cls in r.points["class"].items():
         counts = {CLASS_CODES[int(k)]: int(n) for k, n in zip(*np.unique(cls, return_counts=True), strict=True)}
@@ -55,7 +55,7 @@ def summarise(path, result=None) -> dict:
             "exists": f"{fin.size}/{out['computed_designs']}",
             **({"min": float(fin.min()), "median": float(np.median(fin)), "max": float(fin.max())} if fin.size else {}),
         }
-    # schema >= 5: over valid computed designs (0 where a control has no stable interval)
+    # over valid computed designs (0 where a control has no stable interval)
     for c, v in r.designs.get("stable_width", {}).items():
         w = v[computed][valid == 0]
         out.setdefault("stable_widths", {})[c] = {
