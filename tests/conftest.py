@@ -1,11 +1,15 @@
 """Test configuration: float64 and strict dtype promotion for the tests, not the library; the XLA
 compilation cache; which files share a worker process (their compiled kernels); the tiers.
 
-Helpers shared by several files live beside this one and are imported by name (``tests/`` is on
-``sys.path``): ``toy_models`` (closed-form test models), ``numpy_whipple`` (the independent NumPy
-eigenvalues + brentq route to the Whipple bicycle's speeds), ``symbolic_motorcycle`` (sympy).
+Survey definitions that several files run are fixtures here, each the one owner of its kernel's
+inputs (``grid_survey``, ``sobol_survey``, ``chunk4_survey``, ``stream_survey``, ``cli_spec_toml``);
+no test module imports another.  Helpers shared by several files live beside this one and are
+imported by name (``tests/`` is on ``sys.path``): ``toy_models`` (closed-form test models),
+``numpy_whipple`` (the independent NumPy eigenvalues + brentq route to the Whipple bicycle's
+speeds), ``survey_files`` (a survey file's datasets, compared), ``symbolic_motorcycle`` (sympy).
 """
 
+import copy
 import os
 import tempfile
 
@@ -34,6 +38,8 @@ def _no_cache_writes_in_the_test_process(monkeypatch):
 
     monkeypatch.setattr(jaxmoto._checks, "CACHE_MIN_COMPILE_SECONDS", NEVER)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", NEVER)
+
+
 # Strict promotion makes an accidental float32 (or weak-type) mix an error in the tests.
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 
@@ -67,6 +73,124 @@ def random_designs():
     return _random_yeh_chen_designs
 
 
+# -- survey definitions that several files run ------------------------------------------------
+# Each is a factory, ``fixture(**changes) -> dict`` (a fresh copy; a change replaces a top-level
+# key), for ``SurveySpec.from_dict``.  Files that run one keep its kernel inputs (model, varied
+# parameters' names, chunk, speed count, stored outputs) and change only values or sampling, so
+# the kernel is compiled once for all of them (KERNEL_GROUPS, below).
+def _factory(base):
+    return lambda **changes: {**copy.deepcopy(base), **changes}
+
+
+_GRID_SURVEY = {
+    "name": "small_grid",
+    "model": "yeh_chen_1990",
+    "consistent": ["H", "j", "Z1"],
+    "chunk": 4,
+    "overrides": {"B": 0.8},
+    "speeds": {"start": 1.0, "stop": 40.0, "count": 14},
+    "sampling": {"method": "grid"},
+    # Ixz = -20 kg m^2 is inside its own domain (any sign) but with Ix Iz = 304 kg^2 m^4 < Ixz^2 the
+    # rear-frame inertia tensor is not positive definite: a design invalid only in combination.
+    "parameters": {
+        "t": {"min": 0.05, "max": 0.11, "count": 3},
+        "m1": {"values": [18.0, 26.0]},
+        "Ixz": {"values": [-20.0, -6.92]},
+    },
+    "store": {"eigenvalues": True, "gains": True},
+}
+
+
+@pytest.fixture(scope="session")
+def grid_survey():
+    """Yeh & Chen grid survey: t (3) x m1 (2) x Ixz (2; -20 kg m^2 invalid in combination), B = 0.8
+    N m s/rad, chunk 4 (3 chunks), 14 speeds over 1-40 m/s, eigenvalues and gains stored."""
+    return _factory(_GRID_SURVEY)
+
+
+_SOBOL_SURVEY = {
+    "name": "crash",
+    "model": "yeh_chen_1990",
+    "consistent": ["H", "j", "Z1"],
+    "chunk": 3,
+    "speeds": {"start": 2.0, "stop": 30.0, "count": 8, "bracket_step": 0.5},
+    "sampling": {"method": "sobol", "count": 30, "seed": 5},
+    "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
+    "store": {"eigenvalues": True, "gains": True},
+}
+
+
+@pytest.fixture(scope="session")
+def sobol_survey():
+    """Yeh & Chen Sobol survey: 30 designs over t and eps (seed 5), chunk 3 (10 chunks, the
+    crash tests' many small writes), 8 speeds over 2-30 m/s, eigenvalues and gains stored."""
+    return _factory(_SOBOL_SURVEY)
+
+
+_CHUNK4_SURVEY = {
+    "name": "write",
+    "model": "yeh_chen_1990",
+    "consistent": ["H", "j", "Z1"],
+    "chunk": 4,
+    "speeds": {"start": 2.0, "stop": 30.0, "count": 16, "bracket_step": 0.5},
+    "sampling": {"method": "sobol", "count": 30, "seed": 5},  # 8 chunks, the last one short
+    "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
+    "store": {"eigenvalues": True},
+}
+
+
+@pytest.fixture(scope="session")
+def chunk4_survey():
+    """Yeh & Chen Sobol survey over t and eps in chunks of 4 (30 designs: 8 chunks, the last one
+    short), 16 speeds over 2-30 m/s, eigenvalues stored: test_disk_full's kernel (its TOML grid)."""
+    return _factory(_CHUNK4_SURVEY)
+
+
+_STREAM_SURVEY = {
+    "name": "stream_grid",
+    "model": "yeh_chen_1990",
+    "consistent": ["H", "j", "Z1"],
+    "chunk": 4,
+    "overrides": {"B": 1.5},
+    "speeds": {"start": 1.0, "stop": 40.0, "count": 12},
+    "parameters": {"eps": {"min": 0.35, "max": 0.60, "count": 4}, "t": {"min": 0.04, "max": 0.12, "count": 4}},
+    "store": {"eigenvalues": True},
+}
+
+
+@pytest.fixture(scope="session")
+def stream_survey():
+    """Yeh & Chen grid survey: eps (4) x t (4), B = 1.5 N m s/rad, chunk 4 (4 chunks), 12 speeds
+    over 1-40 m/s, eigenvalues stored (test_stream's, with its rerun settings added)."""
+    return _factory(_STREAM_SURVEY)
+
+
+@pytest.fixture(scope="session")
+def cli_spec_toml():
+    """The CLI tests' survey as TOML: a grid of t (4) x Ixz (3; -20 kg m^2 invalid in combination),
+    chunk 3 (4 chunks), 12 speeds over 2-30 m/s, max_real stored."""
+    return """
+name = "cli"
+model = "yeh_chen_1990"
+consistent = ["H", "j", "Z1"]
+chunk = 3
+[speeds]
+start = 2.0
+stop = 30.0
+count = 12
+bracket_step = 0.5
+[sampling]
+method = "grid"
+[parameters]
+t = { min = 0.05, max = 0.11, count = 4 }
+# Ixz = -20 kg m^2 makes the rear-frame inertia tensor indefinite (Ix Iz = 304 < 400): invalid
+# only in combination, so the spec is accepted and the designs are counted by reason.
+Ixz = { values = [-20.0, -6.92, -3.0] }
+[store]
+max_real = true
+"""
+
+
 # -- which worker runs which file -------------------------------------------------------------
 # The suite's time is XLA compilation (a survey kernel takes ~20 s per distinct shape: model,
 # varied parameters, chunk, speed count, bracket grid, stored outputs), and a compiled program is
@@ -75,15 +199,16 @@ def random_designs():
 # ``--dist loadgroup`` keeps an ``xdist_group`` together, and every other file is its own group
 # (what ``--dist loadfile`` did).  Each entry says what the files share.
 KERNEL_GROUPS = {
-    # test_survey's grid survey: t, m1, Ixz; chunk 4; 14 speeds; eigenvalues and gains.
+    # grid_survey: t, m1, Ixz; chunk 4; 14 speeds; eigenvalues and gains.
     "yeh_chen_grid": ("test_survey.py", "test_distributed.py"),
-    # eps, t; chunk 4; 12 speeds over 1-40 m/s; eigenvalues (test_viewer runs test_stream's spec).
+    # stream_survey: eps, t; chunk 4; 12 speeds over 1-40 m/s; eigenvalues.
     "stream_grid": ("test_stream.py", "test_tally.py", "test_plots.py", "test_viewer.py"),
-    # t, eps; chunk 3; 8 speeds over 2-30 m/s; eigenvalues and gains (test_store's crash survey).
+    # sobol_survey: t, eps; chunk 3; 8 speeds over 2-30 m/s; eigenvalues and gains.
     "crash_sobol": ("test_store.py", "test_netcdf.py"),
-    # t, eps; chunk 4; 16 speeds over 2-30 m/s; eigenvalues (test_disk_full's survey).
+    # chunk4_survey: t, eps; chunk 4; 16 speeds over 2-30 m/s; eigenvalues (or max_real, which
+    # computes them the same way).
     "disk_full": ("test_disk_full.py", "test_exported.py", "test_write_path.py"),
-    # test_cli's SPEC_TOML: t, Ixz; chunk 3; 12 speeds; max_real.
+    # cli_spec_toml: t, Ixz; chunk 3; 12 speeds; max_real.
     "cli_grid": ("test_cli.py", "test_cli_messages.py", "test_interrupt.py"),
 }
 _GROUP_OF = {f: g for g, files in KERNEL_GROUPS.items() for f in files}

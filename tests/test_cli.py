@@ -18,27 +18,6 @@ from jaxmoto.survey import kernel
 from jaxmoto.survey.run import SurveyInterrupted, run_survey
 from jaxmoto.survey.spec import SurveySpec
 
-SPEC_TOML = """
-name = "cli"
-model = "yeh_chen_1990"
-consistent = ["H", "j", "Z1"]
-chunk = 3
-[speeds]
-start = 2.0
-stop = 30.0
-count = 12
-bracket_step = 0.5
-[sampling]
-method = "grid"
-[parameters]
-t = { min = 0.05, max = 0.11, count = 4 }
-# Ixz = -20 kg m^2 makes the rear-frame inertia tensor indefinite (Ix Iz = 304 < 400): invalid
-# only in combination, so the spec is accepted and the designs are counted by reason.
-Ixz = { values = [-20.0, -6.92, -3.0] }
-[store]
-max_real = true
-"""
-
 # Wraps collect_chunk so that the test knows when chunk 0 is computed (chunk 1 is then in flight)
 # and waits there for a line on stdin, which the test sends after its signal; then runs the real CLI.
 DRIVER = """
@@ -58,9 +37,9 @@ sys.exit(main(sys.argv[1:]))
 
 
 @pytest.fixture(scope="module")
-def spec_file(tmp_path_factory):
+def spec_file(tmp_path_factory, cli_spec_toml):
     path = tmp_path_factory.mktemp("spec") / "cli.toml"
-    path.write_text(SPEC_TOML)
+    path.write_text(cli_spec_toml)
     return path
 
 

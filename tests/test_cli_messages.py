@@ -8,7 +8,6 @@ import warnings
 import filelock
 import h5py
 import pytest
-from test_cli import SPEC_TOML
 
 import jaxmoto.survey.run as run
 from jaxmoto.cli import EXIT_IO_ERROR, main
@@ -17,9 +16,9 @@ from jaxmoto.survey.spec import SpecError, SurveySpec
 
 
 @pytest.fixture(scope="module")
-def spec_file(tmp_path_factory):
+def spec_file(tmp_path_factory, cli_spec_toml):
     path = tmp_path_factory.mktemp("spec") / "cli.toml"
-    path.write_text(SPEC_TOML)
+    path.write_text(cli_spec_toml)
     return path
 
 
@@ -73,21 +72,17 @@ def test_a_new_output_folder_is_created_and_the_header_says_so(spec_file, tmp_pa
     assert f"-> {out} (creating the folder {out.parent})" in capsys.readouterr().err
 
 
-def test_an_unreachable_dask_scheduler_fails_before_the_file_is_created(tmp_path):
+def test_an_unreachable_dask_scheduler_fails_before_the_file_is_created(spec_file, tmp_path):
     dask = pytest.importorskip("dask")
     from jaxmoto.executors.dask import DaskExecutor
 
     out = tmp_path / "ws.h5"
     with dask.config.set({"distributed.comm.timeouts.connect": "1s"}), \
             pytest.raises(RuntimeError, match=r"cannot reach the Dask scheduler at tcp://127\.0\.0\.1:9"):  # fmt: skip
-        run.run_survey(_spec(tmp_path), out, executor=DaskExecutor(scheduler="tcp://127.0.0.1:9"), progress=False)
+        run.run_survey(
+            SurveySpec.from_toml(spec_file), out, executor=DaskExecutor(scheduler="tcp://127.0.0.1:9"), progress=False
+        )
     assert not out.exists() and not (tmp_path / "ws.h5.creating").exists()
-
-
-def _spec(tmp_path):
-    path = tmp_path / "cli.toml"
-    path.write_text(SPEC_TOML)
-    return SurveySpec.from_toml(path)
 
 
 def test_rerun_followed_by_the_spec_says_what_happened(capsys):
@@ -107,9 +102,9 @@ def test_a_model_module_that_raises_on_import_is_named(tmp_path, monkeypatch):
         SurveySpec.from_dict(spec)
 
 
-def _toml(tmp_path, extra):
+def _toml(spec_file, tmp_path, extra):
     path = tmp_path / "s.toml"
-    path.write_text(SPEC_TOML.replace('[sampling]\nmethod = "grid"', extra))
+    path.write_text(spec_file.read_text().replace('[sampling]\nmethod = "grid"', extra))
     return path
 
 
@@ -129,8 +124,8 @@ def test_a_sobol_count_that_is_not_a_power_of_two_warns(tmp_path):
         sobol(128)
 
 
-def test_an_unknown_parameter_in_rerun_map_is_named_as_unknown(tmp_path):
-    path = _toml(tmp_path, '[sampling]\nmethod = "grid"\n[rerun]\nmap = ["eps", "trail"]')
+def test_an_unknown_parameter_in_rerun_map_is_named_as_unknown(spec_file, tmp_path):
+    path = _toml(spec_file, tmp_path, '[sampling]\nmethod = "grid"\n[rerun]\nmap = ["eps", "trail"]')
     with pytest.raises(SpecError, match=r"rerun\.map: unknown parameter trail; the yeh_chen_1990 parameters are"):
         SurveySpec.from_toml(path)
 

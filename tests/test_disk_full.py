@@ -17,7 +17,7 @@ import sys
 import h5py
 import numpy as np
 import pytest
-from test_store import assert_same, read_all
+from survey_files import assert_same, read_all
 
 import jaxmoto.outputs.space as space
 import jaxmoto.outputs.storage as store

@@ -6,6 +6,7 @@ import signal
 import h5py
 import numpy as np
 import pytest
+from survey_files import assert_same, read_all
 
 from jaxmoto.executors.dask import DaskExecutor
 from jaxmoto.survey.run import run_survey
@@ -13,57 +14,34 @@ from jaxmoto.survey.spec import SurveySpec
 
 distributed = pytest.importorskip("distributed")
 
-# The kernel inputs of test_survey's grid survey (its varied parameters, chunk, 14 speeds over
-# 1-40 m/s, stored outputs): the session compiles that kernel once for both files.  Ixz down to
-# -20 kg m^2 puts invalid designs (NaN rows) among the datasets compared byte for byte.
-SPEC = {
-    "name": "dask_small",
-    "model": "yeh_chen_1990",
-    "consistent": ["H", "j", "Z1"],
-    "chunk": 4,
-    "speeds": {"start": 1.0, "stop": 40.0, "count": 14},
-    "sampling": {"method": "sobol", "count": 40, "seed": 11},
-    "parameters": {
-        "t": {"min": 0.05, "max": 0.11},
-        "m1": {"min": 15.0, "max": 30.0},
-        "Ixz": {"min": -20.0, "max": -6.92},
-    },
-    "store": {"eigenvalues": True, "gains": True},
-}
 
-
-def datasets(path):
-    out = {}
-    with h5py.File(path, "r") as f:
-        f.visititems(lambda n, o: out.__setitem__(n, o[()]) if isinstance(o, h5py.Dataset) else None)
-    return out
-
-
-def assert_identical(a, b):
-    assert set(a) == set(b)
-    for k in set(a) - {"chunks/seconds"}:  # wall times are measurements, not results
-        assert a[k].dtype == b[k].dtype, k
-        assert a[k].tobytes() == b[k].tobytes(), k  # byte for byte, NaNs included
+@pytest.fixture(scope="module")
+def spec_dict(grid_survey):
+    """The grid survey's kernel (conftest), sampled by Sobol: Ixz down to -20 kg m^2 puts invalid
+    designs (NaN rows) among the datasets compared byte for byte."""
+    return grid_survey(name="dask_small", overrides={}, sampling={"method": "sobol", "count": 40, "seed": 11},
+                       parameters={"t": {"min": 0.05, "max": 0.11}, "m1": {"min": 15.0, "max": 30.0},
+                                   "Ixz": {"min": -20.0, "max": -6.92}})  # fmt: skip
 
 
 @pytest.fixture(scope="module")
-def local_result(tmp_path_factory):
+def local_result(tmp_path_factory, spec_dict):
     path = tmp_path_factory.mktemp("local") / "local.h5"
-    run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
-    return datasets(path)
+    run_survey(SurveySpec.from_dict(spec_dict), path, progress=False)
+    return read_all(path)
 
 
-def test_dask_local_cluster_gives_byte_identical_datasets(local_result, tmp_path):
+def test_dask_local_cluster_gives_byte_identical_read_all(local_result, tmp_path):
     path = run_survey(
-        SurveySpec.from_dict(SPEC), tmp_path / "dask.h5", executor=DaskExecutor(workers=2), progress=False
+        SurveySpec.from_dict(spec_dict), tmp_path / "dask.h5", executor=DaskExecutor(workers=2), progress=False
     )
-    assert_identical(datasets(path), local_result)
+    assert_same(read_all(path), local_result, bytewise=True)
 
 
 # Slow tier: a LocalCluster of two more worker processes, each importing JAX and loading the kernel;
 # the fast tier keeps the killed client (below) and the byte-identical Dask run (above).
 @pytest.mark.slow
-def test_a_worker_killed_mid_run_is_recomputed_and_nothing_is_lost(local_result, tmp_path):
+def test_a_worker_killed_mid_run_is_recomputed_and_nothing_is_lost(local_result, spec_dict, tmp_path):
     from dask.distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
@@ -76,13 +54,13 @@ def test_a_worker_killed_mid_run_is_recomputed_and_nothing_is_lost(local_result,
                 os.kill(pid, signal.SIGKILL)
                 killed.append(pid)
 
-        path = run_survey(SurveySpec.from_dict(SPEC), tmp_path / "killed.h5",
+        path = run_survey(SurveySpec.from_dict(spec_dict), tmp_path / "killed.h5",
                           executor=DaskExecutor(scheduler=cluster.scheduler_address), progress=False,
                           on_chunk=kill_one_worker)  # fmt: skip
     assert killed
-    got = datasets(path)
+    got = read_all(path)
     assert np.all(got["chunks/complete"] == 1)
-    assert_identical(got, local_result)
+    assert_same(got, local_result, bytewise=True)
 
 
 DRIVER = """
@@ -100,13 +78,13 @@ run_survey(spec, sys.argv[2], executor=DaskExecutor(workers=2), progress=False, 
 
 
 @pytest.mark.slow  # a client process and its LocalCluster; the fast tier keeps SIGKILL and resume in test_store
-def test_killing_the_dask_client_leaves_a_file_that_resume_completes(local_result, tmp_path):
+def test_killing_the_dask_client_leaves_a_file_that_resume_completes(local_result, spec_dict, tmp_path):
     import json
     import subprocess
     import sys
 
     path = tmp_path / "client.h5"
-    proc = subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(SPEC), str(path)], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(spec_dict), str(path)], stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL, text=True, start_new_session=True)  # fmt: skip
     for line in proc.stdout:
         if line.startswith("chunk"):  # the first chunk is written
@@ -115,8 +93,8 @@ def test_killing_the_dask_client_leaves_a_file_that_resume_completes(local_resul
     proc.wait()
     with h5py.File(path, "r") as f:
         assert 1 <= f["chunks/complete"][()].sum() < f["chunks/complete"].size
-    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, executor=DaskExecutor(workers=2), progress=False)
-    assert_identical(datasets(path), local_result)
+    run_survey(SurveySpec.from_dict(spec_dict), path, resume=True, executor=DaskExecutor(workers=2), progress=False)
+    assert_same(read_all(path), local_result, bytewise=True)
 
 
 def _listeners(procs) -> set[tuple[str, int]]:

@@ -13,18 +13,12 @@ from jaxmoto.survey.kernel import _opts
 from jaxmoto.survey.sampling import design_values
 from jaxmoto.survey.spec import SurveySpec
 
-SPEC = {
-    "name": "exported",
-    "model": "yeh_chen_1990",
-    "consistent": ["H", "j", "Z1"],
-    # The shapes of test_disk_full's survey (chunk 4, 16 speeds; max_real computes the eigenvalues as
-    # storing them does): the traced kernel is then the one the session has compiled already.
-    "chunk": 4,
-    "speeds": {"start": 2.0, "stop": 30.0, "count": 16, "bracket_step": 0.5},
-    "sampling": {"method": "sobol", "count": 8, "seed": 5},
-    "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
-    "store": {"max_real": True},
-}
+
+@pytest.fixture(scope="module")
+def spec_dict(chunk4_survey):
+    """The chunk-of-4 survey (conftest) with max_real stored, which computes the eigenvalues as
+    storing them does: the traced kernel is then the one the session has compiled already."""
+    return chunk4_survey(name="exported", sampling={"method": "sobol", "count": 8, "seed": 5}, store={"max_real": True})
 
 
 def _args(spec):
@@ -38,9 +32,9 @@ def _args(spec):
 # Slow tier: the exported module is compiled again after each deserialisation (minutes for this
 # kernel); the fast tier keeps the cache key and the switch (below), which compile nothing.
 @pytest.mark.slow
-def test_the_exported_kernel_gives_the_traced_kernels_numbers_and_is_reused(tmp_path, monkeypatch):
+def test_the_exported_kernel_gives_the_traced_kernels_numbers_and_is_reused(spec_dict, tmp_path, monkeypatch):
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
-    spec = SurveySpec.from_dict(SPEC)
+    spec = SurveySpec.from_dict(spec_dict)
     args, kw = _args(spec)
     traced = kernel._dict_kernel_jit(*args, **kw)
     first = exported.call_exported(kernel._dict_kernel_jit, *args, **kw)  # exports and writes the file
@@ -58,9 +52,9 @@ def test_the_exported_kernel_gives_the_traced_kernels_numbers_and_is_reused(tmp_
 
 
 @pytest.mark.slow  # every exported call compiles the deserialised module again (minutes)
-def test_a_damaged_file_is_traced_again_and_replaced(tmp_path, monkeypatch):
+def test_a_damaged_file_is_traced_again_and_replaced(spec_dict, tmp_path, monkeypatch):
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
-    spec = SurveySpec.from_dict(SPEC)
+    spec = SurveySpec.from_dict(spec_dict)
     args, kw = _args(spec)
     exported.call_exported(kernel._dict_kernel_jit, *args, **kw)
     (path,) = tmp_path.glob("chunk-*.jaxexport")
@@ -73,16 +67,16 @@ def test_a_damaged_file_is_traced_again_and_replaced(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow  # a 17-speed kernel of its own, traced, exported and compiled
-def test_another_shape_gets_its_own_file(tmp_path, monkeypatch):
+def test_another_shape_gets_its_own_file(spec_dict, tmp_path, monkeypatch):
     monkeypatch.setattr(exported, "_folder", lambda: tmp_path)
     for count in (16, 17):
-        spec = SurveySpec.from_dict({**SPEC, "speeds": {**SPEC["speeds"], "count": count}})
+        spec = SurveySpec.from_dict({**spec_dict, "speeds": {**spec_dict["speeds"], "count": count}})
         exported.call_exported(kernel._dict_kernel_jit, *_args(spec)[0], **_args(spec)[1])
     assert len(list(tmp_path.glob("chunk-*.jaxexport"))) == 2
 
 
-def test_the_key_changes_with_the_package_source_and_the_models_modules(monkeypatch):
-    spec = SurveySpec.from_dict(SPEC)
+def test_the_key_changes_with_the_package_source_and_the_models_modules(spec_dict, monkeypatch):
+    spec = SurveySpec.from_dict(spec_dict)
     args, kw = _args(spec)
     key = exported._key(args, kw["model"], kw["consistent_fields"], kw["opts"])
     monkeypatch.setattr(exported, "package_source_hash", lambda: "an edited checkout")

@@ -8,7 +8,6 @@ import time
 
 import h5py
 import pytest
-from test_cli import SPEC_TOML
 
 from jaxmoto.survey import interruptible
 
@@ -43,9 +42,9 @@ sys.exit(main())
 
 
 @pytest.fixture(scope="module")
-def spec_file(tmp_path_factory):
+def spec_file(tmp_path_factory, cli_spec_toml):
     path = tmp_path_factory.mktemp("spec") / "cli.toml"
-    path.write_text(SPEC_TOML)
+    path.write_text(cli_spec_toml)
     return path
 
 

@@ -17,29 +17,25 @@ from jaxmoto.outputs.schema import SCHEMA_VERSION, dimensions, dims_of, flag_mea
 from jaxmoto.survey.run import SurveyInterrupted, run_survey
 from jaxmoto.survey.spec import SurveySpec
 
-SPEC = {
-    "name": "netcdf",
-    "model": "yeh_chen_1990",
-    "consistent": ["H", "j", "Z1"],
-    "chunk": 3,
-    "speeds": {"start": 2.0, "stop": 30.0, "count": 8, "bracket_step": 0.5},
-    "sampling": {"method": "sobol", "count": 12, "seed": 5},
-    "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
-    "store": {"eigenvalues": True, "gains": True},
-}
+
+@pytest.fixture(scope="module")
+def spec_dict(sobol_survey):
+    """The Sobol survey (conftest) with 12 designs: 4 chunks, so an interrupted run leaves some."""
+    return sobol_survey(name="netcdf", sampling={"method": "sobol", "count": 12, "seed": 5})
+
 
 SCALE_ATTRS = {"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcdf4Dimid", "_Netcdf4Coordinates"}
 
 
 @pytest.fixture(scope="module")
-def finished(tmp_path_factory):
+def finished(spec_dict, tmp_path_factory):
     path = tmp_path_factory.mktemp("nc") / "s.h5"
-    run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
+    run_survey(SurveySpec.from_dict(spec_dict), path, progress=False)
     return path
 
 
 @pytest.fixture(scope="module")
-def staged(tmp_path_factory):
+def staged(spec_dict, tmp_path_factory):
     """A running file: the survey interrupted (as by Ctrl-C) after its first chunks."""
     path = tmp_path_factory.mktemp("nc") / "staged.h5"
     sizes = []
@@ -49,7 +45,7 @@ def staged(tmp_path_factory):
         signal.raise_signal(signal.SIGINT)  # run_survey's handler stops after the chunk in flight
 
     with pytest.raises(SurveyInterrupted):
-        run_survey(SurveySpec.from_dict(SPEC), path, progress=False, on_chunk=interrupt)
+        run_survey(SurveySpec.from_dict(spec_dict), path, progress=False, on_chunk=interrupt)
     return path, sizes
 
 
@@ -85,9 +81,9 @@ def check_netcdf_view(path):
         return raw, {n: tree[n].dims for n in raw}
 
 
-def test_the_finished_file_opens_as_a_netcdf_datatree_with_every_array_named_and_described(finished):
+def test_the_finished_file_opens_as_a_netcdf_datatree_with_every_array_named_and_described(spec_dict, finished):
     raw, dims = check_netcdf_view(finished)
-    spec = SurveySpec.from_dict(SPEC)
+    spec = SurveySpec.from_dict(spec_dict)
     expected = {d.path for d in layout(spec, spec.model_info)} | {"points/speed", "chunks/complete", "chunks/seconds"}
     assert set(raw) == expected
     # what a user reaches for, by name
@@ -133,9 +129,9 @@ def test_open_survey_xarray_is_lazy_and_equals_the_numpy_arrays(finished):
                 assert mem[node.path][k].attrs.keys() == v.attrs.keys(), (node.path, k)
 
 
-def test_every_axis_is_attached_to_a_scale_of_its_own_file(finished):
+def test_every_axis_is_attached_to_a_scale_of_its_own_file(spec_dict, finished):
     """The finished file is rebuilt, not copied: DIMENSION_LIST references point at its scales."""
-    spec = SurveySpec.from_dict(SPEC)
+    spec = SurveySpec.from_dict(spec_dict)
     where = {d.name: "/" + d.h5path for d in dimensions(spec, spec.model_info)}
     with h5py.File(finished, "r") as f:
         assert f["points/class/free"].compression == "gzip"
@@ -153,7 +149,7 @@ def test_every_axis_is_attached_to_a_scale_of_its_own_file(finished):
         assert f["design"].id.get_storage_size() == 0  # dimensions without data take no space
 
 
-def test_the_running_file_is_netcdf_too_and_chunk_writes_never_grow_it(staged):
+def test_the_running_file_is_netcdf_too_and_chunk_writes_never_grow_it(spec_dict, staged):
     path, sizes = staged
     with h5py.File(path, "r") as f:
         assert f.attrs["stage"] == "running" and 1 <= f["chunks/complete"][()].sum() < 4
@@ -162,7 +158,7 @@ def test_the_running_file_is_netcdf_too_and_chunk_writes_never_grow_it(staged):
     assert (raw["points/class/free"] == -2).any()  # rows of chunks not computed: fill values
     assert len(set(sizes)) == 1 and os.path.getsize(path) == sizes[0]  # no allocation after creation
     # resume and finalise the same file: still netCDF
-    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)
+    run_survey(SurveySpec.from_dict(spec_dict), path, resume=True, progress=False)
     check_netcdf_view(path)
 
 

@@ -50,7 +50,7 @@ def test_mode_legends_of_figs_8_and_10(figures):
     assert {"roll", "roll-yaw oscillation"} <= set(labels(figures["fig08_fixed_real_parts"]))
 
 
-def test_survey_figures_share_the_palette_and_keep_their_titles(tmp_path):
+def test_survey_figures_share_the_palette_and_keep_their_titles(stream_survey, tmp_path):
     from matplotlib.colors import to_hex
 
     from jaxmoto.outputs.palette import CLASS_COLOURS, critical_speed_colour
@@ -59,14 +59,9 @@ def test_survey_figures_share_the_palette_and_keep_their_titles(tmp_path):
     from jaxmoto.survey.run import run_survey
     from jaxmoto.survey.spec import SurveySpec
 
-    # The kernel inputs of test_stream's and test_tally's surveys (consistent H, j, Z1, 12 speeds,
-    # eigenvalues stored): the session compiles that kernel once for the three files.
-    spec = SurveySpec.from_dict({
-        "name": "figs", "model": "yeh_chen_1990", "consistent": ["H", "j", "Z1"], "chunk": 4,
-        "speeds": {"start": 1.0, "stop": 40.0, "count": 12},
-        "parameters": {"eps": {"min": 0.35, "max": 0.60, "count": 2}, "t": {"min": 0.04, "max": 0.12, "count": 2}},
-        "store": {"eigenvalues": True},
-    })  # fmt: skip
+    # test_stream's kernel (conftest's stream_survey), on a 2 x 2 grid at the default damper
+    spec = SurveySpec.from_dict(stream_survey(name="figs", overrides={}, parameters={
+        "eps": {"min": 0.35, "max": 0.60, "count": 2}, "t": {"min": 0.04, "max": 0.12, "count": 2}}))  # fmt: skip
     res = open_survey(run_survey(spec, tmp_path / "s.h5", progress=False))
     maps = plot_critical_speed_maps(res, "eps", "t")
     assert maps._suptitle.get_text() == "Critical speeds"  # not the title of the last panel
@@ -157,7 +152,8 @@ def test_critical_speed_maps_explain_the_grey_and_draw_no_colour_bar_for_a_unifo
     assert len(fig.axes) == 3  # two panels and one colour bar, the varying one's
     assert "26 m/s everywhere" in fig.axes[0].get_title()
     assert [t.get_text() for lg in fig.legends for t in lg.get_texts()] == [
-        "none in the speed range, or an invalid design"]
+        "none in the speed range, or an invalid design"
+    ]
 
 
 def test_survey_real_parts_are_one_colour_with_im_on_its_own_axis_and_labels_inside_the_figure():

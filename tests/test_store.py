@@ -11,6 +11,7 @@ import time
 import h5py
 import numpy as np
 import pytest
+from survey_files import assert_same, read_all
 
 from jaxmoto.executors import LocalExecutor
 from jaxmoto.outputs.hdf5 import SurveyFileLocked, writer_lock
@@ -19,19 +20,6 @@ from jaxmoto.outputs.schema import layout
 from jaxmoto.outputs.storage import compressed
 from jaxmoto.survey.run import SurveyInterrupted, run_survey
 from jaxmoto.survey.spec import SurveySpec
-
-SPEC = {
-    "name": "crash",
-    "model": "yeh_chen_1990",
-    "consistent": ["H", "j", "Z1"],
-    "chunk": 3,
-    "speeds": {"start": 2.0, "stop": 30.0, "count": 8, "bracket_step": 0.5},
-    "sampling": {"method": "sobol", "count": 30, "seed": 5},
-    "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
-    # gains too: every other kernel input is test_netcdf's survey's, so the session compiles the
-    # kernel once for both (and the crash tests cover the gain datasets as well).
-    "store": {"eigenvalues": True, "gains": True},
-}
 
 DRIVER = """
 import json, sys
@@ -52,30 +40,22 @@ print("done", flush=True)
 """
 
 
-def read_all(path):
-    with h5py.File(path, "r") as f:
-        out = {}
-        f.visititems(lambda name, obj: out.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None)
-        return out
-
-
-def assert_same(a, b):
-    """Every dataset identical (NaN-aware); wall times are measurements, not results."""
-    assert set(a) == set(b)
-    for k in set(a) - {"chunks/seconds"}:
-        assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind in "fc"), k
+@pytest.fixture(scope="module")
+def spec_dict(sobol_survey):
+    """The Sobol survey (conftest): gains too, so the crash tests cover the gain datasets as well."""
+    return sobol_survey()
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
+def reference(spec_dict, tmp_path_factory):
     path = tmp_path_factory.mktemp("ref") / "ref.h5"
-    run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
+    run_survey(SurveySpec.from_dict(spec_dict), path, progress=False)
     return path, read_all(path)
 
 
-def test_schema_has_every_documented_dataset_with_units_and_codes(reference):
+def test_schema_has_every_documented_dataset_with_units_and_codes(spec_dict, reference):
     path, _ = reference
-    spec = SurveySpec.from_dict(SPEC)
+    spec = SurveySpec.from_dict(spec_dict)
     with h5py.File(path, "r") as f:
         assert f.attrs["stage"] == "complete" and f.attrs["schema_version"] == 6
         assert json.loads(f.attrs["survey"]) == spec.to_dict()
@@ -141,27 +121,27 @@ def test_open_survey_returns_arrays_and_an_xarray_datatree(reference):
     assert r.to_xarray()["points/class/free"].dims == ("design", "speed")
 
 
-def test_a_second_writer_gets_a_clear_error(tmp_path):
+def test_a_second_writer_gets_a_clear_error(spec_dict, tmp_path):
     path = tmp_path / "s.h5"
     with writer_lock(path), pytest.raises(SurveyFileLocked, match=rf"another process \(pid {os.getpid()}\)"):
-        run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
+        run_survey(SurveySpec.from_dict(spec_dict), path, progress=False)
     assert not path.exists()
 
 
-def test_existing_file_needs_resume_or_overwrite(reference, tmp_path):
+def test_existing_file_needs_resume_or_overwrite(spec_dict, reference, tmp_path):
     path, _ = reference
     with pytest.raises(FileExistsError, match="--resume"):
-        run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
+        run_survey(SurveySpec.from_dict(spec_dict), path, progress=False)
 
 
-def test_resume_refuses_a_different_survey_definition(reference):
+def test_resume_refuses_a_different_survey_definition(spec_dict, reference):
     path, _ = reference
-    other = SurveySpec.from_dict({**SPEC, "sampling": {"method": "sobol", "count": 30, "seed": 6}})
+    other = SurveySpec.from_dict({**spec_dict, "sampling": {"method": "sobol", "count": 30, "seed": 6}})
     with pytest.raises(ValueError, match="different survey definition"):
         run_survey(other, path, resume=True, progress=False)
 
 
-def test_resume_refuses_a_running_file_of_another_schema_version(reference, tmp_path):
+def test_resume_refuses_a_running_file_of_another_schema_version(spec_dict, reference, tmp_path):
     # A run left unfinished by an older jaxmoto (schema 4 had no stable_width datasets) cannot be
     # completed by this one: one clear line instead of a KeyError on the first missing dataset.
     path, _ = reference
@@ -170,19 +150,19 @@ def test_resume_refuses_a_running_file_of_another_schema_version(reference, tmp_
     with h5py.File(old, "r+") as f:
         f.attrs["stage"], f.attrs["schema_version"], f.attrs["jaxmoto_version"] = "running", 4, "0.0.old"
     with pytest.raises(ValueError, match=r"started by jaxmoto 0\.0\.old \(file schema 4\).*--overwrite"):
-        run_survey(SurveySpec.from_dict(SPEC), old, resume=True, progress=False)
+        run_survey(SurveySpec.from_dict(spec_dict), old, resume=True, progress=False)
 
 
-def test_resuming_a_complete_file_changes_nothing(reference, tmp_path):
+def test_resuming_a_complete_file_changes_nothing(spec_dict, reference, tmp_path):
     path, raw = reference
     copy = tmp_path / "copy.h5"
     copy.write_bytes(path.read_bytes())
-    run_survey(SurveySpec.from_dict(SPEC), copy, resume=True, progress=False)
+    run_survey(SurveySpec.from_dict(spec_dict), copy, resume=True, progress=False)
     assert_same(read_all(copy), raw)
 
 
-def _spawn(path, mode="new"):
-    return subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(SPEC), str(path), mode],
+def _spawn(spec_dict, path, mode="new"):
+    return subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(spec_dict), str(path), mode],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
 
 
@@ -213,27 +193,29 @@ def _check_partial(path, raw):
 # Each seed kills a fresh process at another moment; one is the fast tier's check, the other two
 # (each a process start with JAX import and kernel load) run in the slow tier.
 @pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow)])
-def test_sigkill_at_a_random_moment_leaves_a_readable_file_and_resume_gives_the_same_result(seed, reference, tmp_path):
+def test_sigkill_at_a_random_moment_leaves_a_readable_file_and_resume_gives_the_same_result(
+    spec_dict, seed, reference, tmp_path
+):
     _, raw = reference
     rng = random.Random(seed)
     path = tmp_path / "killed.h5"
-    proc = _spawn(path)
+    proc = _spawn(spec_dict, path)
     # Anywhere from compilation to the final rewrite: after a random chunk, a random delay
     # shorter than a chunk (~10 ms here) or, for the last one, into the finalisation.
     _kill_after(proc, rng.choice([-1, 0, 3, 6, 9]), rng.uniform(0.0, 0.03))
     _check_partial(path, raw)
-    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)
+    run_survey(SurveySpec.from_dict(spec_dict), path, resume=True, progress=False)
     assert_same(read_all(path), raw)
 
 
 @pytest.mark.slow
-def test_many_random_sigkills_never_corrupt_the_file(reference, tmp_path):
+def test_many_random_sigkills_never_corrupt_the_file(spec_dict, reference, tmp_path):
     """Stress version (the slow tier): repeated SIGKILLs of the same run, then resume."""
     _, raw = reference
     path = tmp_path / "stress.h5"
     rng = random.Random(42)
     for i in range(int(os.environ.get("JAXMOTO_KILLS", "12"))):
-        proc = _spawn(path, "resume" if path.exists() else "new")
+        proc = _spawn(spec_dict, path, "resume" if path.exists() else "new")
         done = int(h5py.File(path, "r")["chunks/complete"][()].sum()) if path.exists() else 0
         # after "start" (compiling/creating) or after a random chunk still to come, plus a
         # random fraction of a chunk (or of the final rewrite)
@@ -243,15 +225,15 @@ def test_many_random_sigkills_never_corrupt_the_file(reference, tmp_path):
         if path.exists() and h5py.File(path, "r").attrs["stage"] == "complete":
             break
         del i
-    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)
+    run_survey(SurveySpec.from_dict(spec_dict), path, resume=True, progress=False)
     assert_same(read_all(path), raw)
 
 
 @pytest.mark.slow  # a fresh process; the fast tier has Ctrl-C in a pool run here and in test_interrupt
-def test_ctrl_c_stops_after_the_current_chunk_and_resume_completes(reference, tmp_path):
+def test_ctrl_c_stops_after_the_current_chunk_and_resume_completes(spec_dict, reference, tmp_path):
     _, raw = reference
     path = tmp_path / "int.h5"
-    proc = _spawn(path)
+    proc = _spawn(spec_dict, path)
     for line in proc.stdout:
         if line.strip() == "chunk 1":
             break
@@ -262,11 +244,11 @@ def test_ctrl_c_stops_after_the_current_chunk_and_resume_completes(reference, tm
     with h5py.File(path, "r") as f:
         assert f.attrs["stage"] == "running"
         assert 2 <= f["chunks/complete"][()].sum() < 10
-    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)
+    run_survey(SurveySpec.from_dict(spec_dict), path, resume=True, progress=False)
     assert_same(read_all(path), raw)
 
 
-def test_ctrl_c_in_a_pool_run_writes_every_chunk_already_in_flight(reference, tmp_path):
+def test_ctrl_c_in_a_pool_run_writes_every_chunk_already_in_flight(spec_dict, reference, tmp_path):
     _, raw = reference
     path = tmp_path / "pool.h5"
 
@@ -280,15 +262,15 @@ def test_ctrl_c_in_a_pool_run_writes_every_chunk_already_in_flight(reference, tm
     # 2 workers keep 2 x 2 chunks in flight; after the interrupt none is submitted, all 4 are written.
     with pytest.raises(SurveyInterrupted, match="6 of 10 chunks left"):
         run_survey(
-            SurveySpec.from_dict(SPEC), path, executor=LocalExecutor(workers=2), progress=False, on_chunk=interrupt
+            SurveySpec.from_dict(spec_dict), path, executor=LocalExecutor(workers=2), progress=False, on_chunk=interrupt
         )
     with h5py.File(path, "r") as f:
         assert f["chunks/complete"][()].sum() == 4
-    run_survey(SurveySpec.from_dict(SPEC), path, resume=True, progress=False)
+    run_survey(SurveySpec.from_dict(spec_dict), path, resume=True, progress=False)
     assert_same(read_all(path), raw)
 
 
-def test_a_survey_into_a_folder_that_does_not_exist_yet_creates_it(tmp_path):
+def test_a_survey_into_a_folder_that_does_not_exist_yet_creates_it(spec_dict, tmp_path):
     path = tmp_path / "results" / "new" / "survey.h5"  # as the CLI's default results/<name>/<name>.h5
-    run_survey(SurveySpec.from_dict(SPEC), path, progress=False)
+    run_survey(SurveySpec.from_dict(spec_dict), path, progress=False)
     assert open_survey(path).complete.all()

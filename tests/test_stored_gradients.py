@@ -9,7 +9,7 @@ import h5py
 import jax
 import numpy as np
 import pytest
-from test_store import assert_same, read_all
+from survey_files import assert_same, read_all
 
 import jaxmoto
 from jaxmoto.outputs.reader import open_survey

@@ -20,28 +20,10 @@ from jaxmoto.survey.spec import Axis, SpecError, Speeds, SurveySpec
 
 SURVEYS = Path(__file__).resolve().parent.parent / "surveys"
 
-GRID = {
-    "name": "small_grid",
-    "model": "yeh_chen_1990",
-    "consistent": ["H", "j", "Z1"],
-    "chunk": 4,
-    "overrides": {"B": 0.8},
-    "speeds": {"start": 1.0, "stop": 40.0, "count": 14},
-    "sampling": {"method": "grid"},
-    # Ixz = -20 kg m^2 is inside its own domain (any sign) but with Ix Iz = 304 kg^2 m^4 < Ixz^2 the
-    # rear-frame inertia tensor is not positive definite: a design invalid only in combination.
-    "parameters": {
-        "t": {"min": 0.05, "max": 0.11, "count": 3},
-        "m1": {"values": [18.0, 26.0]},
-        "Ixz": {"values": [-20.0, -6.92]},
-    },
-    "store": {"eigenvalues": True, "gains": True},
-}
-
 
 @pytest.fixture(scope="module")
-def grid_result(tmp_path_factory):
-    spec = SurveySpec.from_dict(GRID)
+def grid_result(tmp_path_factory, grid_survey):
+    spec = SurveySpec.from_dict(grid_survey())
     path = run_survey(spec, tmp_path_factory.mktemp("grid") / "g.h5", progress=False)
     return spec, open_survey(path)
 
@@ -110,8 +92,8 @@ def test_every_point_matches_the_single_point_api(grid_result):
 
 
 @pytest.mark.parametrize("method", ["sobol", "lhs", "uniform"])
-def test_designs_do_not_depend_on_the_chunk_size(method):
-    d = dict(GRID, sampling={"method": method, "count": 37, "seed": 3},
+def test_designs_do_not_depend_on_the_chunk_size(method, grid_survey):
+    d = grid_survey(sampling={"method": method, "count": 37, "seed": 3},
              parameters={"t": {"min": 0.05, "max": 0.11}, "m1": {"min": 15.0, "max": 30.0}})  # fmt: skip
     spec = SurveySpec.from_dict(d)
     whole = design_values(spec, 0, 37)
@@ -122,12 +104,12 @@ def test_designs_do_not_depend_on_the_chunk_size(method):
     assert len(np.unique(whole["t"])) == 37
 
 
-def test_sobol_chunks_in_any_order_are_a_fresh_scrambled_sobol_engines_points():
+def test_sobol_chunks_in_any_order_are_a_fresh_scrambled_sobol_engines_points(grid_survey):
     # The engine is kept per process (drawing its scrambling costs more than a chunk's points):
     # chunks asked for out of order must still be scipy's points of a fresh engine, exactly.
     from scipy.stats import qmc
 
-    d = dict(GRID, sampling={"method": "sobol", "count": 64, "seed": 7},
+    d = grid_survey(sampling={"method": "sobol", "count": 64, "seed": 7},
              parameters={"t": {"min": 0.05, "max": 0.11}, "m1": {"min": 15.0, "max": 30.0}})  # fmt: skip
     spec = SurveySpec.from_dict(d)
     with warnings.catch_warnings():
@@ -143,8 +125,8 @@ def test_sobol_chunks_in_any_order_are_a_fresh_scrambled_sobol_engines_points():
         np.testing.assert_array_equal(design_values(spec8, lo, hi)["t"], 0.05 + other[lo:hi, 0] * (0.11 - 0.05))
 
 
-def test_lhs_puts_one_sample_in_each_stratum():
-    d = dict(GRID, sampling={"method": "lhs", "count": 20, "seed": 1},
+def test_lhs_puts_one_sample_in_each_stratum(grid_survey):
+    d = grid_survey(sampling={"method": "lhs", "count": 20, "seed": 1},
              parameters={"t": {"min": 0.0 + 0.05, "max": 0.15}})  # fmt: skip
     t = design_values(SurveySpec.from_dict(d), 0, 20)["t"]
     np.testing.assert_array_equal(np.sort(np.floor((t - 0.05) / 0.005).astype(int)), np.arange(20))
@@ -197,15 +179,15 @@ BAD_SPECS = [
 
 
 @pytest.mark.parametrize(("change", "message"), BAD_SPECS)
-def test_bad_specs_are_rejected_with_a_message_naming_the_key(change, message):
+def test_bad_specs_are_rejected_with_a_message_naming_the_key(change, message, grid_survey):
     with pytest.raises(SpecError, match=message) as err:
-        SurveySpec.from_dict({**GRID, **change})
+        SurveySpec.from_dict(grid_survey(**change))
     assert "\n" not in str(err.value) and "`" not in str(err.value) and "$" not in str(err.value)  # no msgspec paths
 
 
-def test_a_missing_top_level_key_or_a_spec_that_is_not_a_table_is_named():
+def test_a_missing_top_level_key_or_a_spec_that_is_not_a_table_is_named(grid_survey):
     with pytest.raises(SpecError, match=r"^survey spec is missing the required key 'name'$"):
-        SurveySpec.from_dict({k: v for k, v in GRID.items() if k != "name"})
+        SurveySpec.from_dict({k: v for k, v in grid_survey().items() if k != "name"})
     with pytest.raises(SpecError, match=r"^survey spec must be a table, got \[1\]$"):
         SurveySpec.from_dict([1])
 

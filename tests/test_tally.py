@@ -27,25 +27,16 @@ from jaxmoto.survey.spec import SurveySpec
 ROOT_LOCI = [0, 5, 13]
 
 
-def _spec(**changes) -> SurveySpec:
-    d = {
-        "name": "tally_grid",
-        "model": "yeh_chen_1990",
-        "consistent": ["H", "j", "Z1"],
-        "chunk": 4,
-        "overrides": {"B": 1.5},
-        "speeds": {"start": 1.0, "stop": 40.0, "count": 12},
-        "parameters": {"eps": {"min": 0.35, "max": 0.60, "count": 4}, "t": {"min": 0.04, "max": 0.12, "count": 4}},
-        "store": {"eigenvalues": True},
-        "rerun": {"root_loci": ROOT_LOCI},
-    }
-    d.update(changes)
-    return SurveySpec.from_dict(d)
+@pytest.fixture(scope="module")
+def make_spec(stream_survey):
+    """``make_spec(**changes) -> SurveySpec``: test_stream's survey (conftest) with ROOT_LOCI."""
+    return lambda **changes: SurveySpec.from_dict({**stream_survey(name="tally_grid", rerun={"root_loci": ROOT_LOCI}),
+                                                   **changes})  # fmt: skip
 
 
 @pytest.fixture(scope="module")
-def survey(tmp_path_factory):
-    spec = _spec()
+def survey(make_spec, tmp_path_factory):
+    spec = make_spec()
     out = run_survey(spec, tmp_path_factory.mktemp("tally") / "s.h5", progress=False)
     chunks = [compute_chunk(spec, k)[0] for k in range(spec.n_chunks)]
     return spec, out, chunks
@@ -141,8 +132,8 @@ def test_an_incomplete_or_missing_file_changes_nothing(survey, tmp_path):
 
 
 @pytest.mark.slow  # a third varied parameter: a kernel of its own (~20 s to compile) for one mapping rule
-def test_a_grid_map_shows_further_parameters_at_their_first_value():
-    spec = _spec(
+def test_a_grid_map_shows_further_parameters_at_their_first_value(make_spec):
+    spec = make_spec(
         parameters={
             "eps": {"min": 0.35, "max": 0.60, "count": 2},
             "m1": {"min": 15.0, "max": 30.0, "count": 2},
@@ -162,9 +153,9 @@ def test_a_grid_map_shows_further_parameters_at_their_first_value():
             np.testing.assert_array_equal(t.maps["free"][1 - ie, it], cls[i])
 
 
-def test_a_sampled_map_keeps_the_first_designs_in_the_unit_square(monkeypatch):
+def test_a_sampled_map_keeps_the_first_designs_in_the_unit_square(make_spec, monkeypatch):
     monkeypatch.setattr(tally_module, "MAX_SCATTER", 6)
-    spec = _spec(
+    spec = make_spec(
         sampling={"method": "sobol", "count": 8, "seed": 3},
         parameters={"eps": {"min": 0.35, "max": 0.60}, "t": {"min": 0.04, "max": 0.12}},
         rerun={"root_loci": [0]},
@@ -180,10 +171,10 @@ def test_a_sampled_map_keeps_the_first_designs_in_the_unit_square(monkeypatch):
     assert (t.maps["free"][:4] == CLASS_UNSET).all()
 
 
-def test_fewer_than_two_varied_parameters_give_no_map_and_the_live_map_comes_every_tenth():
-    one = _spec(parameters={"eps": {"min": 0.35, "max": 0.60, "count": 4}}, rerun={"root_loci": [0]})
+def test_fewer_than_two_varied_parameters_give_no_map_and_the_live_map_comes_every_tenth(make_spec):
+    one = make_spec(parameters={"eps": {"min": 0.35, "max": 0.60, "count": 4}}, rerun={"root_loci": [0]})
     assert map_axes(one) is None and SurveyTally(one).maps is None
-    spec = _spec(chunk=1)  # 16 chunks
+    spec = make_spec(chunk=1)  # 16 chunks
     t = SurveyTally(spec)
     due = []
     for done in range(1, spec.n_chunks + 1):

@@ -70,13 +70,13 @@ def started():
         v.log_path.unlink(missing_ok=True)
 
 
-def test_spawned_survey_viewer_is_reachable_on_loopback_only(started):
-    from test_stream import _spec  # the small grid survey of the stream tests
-
+def test_spawned_survey_viewer_is_reachable_on_loopback_only(started, stream_survey):
     from jaxmoto.outputs.rerun import SurveyStream
     from jaxmoto.survey.kernel import compute_chunk
+    from jaxmoto.survey.spec import SurveySpec
 
-    spec, port = _spec(), _free_port()
+    spec = SurveySpec.from_dict(stream_survey(rerun={"root_loci": [0, 5, 13]}))  # test_stream's survey
+    port = _free_port()
     stream = SurveyStream("spawn", str(port))
     stream.start(spec, "unused.h5")
     started.append(stream.viewer)

@@ -15,16 +15,11 @@ from jaxmoto.outputs.schema import layout
 from jaxmoto.survey.run import SurveyInterrupted, run_survey
 from jaxmoto.survey.spec import SurveySpec
 
-SPEC = {
-    "name": "write",
-    "model": "yeh_chen_1990",
-    "consistent": ["H", "j", "Z1"],
-    "chunk": 4,
-    "speeds": {"start": 2.0, "stop": 30.0, "count": 16, "bracket_step": 0.5},
-    "sampling": {"method": "sobol", "count": 30, "seed": 5},  # 8 chunks, the last one short
-    "parameters": {"t": {"min": 0.05, "max": 0.11}, "eps": {"min": 0.35, "max": 0.6}},
-    "store": {"eigenvalues": True},
-}
+
+@pytest.fixture(scope="module")
+def spec_dict(chunk4_survey):
+    """The chunk-of-4 survey (conftest): 8 chunks, the last one short."""
+    return chunk4_survey()
 
 
 def record_writes(monkeypatch):
@@ -60,8 +55,8 @@ def chunk_extents(path, paths):
     return out
 
 
-def test_finalize_writes_metadata_only_not_the_rows(tmp_path, monkeypatch):
-    spec = SurveySpec.from_dict(SPEC)
+def test_finalize_writes_metadata_only_not_the_rows(spec_dict, tmp_path, monkeypatch):
+    spec = SurveySpec.from_dict(spec_dict)
     datasets = [d.path for d in layout(spec, spec.model_info)]
     out = tmp_path / "s.h5"
     writes = record_writes(monkeypatch)
@@ -74,8 +69,8 @@ def test_finalize_writes_metadata_only_not_the_rows(tmp_path, monkeypatch):
     assert overlap == [], "finalize rewrote chunk data"
 
 
-def test_a_resumed_run_copies_only_the_chunks_done_before_the_interruption(tmp_path, monkeypatch):
-    spec = SurveySpec.from_dict(SPEC)
+def test_a_resumed_run_copies_only_the_chunks_done_before_the_interruption(spec_dict, tmp_path, monkeypatch):
+    spec = SurveySpec.from_dict(spec_dict)
     datasets = {d.path for d in layout(spec, spec.model_info)}
     out = tmp_path / "s.h5"
 
@@ -102,10 +97,10 @@ def test_a_resumed_run_copies_only_the_chunks_done_before_the_interruption(tmp_p
         assert f.attrs["stage"] == "complete" and f["chunks/complete"][()].all()
 
 
-def test_while_running_only_the_datasets_raw_bytes_change(tmp_path):
+def test_while_running_only_the_datasets_raw_bytes_change(spec_dict, tmp_path):
     """The staged file's HDF5 metadata is written once, at creation: a chunk changes only bytes
     inside datasets' allocated storage, so a SIGKILL can never tear the metadata."""
-    spec = SurveySpec.from_dict(SPEC)
+    spec = SurveySpec.from_dict(spec_dict)
     out = tmp_path / "s.h5"
     snapshots = []
 
