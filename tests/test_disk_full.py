@@ -274,9 +274,10 @@ os.execv(sys.executable, [sys.executable, "-m", "jaxmoto", *sys.argv[2:]])
 
 
 def _run(cmd, *, cache=True):
-    """``cmd`` in a fresh process; with ``cache`` it shares the session's compilation cache (so the
-    rerun of a printed command loads the kernel the reference run compiled instead of compiling
-    it again, ~15 s here)."""
+    """``cmd`` in a fresh process; with ``cache`` it shares the session's compilation cache, as a
+    user's rerun would.  That cache holds what other subprocesses compiled (conftest: the pytest
+    processes never write it), not the reference run's kernel: a rerun that computes chunks
+    compiles it again (the slow test below), one that only compresses compiles nothing."""
     env = dict(os.environ) if cache else {**os.environ, "JAXMOTO_CACHE_DIR": "off"}
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
 

@@ -311,7 +311,7 @@ def test_connect_mode_streams_to_a_grpc_server_and_flushes_cleanly(grid_run):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     server = rr.RecordingStream("jaxmoto_test_server")
-    url = server.serve_grpc(grpc_port=port)
+    url = server.serve_relay(grpc_port=port)
     try:
         stream = SurveyStream("connect", url)
         with warnings.catch_warnings():
