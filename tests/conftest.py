@@ -11,33 +11,44 @@ speeds), ``survey_files`` (a survey file's datasets, compared), ``symbolic_motor
 
 import copy
 import os
-import tempfile
 
 import jax
 import pytest
 
 jax.config.update("jax_enable_x64", True)
-# Subprocesses and worker processes started by the tests share one compilation cache, fresh
-# for each session (a cache that outlives a run would hide compile-time regressions).
-os.environ.setdefault("JAXMOTO_CACHE_DIR", tempfile.mkdtemp(prefix="jaxmoto-test-xla-"))
-jax.config.update("jax_compilation_cache_dir", os.environ["JAXMOTO_CACHE_DIR"])
-# The pytest process reads that cache but never writes to it: XLA's executable serialisation has
-# aborted the process (SIGABRT in compilation_cache.put_executable_and_time, jax 0.10.2) after a
-# few hundred compilations in one long session -- in a full run of this suite, inside
-# test_sensitivity, and in an earlier session's after ~650 tests -- while short CLI processes never
-# did.  Subprocesses (CLI runs, worker processes) still write it, so kernels are shared across them.
-NEVER = 1e9
-jax.config.update("jax_persistent_cache_min_compile_time_secs", NEVER)
+
+# -- one compilation cache for the session ----------------------------------------------------
+# The suite's time is XLA compilation, and every process compiles for itself: the xdist workers
+# and the CLI runs and worker pools the tests start.  They all share one persistent cache, so a
+# program compiled in one is loaded by the others (and jaxmoto keeps its programs beside it,
+# jaxmoto.core.programs).  The cache is fresh for each session (one that outlived a run would hide
+# compile-time regressions): a folder in the controller's basetemp, the parent of the workers'
+# own, which pytest prunes as it prunes the others.  Every compile is written (threshold 0, not
+# jaxmoto's CACHE_MIN_COMPILE_SECONDS): small programs recur across files as often as kernels.
+# JAXMOTO_TEST_CACHE_WRITES=0 makes the pytest processes read it only, as before issue 23.7: XLA's
+# executable serialisation once aborted a single long test process (SIGABRT in
+# compilation_cache.put_executable_and_time, jax 0.10.2, after some 500 tests' compilations);
+# xdist's four workers keep each process short.
+CACHE_MIN_COMPILE = 0.0 if os.environ.get("JAXMOTO_TEST_CACHE_WRITES", "1") != "0" else 1e9
+
+
+@pytest.hookimpl(trylast=True)  # after the tmp_path plugin has set up basetemp
+def pytest_configure(config):
+    if not hasattr(config, "workerinput"):  # the controller (or a run without xdist)
+        os.environ["JAXMOTO_CACHE_DIR"] = str(config._tmp_path_factory.getbasetemp() / "xla-cache")
+    # workers and the subprocesses of tests inherit the controller's environment
+    jax.config.update("jax_compilation_cache_dir", os.environ["JAXMOTO_CACHE_DIR"])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", CACHE_MIN_COMPILE)
 
 
 @pytest.fixture(autouse=True)
-def _no_cache_writes_in_the_test_process(monkeypatch):
-    """In-process entry points (``cli.main``, ``configure_jax`` at a test module's import) would
-    lower the threshold to jaxmoto's own (``CACHE_MIN_COMPILE_SECONDS``): keep it at NEVER here."""
+def _session_cache_threshold(monkeypatch):
+    """In-process entry points (``cli.main``, ``configure_jax`` at a test module's import) set
+    the threshold to jaxmoto's own (``CACHE_MIN_COMPILE_SECONDS``): keep the session's."""
     import jaxmoto._checks
 
-    monkeypatch.setattr(jaxmoto._checks, "CACHE_MIN_COMPILE_SECONDS", NEVER)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", NEVER)
+    monkeypatch.setattr(jaxmoto._checks, "CACHE_MIN_COMPILE_SECONDS", CACHE_MIN_COMPILE)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", CACHE_MIN_COMPILE)
 
 
 # Strict promotion makes an accidental float32 (or weak-type) mix an error in the tests.

@@ -275,9 +275,8 @@ os.execv(sys.executable, [sys.executable, "-m", "jaxmoto", *sys.argv[2:]])
 
 def _run(cmd, *, cache=True):
     """``cmd`` in a fresh process; with ``cache`` it shares the session's compilation cache, as a
-    user's rerun would.  That cache holds what other subprocesses compiled (conftest: the pytest
-    processes never write it), not the reference run's kernel: a rerun that computes chunks
-    compiles it again (the slow test below), one that only compresses compiles nothing."""
+    user's rerun would: the reference run (this worker) has written its kernel there (conftest),
+    so a rerun that computes chunks loads it instead of compiling it again."""
     env = dict(os.environ) if cache else {**os.environ, "JAXMOTO_CACHE_DIR": "off"}
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
 
@@ -295,8 +294,9 @@ def _check_clean_failure(proc, out):
     return shlex.split(proc.stderr.splitlines()[-1])  # the command it says to run
 
 
-# Slow tier: its rerun compiles the kernel in a fresh process (the pytest process never writes the
-# compilation cache); the fast tier keeps the real failure at finalize, whose rerun only compresses.
+# Slow tier: a fresh process that computes every chunk (it loads the kernel from the session's
+# cache, unless JAXMOTO_TEST_CACHE_WRITES=0); the fast tier keeps the real failure at finalize,
+# whose rerun only compresses.
 @pytest.mark.slow
 def test_a_real_write_failure_at_creation_exits_cleanly_and_the_printed_command_completes(
     spec_file, reference, tmp_path

@@ -22,11 +22,16 @@ _program_jit = jax.jit(_program, static_argnames=("model", "scale"))
 
 @pytest.fixture
 def kept(tmp_path, monkeypatch):
-    """Programs kept in tmp_path, written whatever the compile time (the session writes none)."""
+    """Programs kept in tmp_path, written whatever the compile time.  XLA's own cache writes
+    nothing meanwhile: the test's reference call (plain jit) would otherwise leave an entry that
+    call_compiled then hits, and a program from a cache hit is never kept (as designed)."""
     monkeypatch.setattr(programs, "folder", lambda: tmp_path)
     monkeypatch.setattr(programs, "_min_compile_seconds", lambda: 0.0)
     monkeypatch.setattr(programs, "_loaded", {})
-    return tmp_path
+    before = jax.config.jax_persistent_cache_min_compile_time_secs
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1e9)
+    yield tmp_path
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", before)
 
 
 def test_a_kept_program_gives_the_traced_numbers_and_is_read_back(kept):
