@@ -2,8 +2,8 @@
 compilation cache; which files share a worker process (their compiled kernels); the tiers.
 
 Survey definitions that several files run are fixtures here, each the one owner of its kernel's
-inputs (``grid_survey``, ``sobol_survey``, ``chunk4_survey``, ``stream_survey``, ``cli_spec_toml``);
-no test module imports another.  Helpers shared by several files live beside this one and are
+inputs (``grid_survey``, ``sobol_survey``, ``chunk4_survey``, ``stream_survey``, ``whipple_survey``,
+``cli_spec_toml``): no test module imports another.  Helpers shared by several files live beside this one and are
 imported by name (``tests/`` is on ``sys.path``): ``toy_models`` (closed-form test models),
 ``numpy_whipple`` (the independent NumPy eigenvalues + brentq route to the Whipple bicycle's
 speeds), ``survey_files`` (a survey file's datasets, compared), ``symbolic_motorcycle`` (sympy).
@@ -174,6 +174,21 @@ def stream_survey():
     """Yeh & Chen grid survey: eps (4) x t (4), B = 1.5 N m s/rad, chunk 4 (4 chunks), 12 speeds
     over 1-40 m/s, eigenvalues stored (test_stream's, with its rerun settings added)."""
     return _factory(_STREAM_SURVEY)
+
+
+_WHIPPLE_SURVEY = {
+    "name": "whipple",
+    "model": "whipple_meijaard_2007",
+    "speeds": {"start": 0.5, "stop": 10.0, "count": 96},
+    "store": {"eigenvalues": True},
+}
+
+
+@pytest.fixture(scope="session")
+def whipple_survey():
+    """The Whipple bicycle's benchmark design (Meijaard et al. 2007) alone, 96 speeds over
+    0.5-10 m/s, eigenvalues stored: the survey kernel of a model other than Yeh & Chen's."""
+    return _factory(_WHIPPLE_SURVEY)
 
 
 @pytest.fixture(scope="session")

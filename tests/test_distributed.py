@@ -31,7 +31,7 @@ def local_result(tmp_path_factory, spec_dict):
     return read_all(path)
 
 
-def test_dask_local_cluster_gives_byte_identical_read_all(local_result, tmp_path):
+def test_dask_local_cluster_gives_byte_identical_datasets(local_result, spec_dict, tmp_path):
     path = run_survey(
         SurveySpec.from_dict(spec_dict), tmp_path / "dask.h5", executor=DaskExecutor(workers=2), progress=False
     )

@@ -209,13 +209,8 @@ def test_netcdf_c_opens_it(finished):
         assert cls.flag_meanings.split()[0] == "not_computed" and cls.units == "1"
 
 
-def test_a_whipple_survey_is_netcdf_too(tmp_path):
-    # The speeds of test_survey's Whipple survey (96, bracketed on the stored grid): the session
-    # compiles that kernel once for both.
-    speeds = {"start": 0.5, "stop": 10.0, "count": 96}
-    spec = SurveySpec.from_dict(
-        {"name": "whipple", "model": "whipple_meijaard_2007", "speeds": speeds, "store": {"eigenvalues": True}}
-    )
+def test_a_whipple_survey_is_netcdf_too(whipple_survey, tmp_path):
+    spec = SurveySpec.from_dict(whipple_survey())  # test_survey's: one kernel, in the session's cache
     path = run_survey(spec, tmp_path / "w.h5", progress=False)
     _, dims = check_netcdf_view(path)
     assert dims["points/eigenvalues/free"] == ("design", "speed", "mode_free")

@@ -285,9 +285,8 @@ def test_toml_spec_from_the_issue_loads(tmp_path):
     assert (spec.n_designs, spec.speeds.count, spec.varied) == (4096, 200, ("eps", "t", "m1"))
 
 
-def test_whipple_survey_reproduces_the_benchmark_speeds(tmp_path):
-    spec = SurveySpec.from_dict({"name": "whipple", "model": "whipple_meijaard_2007", "speeds": {
-        "start": 0.5, "stop": 10.0, "count": 96}, "store": {"eigenvalues": True}})  # fmt: skip
+def test_whipple_survey_reproduces_the_benchmark_speeds(whipple_survey, tmp_path):
+    spec = SurveySpec.from_dict(whipple_survey())
     r = open_survey(run_survey(spec, tmp_path / "w.h5", progress=False))
     assert r.designs["critical_speed"]["weave"][0] == pytest.approx(4.29238253634111, abs=1e-8)
     assert r.designs["critical_speed"]["capsize"][0] == pytest.approx(6.02426201538837, abs=1e-8)
