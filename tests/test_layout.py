@@ -98,7 +98,7 @@ LAYERS = {  # module-name prefix -> layer; the longest prefix wins
     "jaxmoto.outputs.schema": "schema",
     "jaxmoto.outputs.optimisation_schema": "schema",
     "jaxmoto.outputs": "outputs",
-    "jaxmoto.design": "optimize",
+    "jaxmoto.optimization": "optimize",
     "jaxmoto.cli": "cli",
     "jaxmoto.analyze_cli": "cli",
     "jaxmoto.__main__": "cli",
@@ -126,28 +126,22 @@ ANYWHERE = {("jaxmoto", "__version__")}
 # is (importing module, imported module), or (importing module, "module:_name") for a private name
 # taken from another package.
 ALLOWED_FOR_NOW = {
-    # issue 23.6: run_survey drives the executors and the writer from inside the survey layer
-    # (another engineer is moving it above them).
-    ("jaxmoto.survey.run", "jaxmoto.executors"),
-    ("jaxmoto.survey.run", "jaxmoto.executors.interruptible"),
-    ("jaxmoto.survey.run", "jaxmoto.executors.local"),
+    # issue 23.6: run_survey writes through the HDF5 writer from inside the survey layer.
     ("jaxmoto.survey.run", "jaxmoto.outputs.hdf5"),
     ("jaxmoto.survey.run", "jaxmoto.outputs.space"),
-    # issue 23.6: the spec checks a base design with core.analysis's private jitted check (the lead).
-    ("jaxmoto.survey.spec", "jaxmoto.core.analysis:_validity_jit"),
-    # issue 23.6: outputs look up a file's model in survey.registry (the registry of models belongs
-    # below both, or the model is passed in).
+    # issue 23.6: outputs look up a file's model in survey.registry, and the layout documentation
+    # builds its example specs with survey.spec (the registry of models belongs below both, or
+    # the model is passed in).
+    ("jaxmoto.outputs.layout_doc", "jaxmoto.survey.registry"),
+    ("jaxmoto.outputs.layout_doc", "jaxmoto.survey.spec"),
     ("jaxmoto.outputs.sobol", "jaxmoto.survey.quantities"),
     ("jaxmoto.outputs.sobol", "jaxmoto.survey.registry"),
     ("jaxmoto.outputs.survey_figures", "jaxmoto.survey.registry"),
     ("jaxmoto.outputs.tally", "jaxmoto.survey.registry"),
-    # issue 23.1: model specifics in generic code -- core.sensitivity picks its models by name, the
-    # schema owns Yeh & Chen's StrategyCase, and the paper's figures use the Yeh & Chen API that the
-    # package root re-exports (the lead's model-first API).
-    ("jaxmoto.core.sensitivity", "jaxmoto.whipple.model"),
-    ("jaxmoto.core.sensitivity", "jaxmoto.whipple.params"),
-    ("jaxmoto.core.sensitivity", "jaxmoto.yeh_chen.model"),
-    ("jaxmoto.outputs.schema", "jaxmoto.yeh_chen.closed_forms"),
+    # issue 23.1: model specifics in generic code -- the survey figures colour Yeh & Chen's
+    # strategy cases, and the paper's figures use the Yeh & Chen API that the package root
+    # re-exports (the lead's model-first API).
+    ("jaxmoto.outputs.survey_figures", "jaxmoto.yeh_chen.closed_forms"),
     ("jaxmoto.outputs.paper_figures", "jaxmoto"),
     ("jaxmoto.outputs.paper_figures", "jaxmoto.yeh_chen.modes"),
     ("jaxmoto.outputs.paper_figures", "jaxmoto.yeh_chen.steady"),
@@ -155,7 +149,9 @@ ALLOWED_FOR_NOW = {
 
 
 def _layer(module: str) -> str:
-    return LAYERS[max((p for p in LAYERS if module == p or module.startswith(p + ".")), key=len)]
+    prefix = max((p for p in LAYERS if module == p or module.startswith(p + ".")), key=len)
+    assert prefix != "jaxmoto" or module == "jaxmoto", f"{module} belongs to no layer: add its package to LAYERS"
+    return LAYERS[prefix]
 
 
 def _package(module: str) -> str:
