@@ -146,9 +146,8 @@ def test_inspect_recognises_an_optimisation_file_and_summarises_it(tmp_path, cap
 
 
 @pytest.mark.parametrize("command", ["survey", "optimize"])
-def test_both_commands_parse_their_sink_options_alike(tmp_path, capsys, command):
-    path = tmp_path / "cli.toml"
-    path.write_text(SPEC_TOML)
+def test_both_commands_parse_their_sink_options_alike(spec_file, tmp_path, capsys, command):
+    path = spec_file
     out = str(tmp_path / "x.h5")
     assert main([command, str(path), "--out", out, "--rerun", "save", "--rerun-bind", "0.0.0.0"]) == 2
     assert capsys.readouterr().err == "error: --rerun-bind needs --rerun spawn (only a spawned viewer listens)\n"
