@@ -94,10 +94,17 @@ LAYERS = {  # module-name prefix -> layer; the longest prefix wins
     "jaxmoto.yeh_chen": "yeh_chen",
     "jaxmoto.whipple": "whipple",
     "jaxmoto.survey": "survey",
+    # The registry of models (name or import path -> LinearModel): a table of the model packages,
+    # below everything that looks a model up by the name a file or spec stores.
+    "jaxmoto.survey.registry": "registry",
+    # run_survey composes a survey: the kernel, an executor, the HDF5 writer and the sinks.
+    "jaxmoto.survey.run": "pipeline",
     "jaxmoto.executors": "executors",
     "jaxmoto.outputs.schema": "schema",
     "jaxmoto.outputs.optimisation_schema": "schema",
     "jaxmoto.outputs": "outputs",
+    # A command (python -m jaxmoto.outputs.layout_doc) that builds example survey specs to document.
+    "jaxmoto.outputs.layout_doc": "cli",
     "jaxmoto.optimization": "optimize",
     "jaxmoto.cli": "cli",
     "jaxmoto.analyze_cli": "cli",
@@ -105,18 +112,23 @@ LAYERS = {  # module-name prefix -> layer; the longest prefix wins
     "jaxmoto": "api",  # the package's __init__: the public names, re-exported from below
 }
 _BASE = {"checks"}  # input checks and JAX set-up: a leaf every layer may use
+_MODELS = {"yeh_chen", "whipple"}
 ALLOWED = {
     "checks": set(),
     "core": _BASE,
     "yeh_chen": _BASE | {"core"},
     "whipple": _BASE | {"core"},
+    "registry": _BASE | {"core"} | _MODELS,
     "schema": _BASE | {"core"},
-    "survey": _BASE | {"core", "yeh_chen", "whipple", "schema"},
-    "executors": _BASE | {"survey"},
-    "outputs": _BASE | {"schema", "core"},
-    "optimize": _BASE | {"survey", "outputs", "schema", "core"},
-    "api": _BASE | {"core", "yeh_chen", "whipple", "survey", "executors", "schema", "outputs", "optimize"},
-    "cli": _BASE | {"core", "yeh_chen", "whipple", "survey", "executors", "schema", "outputs", "optimize", "api"},
+    "survey": _BASE | {"core", "registry", "schema"} | _MODELS,
+    "executors": _BASE | {"survey", "registry", "schema", "core"},
+    # A model's own figures (the paper's) plot that model: outputs may read the model packages.
+    "outputs": _BASE | {"schema", "core", "registry"} | _MODELS,
+    "pipeline": _BASE | {"survey", "executors", "outputs", "registry", "schema", "core"} | _MODELS,
+    "optimize": _BASE | {"pipeline", "survey", "outputs", "registry", "schema", "core"} | _MODELS,
+    "api": _BASE | {"core", "registry", "survey", "executors", "schema", "outputs", "pipeline", "optimize"} | _MODELS,
+    "cli": _BASE | {"core", "registry", "survey", "executors", "schema", "outputs", "pipeline", "optimize", "api"}
+    | _MODELS,
 }
 # The version string is a fact of the distribution, not of the API layer: any module may read it.
 ANYWHERE = {("jaxmoto", "__version__")}
@@ -126,25 +138,9 @@ ANYWHERE = {("jaxmoto", "__version__")}
 # is (importing module, imported module), or (importing module, "module:_name") for a private name
 # taken from another package.
 ALLOWED_FOR_NOW = {
-    # issue 23.6: run_survey writes through the HDF5 writer from inside the survey layer.
-    ("jaxmoto.survey.run", "jaxmoto.outputs.hdf5"),
-    ("jaxmoto.survey.run", "jaxmoto.outputs.space"),
-    # issue 23.6: outputs look up a file's model in survey.registry, and the layout documentation
-    # builds its example specs with survey.spec (the registry of models belongs below both, or
-    # the model is passed in).
-    ("jaxmoto.outputs.layout_doc", "jaxmoto.survey.registry"),
-    ("jaxmoto.outputs.layout_doc", "jaxmoto.survey.spec"),
+    # issue 23.6: Sobol's reader checks the quantity's name with the survey's vocabulary (the names
+    # of the per-design quantities belong with the dataset names, in the schema).
     ("jaxmoto.outputs.sobol", "jaxmoto.survey.quantities"),
-    ("jaxmoto.outputs.sobol", "jaxmoto.survey.registry"),
-    ("jaxmoto.outputs.survey_figures", "jaxmoto.survey.registry"),
-    ("jaxmoto.outputs.tally", "jaxmoto.survey.registry"),
-    # issue 23.1: model specifics in generic code -- the survey figures colour Yeh & Chen's
-    # strategy cases, and the paper's figures use the Yeh & Chen API that the package root
-    # re-exports (the lead's model-first API).
-    ("jaxmoto.outputs.survey_figures", "jaxmoto.yeh_chen.closed_forms"),
-    ("jaxmoto.outputs.paper_figures", "jaxmoto"),
-    ("jaxmoto.outputs.paper_figures", "jaxmoto.yeh_chen.modes"),
-    ("jaxmoto.outputs.paper_figures", "jaxmoto.yeh_chen.steady"),
 }
 
 

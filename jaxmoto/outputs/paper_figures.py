@@ -291,16 +291,16 @@ def paper_figure_objects(p) -> dict[str, Figure]:
     p : jaxmoto.yeh_chen.Params
         The design (Table 1: :func:`jaxmoto.weir_125cc`).
     """
-    import jaxmoto
+    from .. import yeh_chen
 
-    crit = jaxmoto.critical_speeds(p)
+    crit = yeh_chen.critical_speeds(p)
     fixed_crit = {"fixed": crit["fixed"]}
     free_crit = {k: crit[k] for k in ("free_divergence", "free_oscillatory")}
     U50 = np.linspace(0.5, 50.0, 996)
     U40 = np.linspace(0.5, 40.0, 791)
     U30 = np.linspace(0.5, 30.0, 591)
-    gf = _to_numpy(jaxmoto.yeh_chen.response_sweep(p, U50, "fixed"))
-    gr = _to_numpy(jaxmoto.yeh_chen.response_sweep(p, U50, "free"))
+    gf = _to_numpy(yeh_chen.response_sweep(p, U50, "fixed"))
+    gr = _to_numpy(yeh_chen.response_sweep(p, U50, "free"))
     n30 = len(U30)
     figs = {
         "fig03_fixed_curvature": plot_responses(U50, gf, "curvature", critical=fixed_crit,
@@ -321,7 +321,7 @@ def paper_figure_objects(p) -> dict[str, Figure]:
             p, U50, "fixed", critical=fixed_crit,
             title="Fig. 8. Real parts of eigenvalues of fixed control"),
         "fig09_fixed_handling_diagram": plot_handling_diagram(
-            jaxmoto.yeh_chen.handling_diagram(p, "fixed", speeds=(10, 20, 30, 40, 50), max_lateral_acceleration=8.0),
+            yeh_chen.handling_diagram(p, "fixed", speeds=(10, 20, 30, 40, 50), max_lateral_acceleration=8.0),
             title="Fig. 9. Handling diagram of fixed control"),
         "fig10_free_real_parts": _real_parts_by_mode(
             p, U40, "free", critical=free_crit, ylim=(-6.0, 4.0),
@@ -335,7 +335,7 @@ def paper_figure_objects(p) -> dict[str, Figure]:
         "fig14_free_steer": plot_responses(U50, gr, "steer", critical=free_crit,
                                            title="Fig. 14. Steer response of free control"),
         "fig15_free_handling_diagram": plot_handling_diagram(
-            jaxmoto.yeh_chen.handling_diagram(p, "free", speeds=(4, 6, 8, 10, 20), max_lateral_acceleration=4.0,
+            yeh_chen.handling_diagram(p, "free", speeds=(4, 6, 8, 10, 20), max_lateral_acceleration=4.0,
                                      curvature=0.05),
             title="Fig. 15. Handling diagram of free control"),
     }  # fmt: skip
