@@ -28,6 +28,17 @@ from jaxmoto.survey.run import SurveyInterrupted, run_survey  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
+
+def _stream(module: str, name: str):
+    """A rerun stream saving beside the output file; without the rerun extra, the one-line error
+    that says how to install it (or to pass --no-rerun), not a traceback."""
+    import importlib
+
+    try:
+        return getattr(importlib.import_module(module), name)("save")
+    except RuntimeError as exc:
+        raise SystemExit(f"error: {exc}") from None
+
 def default_workers() -> int:
     """One worker process per usable core on a CPU backend; one on a GPU.
 
@@ -56,9 +67,7 @@ def run_script(make_spec, figures, argv=None, description=""):
     h5 = out_dir / f"{spec.name}.h5"
     stream = None
     if not args.no_rerun:
-        from jaxmoto.outputs.rerun import SurveyStream
-
-        stream = SurveyStream("save")
+        stream = _stream("jaxmoto.outputs.rerun", "SurveyStream")
     t0 = time.perf_counter()
     try:
         run_survey(
@@ -100,9 +109,7 @@ def run_optimisation_script(make_spec, report, argv=None, description=""):
     h5 = out_dir / f"{spec.name}.optimize.h5"
     stream = None
     if not args.no_rerun:
-        from jaxmoto.optimization.stream import OptimizeStream
-
-        stream = OptimizeStream("save")  # beside h5
+        stream = _stream("jaxmoto.optimization.stream", "OptimizeStream")  # saved beside h5
     t0 = time.perf_counter()
     result = jaxmoto.optimize(spec, h5, overwrite=True, stream=stream)
     wall = time.perf_counter() - t0

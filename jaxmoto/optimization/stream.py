@@ -20,9 +20,10 @@ Timeline ``iteration`` (sequence: the evaluation, 0 = the starting designs).  En
 from __future__ import annotations
 
 import numpy as np
-import rerun as rr
 
-from ..outputs.sinks import RerunSink
+from ..outputs.sinks import RerunSink, import_rerun
+
+rr = import_rerun()  # the rerun extra: a one-line error naming it where it is not installed
 
 __all__ = ["OptimizeStream"]
 

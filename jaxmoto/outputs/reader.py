@@ -111,8 +111,9 @@ class SurveyResult:
 def _import_xarray():
     try:
         import xarray
-    except ImportError as exc:  # a dependency of jaxmoto (pip install .), so a broken install
-        raise ImportError("the xarray view of a survey needs xarray and h5netcdf: pip install xarray h5netcdf") from exc
+    except ImportError as exc:  # the xarray extra
+        raise ImportError("the xarray view of a survey needs xarray and h5netcdf: "
+                          "pip install 'jaxmoto[xarray]'") from exc  # fmt: skip
     return xarray
 
 

@@ -94,12 +94,13 @@ import json
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
 from .palette import class_colors, critical_speed_colour, rgb, speed_colours
-from .sinks import RerunSink
+from .sinks import RerunSink, import_rerun
 from .tally import HISTOGRAM_BINS, MAX_SCATTER, Locus, SurveyTally, design_eigenvalues
+
+rr = import_rerun()  # the rerun extra: a one-line error naming it where it is not installed
+rrb = rr.blueprint
 
 __all__ = [
     "HISTOGRAM_BINS",

@@ -36,7 +36,18 @@ from pathlib import Path
 
 from . import viewer as _viewer
 
-__all__ = ["MODES", "RerunSink", "Sink"]
+__all__ = ["MODES", "RerunSink", "Sink", "import_rerun"]
+
+
+def import_rerun():
+    """The ``rerun`` module, or a ``RuntimeError`` saying how to install it: rerun-sdk (several
+    hundred MB with its viewer) is the ``rerun`` extra, needed only to stream or save recordings."""
+    try:
+        import rerun
+    except ImportError as exc:
+        raise RuntimeError("a rerun recording needs rerun-sdk: pip install 'jaxmoto[rerun]' "
+                           "(or leave out --rerun; survey scripts: --no-rerun)") from exc  # fmt: skip
+    return rerun
 
 #: Where a :class:`RerunSink` sends its recording.
 MODES = ("save", "spawn", "connect")
@@ -132,7 +143,7 @@ class RerunSink(Sink):
     """
 
     def __init__(self, mode: str = "save", target=None, *, application_id: str = "jaxmoto", bind: str | None = None):
-        import rerun as rr
+        rr = import_rerun()
 
         if mode not in MODES:
             raise ValueError(f"unknown rerun stream mode {mode!r}; expected one of {', '.join(map(repr, MODES))}")

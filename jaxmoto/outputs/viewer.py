@@ -118,7 +118,7 @@ def find_executable() -> str:
         return found
     raise RuntimeError(
         f"rerun viewer executable not found (not in rerun-sdk's rerun_cli package, next to {sys.executable} "
-        "or on PATH): pip install rerun-sdk, or set RERUN_CLI_PATH"
+        "or on PATH): pip install 'jaxmoto[rerun]', or set RERUN_CLI_PATH"
     )
 
 
