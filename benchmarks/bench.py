@@ -329,6 +329,7 @@ def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, 
     """
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     from benchmarks import end_to_end
+    from jaxmoto.outputs.schema import paths
 
     # bad shapes or repeats fail here, not after minutes of kernel timing
     end_to_end.check_arguments(shapes, repeats)
@@ -344,7 +345,7 @@ def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, 
         rows1, comp1, steady1, pts1 = _jaxmoto_inprocess(spec)
         rowsW, _, steadyW, ptsW = _jaxmoto_workers(spec, workers) if workers > 1 else (rows1, comp1, steady1, pts1)
         rate1, rateW = pts1 / max(steady1, 1e-12), ptsW / max(steadyW, 1e-12)
-        disagree = {c: int(np.sum(rowsW[f"points/class/{c}"] != base_cls[c])) for c in ("fixed", "free")}
+        disagree = {c: int(np.sum(rowsW[paths.point_class(c)] != base_cls[c])) for c in ("fixed", "free")}
         res = {
             "numpy_points_per_s": base_rate,
             "jaxmoto_1_process_points_per_s": rate1,
@@ -364,7 +365,7 @@ def main(points: int = 1_000_000, as_json: bool = False, scaling: bool = False, 
             # critical speed) and grow like sqrt(eps) near a double one, for LAPACK itself.
             normwise, elementwise = 0.0, 0.0
             for c in ("fixed", "free"):
-                a, b = rowsW[f"points/eigenvalues/{c}"], base_eig[c]
+                a, b = rowsW[paths.eigenvalues(c)], base_eig[c]
                 ok = np.isfinite(a).all(axis=-1)
                 d = np.abs(a[ok] - b[ok])
                 normwise = max(normwise, float(np.max(d / np.abs(b[ok]).max(axis=-1, keepdims=True))))

@@ -30,14 +30,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _stream(module: str, name: str):
-    """A rerun stream saving beside the output file; without the rerun extra, the one-line error
-    that says how to install it (or to pass --no-rerun), not a traceback."""
+    """A rerun stream saving beside the output file; without the rerun extra, None and a note that
+    says how to install it (the survey's HDF5 file and figures do not need rerun)."""
     import importlib
 
     try:
         return getattr(importlib.import_module(module), name)("save")
     except RuntimeError as exc:
-        raise SystemExit(f"error: {exc}") from None
+        print(f"note: no .rrd recording: {exc}", file=sys.stderr)
+        return None
 
 def default_workers() -> int:
     """One worker process per usable core on a CPU backend; one on a GPU.

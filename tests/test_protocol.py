@@ -178,3 +178,21 @@ def test_an_entry_zero_at_two_random_designs_but_not_a_third_is_refused_by_name(
                                 descriptor=descriptor)  # fmt: skip
     with pytest.raises(ValueError, match=r"^switch: descriptor entry A_1\[0, 0\] \('default'\) is zero at two random"):
         jaxmoto.critical_speeds(model, {"x": 1.0})
+
+
+def test_the_model_comes_first_or_is_named_by_the_designs_type_in_every_spelling():
+    bike = jaxmoto.whipple.meijaard_2007()
+    W = jaxmoto.whipple.WHIPPLE
+    want = jaxmoto.critical_speeds(W, bike)
+    assert want["weave"] == pytest.approx(4.29238253634111, abs=1e-12)  # Meijaard et al. (2007), Table 2
+    assert jaxmoto.critical_speeds(bike) == want
+    assert jaxmoto.critical_speeds(bike, model=W) == want
+    assert jaxmoto.critical_speeds(p=bike) == want
+    assert jaxmoto.whipple.critical_speeds(bike) == want  # the model package's spelling: the same route
+    with pytest.raises(TypeError, match=r"^cannot tell the model of a dict design: pass the model first"):
+        jaxmoto.critical_speeds(dict(W.reference_values))
+    # A copy of a built-in model does not take over its designs' type.
+    import dataclasses
+
+    dataclasses.replace(W, name="whipple_copy")
+    assert jaxmoto.core.protocol.model_of(bike) is W

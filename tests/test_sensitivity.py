@@ -311,7 +311,7 @@ def test_elasticities_of_the_bicycle_speeds_in_gravity_are_one_half():
 def test_elasticities_of_a_model_defined_outside_the_package():
     # U_crit = (a + b) sqrt(Cf Cr / (m (a Cf - b Cr))): elasticity -1/2 in m, 0 in Iz, and
     # homogeneous of degree 1/2 in (a, b) and in (Cf, Cr).
-    e = jaxmoto.elasticities(CAR_P, "divergence", CAR)
+    e = jaxmoto.elasticities(CAR, CAR_P, "divergence")
     assert e["m"] == pytest.approx(-0.5, abs=1e-12) and e["Iz"] == 0.0
     assert e["a"] + e["b"] == pytest.approx(0.5, abs=1e-12)
     assert e["Cf"] + e["Cr"] == pytest.approx(0.5, abs=1e-12)
@@ -319,7 +319,7 @@ def test_elasticities_of_a_model_defined_outside_the_package():
     # (Checked here, not on Yeh & Chen: the same code path, and this model's program compiles in
     # about a second, Yeh & Chen's in about 20.)
     with pytest.raises(ValueError, match=r"divergence of this single_track design is nan within \(0\.5, 30\.0\)"):
-        jaxmoto.elasticities(CAR_P, "divergence", CAR, speed_range=(0.5, 30.0))
+        jaxmoto.elasticities(CAR, CAR_P, "divergence", speed_range=(0.5, 30.0))
 
 
 @pytest.mark.slow  # compiles a derivative of a built-in model's critical speeds (minutes)

@@ -153,13 +153,18 @@ def _nan_with_nan_derivative(model, p, x):
 
 def model_first(f):
     """Let ``f(model, p, ...)`` also be called ``f(p, ...)`` where ``p``'s type names its model
-    (:func:`jaxmoto.core.protocol.model_of`): the model is the first argument, and may be left out."""
+    (:func:`jaxmoto.core.protocol.model_of`), or ``f(p, ..., model=model)``: the model is the first
+    argument, and may be left out."""
 
     @functools.wraps(f)
-    def wrapper(model, *args, **kwargs):
-        if not isinstance(model, LinearModel):
-            model, args = model_of(model), (model, *args)
-        return f(model, *args, **kwargs)
+    def wrapper(*args, **kwargs):
+        if args and isinstance(args[0], LinearModel):
+            return f(*args, **kwargs)
+        if "model" in kwargs:  # f(p, ..., model=M)
+            return f(kwargs.pop("model"), *args, **kwargs)
+        if not args and "p" not in kwargs:
+            raise TypeError(f"{f.__name__}() needs a design p (and its model, unless p names it)")
+        return f(model_of(args[0] if args else kwargs["p"]), *args, **kwargs)
 
     return wrapper
 

@@ -130,7 +130,8 @@ class LinearModel:
         (default 0.5-60 m/s).
     params_type : type, optional
         The model's parameter pytree class (what ``to_params`` returns): a design of this type
-        names its model, so the single-point API may be called as ``f(p, ...)`` (:func:`model_of`).
+        names its model, so the single-point API may be called as ``f(p, ...)`` (:func:`model_of`;
+        the first model built with a type keeps it).
     parameter_table : tuple of ParamInfo, optional
         The parameters' units, meanings, domains and reason codes, one row per parameter in
         order (default: from ``parameters`` and ``domains``).
@@ -235,6 +236,13 @@ class LinearModel:
                                  f"got {type(value).__name__}")  # fmt: skip
         if self.per_design is not None and self.critical_speeds:
             raise ValueError(f"{self.name}: give critical_speeds or per_design, not both")
+        if self.per_design is not None:  # an output is stored at /designs/<name>, beside the parameters
+            taken = set(params) | {"valid", "critical_speed", "gradient", "boundaries", "stable_intervals",
+                                   "stable_width"}  # fmt: skip
+            clash = [o.name for o in self.per_design.outputs if o.name in taken]
+            if clash:
+                raise ValueError(f"{self.name}: per_design output name(s) {clash} are taken (a parameter, or a "
+                                 "dataset group under /designs)")  # fmt: skip
         if self.steady_state is not None:
             unknown = sorted(set(self.steady_state.gains) - set(self.controls))
             if unknown:
@@ -252,7 +260,9 @@ class LinearModel:
         if self.params_type is not None:
             if not isinstance(self.params_type, type):
                 raise ValueError(f"{self.name}: params_type must be a class, got {self.params_type!r}")
-            _MODEL_OF_TYPE[self.params_type] = self
+            # The first model of a type keeps it: a copy (dataclasses.replace of a built-in model,
+            # say) must not change which model jaxmoto.critical_speeds(p) uses for every design.
+            _MODEL_OF_TYPE.setdefault(self.params_type, self)
 
     # -- metadata ------------------------------------------------------------------------
     @property

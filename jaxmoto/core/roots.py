@@ -40,7 +40,7 @@ Method
   exactly 0; the two members of a complex pair come out exact conjugates.  No threshold is
   involved.  Two nearly equal real roots whose imaginary noise exceeds their separation become
   a conjugate pair with an imaginary part of that noise size: within the bound below.
-* Sort like :func:`jaxmoto.survey.kernel.host_eigenvalues`: decreasing real part, then
+* Sort like :func:`jaxmoto.core.modes.host_eigenvalues`: decreasing real part, then
   decreasing imaginary part (by rank: each root's position is the number of roots before it in
   that order, which XLA fuses; a compare-exchange network duplicated work).
 
@@ -343,7 +343,7 @@ def roots_along_speed(
     return_iterations: bool = False,
 ):
     """Eigenvalues of one design at every speed: ``(len(speeds), n)`` complex128, rows sorted by
-    decreasing real part, then decreasing imaginary part (as :func:`jaxmoto.survey.host_eigenvalues`).
+    decreasing real part, then decreasing imaginary part (as :func:`jaxmoto.core.modes.host_eigenvalues`).
 
     ``Q`` from ``model.charpoly_in_speed(p, control)`` (shape ``(n + 1, d + 1)``); the polynomial
     at speed ``U`` is :func:`jaxmoto.core.polynomial.charpoly_at_speed`.  The speeds are taken in the given

@@ -23,7 +23,7 @@ import jax
 import numpy as np
 
 from . import analysis
-from .protocol import LinearModel, model_of
+from .protocol import LinearModel
 
 __all__ = ["elasticities"]
 
@@ -51,14 +51,17 @@ def _value_and_jacobian_kernel(values, model, q_of):
 _value_and_jacobian = jax.jit(_value_and_jacobian_kernel, static_argnames=("model", "q_of"))
 
 
-def elasticities(p, quantity: str | Callable, model: LinearModel | None = None, *,
-                 speed_range=None) -> dict[str, float]:  # fmt: skip
+@analysis.model_first
+def elasticities(model: LinearModel, p, quantity: str | Callable, *, speed_range=None) -> dict[str, float]:
     r"""Elasticities ``d ln q / d ln p_i`` of one design, largest first.
 
     .. math::  E_i = \frac{p_i}{q}\,\frac{\partial q}{\partial p_i}  \quad \text{(dimensionless)}
 
     Parameters
     ----------
+    model : jaxmoto.LinearModel
+        The model; may be left out when ``p`` is a parameter pytree that names it
+        (``elasticities(p, quantity)``: :func:`jaxmoto.core.protocol.model_of`).
     p : pytree or mapping
         One design of ``model`` (SI units); checked like the single-point API (a non-physical
         design raises ``ValueError``).
@@ -69,10 +72,6 @@ def elasticities(p, quantity: str | Callable, model: LinearModel | None = None, 
         ``"weave"``, ``"capsize"`` for the Whipple bicycle.  Or a function ``q(p) -> scalar``
         of the model's parameter pytree, differentiable with JAX (e.g.
         ``lambda p: jaxmoto.yeh_chen.steady_state(p, 10.0, "fixed")["delta"]["curvature"]``).
-    model : jaxmoto.LinearModel, optional
-        The model; default the one ``p``'s type names (:func:`jaxmoto.core.protocol.model_of`:
-        Yeh & Chen for :class:`jaxmoto.yeh_chen.Params`, the Whipple bicycle for
-        :class:`jaxmoto.whipple.WhippleParams`); needed for a design given as a mapping.
     speed_range : (float, float), optional
         Speeds searched for the critical speed, m/s (default the model's own
         :attr:`~jaxmoto.LinearModel.speed_range`: 0.5-60 m/s, Whipple 0.5-10 m/s).
@@ -90,7 +89,6 @@ def elasticities(p, quantity: str | Callable, model: LinearModel | None = None, 
         If ``quantity`` is not a critical speed of the model, or it is NaN (does not exist in
         ``speed_range``) or zero for this design.
     """
-    model = model_of(p) if model is None else model
     p, _, _ = analysis.checked(model, p, need_control=False)
     speed_range = analysis.speed_limits(model, speed_range)
     if callable(quantity):

@@ -4,7 +4,7 @@ The optimiser's quantities come from the survey kernel (characteristic polynomia
 root isolation; no eigenvalues).  Before a design is reported, :func:`independent_quantities`
 recomputes them another way, on the host:
 
-1. the state matrices ``A(U)`` of each control (:func:`jaxmoto.survey.kernel.state_matrix_sweep`)
+1. the state matrices ``A(U)`` of each control (:func:`jaxmoto.core.modes.state_matrix_sweep`)
    on a grid of ``speeds.bracket_step`` m/s (the stored speed grid if it is finer) refined
    ``REFINE`` times, and their eigenvalues by NumPy (LAPACK ``geev``);
 2. ``N(U)``, the number of eigenvalues with a strictly positive real part, at every grid speed; a

@@ -315,7 +315,7 @@ class SurveyWriter:
         try:
             if self.finished is None:  # resumed, or a write to it failed: build it from the staged file
                 self.finished = self._new_finished()
-            valid = self.staged.read("designs/valid", 0, self.spec.n_designs)
+            valid = self.staged.read(paths.valid, 0, self.spec.n_designs)
             attrs = {"stage": "complete", "finished": _now(), "invalid_designs": json.dumps(invalid_counts(valid))}
             self.finished.commit(self.path, self.staged, attrs)
             self.finished = None

@@ -79,7 +79,7 @@ def _rows(datasets, parameter_paths) -> list[str]:
         shape = f"({', '.join(d.dims)})"
         if d.path in parameter_paths:
             # One row for the model's parameters: their units and meanings are the model's
-            # parameter table (jaxmoto.PARAMETERS, jaxmoto.whipple.PARAMETERS), not the file's.
+            # parameter table (jaxmoto.yeh_chen.PARAMETERS, jaxmoto.whipple.PARAMETERS), not the file's.
             if not parameters_done:
                 names = " ".join(p.rpartition("/")[2] for p in parameter_paths)
                 rows.append(
@@ -114,7 +114,7 @@ def layout_table(spec, model, *, prefix: str = "") -> str:
         share one row.  Shapes are named dimensions (:func:`dimension_table`).
     """
     datasets = [d for d in schema.layout(spec, model) + schema.side_datasets(spec) if d.path.startswith(prefix)]
-    parameter_paths = [f"designs/{i.name}" for i in model.parameter_info]
+    parameter_paths = [schema.paths.parameter(i.name) for i in model.parameter_info]
     head = ["| path | shape (dimensions) | type | units | meaning | codes |", "|---|---|---|---|---|---|"]
     return "\n".join(head + _rows(datasets, parameter_paths)) + "\n"
 

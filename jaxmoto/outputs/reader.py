@@ -12,7 +12,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .schema import OLDEST_READABLE_SCHEMA, SCHEMA_VERSION, dims_of
+from .schema import OLDEST_READABLE_SCHEMA, SCHEMA_VERSION, dims_of, paths
 
 __all__ = ["NotASurveyFile", "SurveyResult", "file_stage", "open_survey"]
 
@@ -48,7 +48,7 @@ def _open_survey_file(path: Path):
         raise NotASurveyFile(f"{path} is {what}: HDF5 cannot open it") from None
     with f:
         missing = [k for k in ("schema_version", "survey", "stage") if k not in f.attrs]
-        missing += [g for g in ("designs", "points", "chunks/complete") if g not in f]
+        missing += [g for g in ("designs", "points", paths.chunk_complete) if g not in f]
         if missing:
             raise NotASurveyFile(f"{path} is an HDF5 file but not a jaxmoto survey (no {missing[0]!r})")
         version = int(f.attrs["schema_version"])
@@ -99,7 +99,7 @@ class SurveyResult:
         add("designs", self.designs)
         add("points", self.points)
         nodes["chunks"] = {"complete": xr.Variable(("chunk",), self.complete.astype(np.uint8),
-                                                   self.variable_attrs.get("chunks/complete", {}))}  # fmt: skip
+                                                   self.variable_attrs.get(paths.chunk_complete, {}))}  # fmt: skip
         speed = nodes["points"].pop("speed")
         tree = {"/": xr.Dataset(attrs=self.attrs)}
         for path, variables in nodes.items():
@@ -164,9 +164,9 @@ def open_survey(path, *, xarray: bool = False):
         if not xarray:
             var_attrs: dict = {}
             designs, points = _read_group(f["designs"], var_attrs), _read_group(f["points"], var_attrs)
-            var_attrs["chunks/complete"] = {a: _attr(x) for a, x in f["chunks/complete"].attrs.items()
+            var_attrs[paths.chunk_complete] = {a: _attr(x) for a, x in f[paths.chunk_complete].attrs.items()
                                             if a not in _SCALE_ATTRS}  # fmt: skip
-            res = SurveyResult(path, attrs, designs, points, f["chunks/complete"][:].astype(bool), var_attrs)
+            res = SurveyResult(path, attrs, designs, points, f[paths.chunk_complete][:].astype(bool), var_attrs)
     if xarray:
         return _import_xarray().open_datatree(path, engine="h5netcdf")
     return res

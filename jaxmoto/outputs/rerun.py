@@ -1,6 +1,6 @@
 """Live `rerun <https://rerun.io>`_ streaming of a running survey (written for and tested with rerun-sdk 0.41).
 
-:class:`SurveyStream` is the ``stream`` that :func:`jaxmoto.survey.run_survey` calls: ``start``
+:class:`SurveyStream` is the ``stream`` that :func:`jaxmoto.run_survey` calls: ``start``
 once, ``log_chunk`` after every chunk is written (chunks may arrive out of order; a resumed run
 sees only its remaining chunks), ``finish`` once every chunk is done (the sink protocol of
 :mod:`jaxmoto.outputs.sinks`).  Where the recording goes -- a ``.rrd`` file (mode ``"save"``), a

@@ -20,7 +20,7 @@ def summarise(path, result=None) -> dict:
     import numpy as np
 
     from .reader import open_survey
-    from .schema import CLASS_CODES, invalid_counts
+    from .schema import CLASS_CODES, invalid_counts, paths
 
     r = open_survey(path) if result is None else result
     a = r.attrs
@@ -63,7 +63,7 @@ def summarise(path, result=None) -> dict:
             **({"min": float(w.min()), "median": float(np.median(w)), "max": float(w.max())} if w.size else {}),
         }
     for name in _design_outputs(r):  # the model's categorical outputs (Yeh & Chen: strategy_case)
-        codes = {int(k): v for k, v in json.loads(r.variable_attrs[f"designs/{name}"]["codes"]).items()}
+        codes = {int(k): v for k, v in json.loads(r.variable_attrs[paths.design_output(name)]["codes"]).items()}
         u, n = np.unique(r.designs[name][computed], return_counts=True)
         out[f"{name}s"] = {codes[int(k)]: int(c) for k, c in zip(u, n, strict=True)}
         if D > out["computed_designs"]:
@@ -84,9 +84,12 @@ _BASE_KEYS = ("set", "design", "valid", "critical_speed", "stable_intervals", "s
 def _design_outputs(r) -> list[str]:
     """Names of the file's per-design categorical outputs: ``/designs/<name>`` datasets with a code
     table, other than ``valid`` (the file describes itself: no model needed to read it)."""
+    from .schema import paths
+
     attrs = r.variable_attrs
     return [k for k, v in r.designs.items()
-            if k != "valid" and not isinstance(v, dict) and "codes" in attrs.get(f"designs/{k}", {})]  # fmt: skip
+            if k != "valid" and not isinstance(v, dict)
+            and "codes" in attrs.get(paths.design_output(k), {})]  # fmt: skip
 
 
 def format_summary(s: dict) -> str:

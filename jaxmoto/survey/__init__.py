@@ -1,6 +1,7 @@
 """The survey engine: a definition (:mod:`~jaxmoto.survey.spec`), its designs
 (:mod:`~jaxmoto.survey.sampling`), the model it runs (:mod:`~jaxmoto.survey.registry`), the kernel
-of one chunk (:mod:`~jaxmoto.survey.kernel`) and the run (:mod:`~jaxmoto.survey.run`).
+of one chunk (:mod:`~jaxmoto.survey.kernel`) and the run (:mod:`~jaxmoto.survey.run`, the pipeline
+above the executors and writers: :func:`jaxmoto.run_survey`, not re-exported here).
 
 Names are loaded on first use, so that importing one submodule does not import the others.
 """
@@ -13,10 +14,6 @@ _NAMES = {
     "MODELS": "registry",
     "base_design_results": "kernel",
     "compute_chunk": "kernel",
-    "host_eigenvalues": "kernel",
-    "SurveyInterrupted": "run",
-    "default_output": "run",
-    "run_survey": "run",
 }
 
 __all__ = sorted(_NAMES)

@@ -102,14 +102,15 @@ def _control_outputs(model: LinearModel, p, speeds, control: str, opts: dict):
 
 
 def _mask_invalid(tree, valid, fills: dict):
-    """Outputs of an invalid design: class -1, NaN floating values, zero integer codes."""
+    """Outputs of an invalid design: class -1, a model's categorical output its fill code (``fills``:
+    name -> code, at ``tree["design"][name]``), NaN floating values, zero integer codes."""
 
     def one(path, x):
-        key = getattr(path[-1], "key", None)
-        if key == "class":
+        keys = tuple(getattr(k, "key", None) for k in path)
+        if keys[-1] == "class":
             return jnp.where(valid, x, jnp.int8(StabilityClass.INVALID))
-        if key in fills:  # the model's categorical outputs: their own fill code
-            return jnp.where(valid, x, jnp.int8(fills[key]))
+        if len(keys) == 2 and keys[0] == "design" and keys[1] in fills:
+            return jnp.where(valid, x, jnp.int8(fills[keys[1]]))
         if jnp.issubdtype(x.dtype, jnp.inexact):
             return jnp.where(valid, x, jnp.nan)
         return jnp.where(valid, x, jnp.zeros((), x.dtype))
