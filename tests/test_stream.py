@@ -27,20 +27,11 @@ from jaxmoto.survey.spec import SurveySpec  # noqa: E402
 ROOT_LOCI = [0, 5]
 
 
-def _spec(eigenvalues=True, **changes) -> SurveySpec:
-    d = {
-        "name": "stream_grid",
-        "model": "yeh_chen_1990",
-        "consistent": ["H", "j", "Z1"],
-        "chunk": 4,
-        "overrides": {"B": 1.5},
-        "speeds": {"start": 1.0, "stop": 40.0, "count": 12},
-        "parameters": {"eps": {"min": 0.35, "max": 0.60, "count": 4}, "t": {"min": 0.04, "max": 0.12, "count": 4}},
-        "store": {"eigenvalues": eigenvalues},
-        "rerun": {"root_loci": ROOT_LOCI},
-    }
-    d.update(changes)
-    return SurveySpec.from_dict(d)
+@pytest.fixture(scope="module")
+def make_spec(stream_survey):
+    """``make_spec(**changes) -> SurveySpec``: conftest's ``stream_survey`` with the root loci this
+    file checks."""
+    return lambda **changes: SurveySpec.from_dict(stream_survey(rerun={"root_loci": ROOT_LOCI}, **changes))
 
 
 def _rows(rrd, entity: str) -> list[dict]:
@@ -71,8 +62,8 @@ def _image(rrd, control, j):
 
 
 @pytest.fixture(scope="module")
-def grid_run(tmp_path_factory):
-    spec = _spec()
+def grid_run(tmp_path_factory, make_spec):
+    spec = make_spec()
     out = run_survey(spec, tmp_path_factory.mktemp("grid") / "s.h5", stream=SurveyStream("save"), progress=False)
     return spec, out, out.with_suffix(".rrd")
 
@@ -232,12 +223,12 @@ def test_the_survey_and_the_optimiser_open_their_recordings_through_one_rerun_si
         RerunSink("save").open("nowhere", None)
 
 
-def test_a_survey_without_stored_eigenvalues_still_logs_computed_root_loci(grid_run, tmp_path):
+def test_a_survey_without_stored_eigenvalues_still_logs_computed_root_loci(grid_run, tmp_path, make_spec):
     _, with_eig, _ = grid_run
     # max_real stored, eigenvalues not: the file and the chunks' rows have no eigenvalues, so the
     # stream computes the loci itself, as without max_real; and the kernel is the one grid_run
     # compiled (it computes eigenvalues for max_real), not a second compilation.
-    spec = _spec(store={"eigenvalues": False, "max_real": True})
+    spec = make_spec(store={"eigenvalues": False, "max_real": True})
     out = run_survey(spec, tmp_path / "s.h5", stream=SurveyStream("save"), progress=False)
     stored = open_survey(with_eig).points["eigenvalues"]
     assert "eigenvalues" not in open_survey(out).points
@@ -286,8 +277,8 @@ def test_a_resumed_run_completes_maps_histograms_and_root_loci_from_the_finished
         assert sum(final[0]["buffer"]) == np.isfinite(v).sum()
 
 
-def test_a_sampled_survey_maps_designs_as_points_coloured_by_class(tmp_path):
-    spec = _spec(
+def test_a_sampled_survey_maps_designs_as_points_coloured_by_class(tmp_path, make_spec):
+    spec = make_spec(
         sampling={"method": "sobol", "count": 8, "seed": 3},
         parameters={"eps": {"min": 0.35, "max": 0.60}, "t": {"min": 0.04, "max": 0.12}},
     )
