@@ -62,6 +62,11 @@ def __getattr__(name):
         return getattr(importlib.import_module(f".{module}", __name__), attr)
     if name in _SUBMODULES:
         return importlib.import_module(f".{name}", __name__)
+    from . import yeh_chen
+
+    if name in yeh_chen.__all__:  # a name only the motorcycle has: it lives in its package
+        raise AttributeError(f"module 'jaxmoto' has no attribute {name!r}: it is Yeh & Chen's, "
+                             f"jaxmoto.yeh_chen.{name}")  # fmt: skip
     raise AttributeError(f"module 'jaxmoto' has no attribute {name!r}")
 
 

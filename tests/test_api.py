@@ -89,3 +89,10 @@ def test_run_survey_refuses_an_executor_named_by_a_string_and_the_removed_keywor
             importlib.import_module(name)
     with pytest.raises(AttributeError):
         jaxmoto.analysis  # noqa: B018 -- the old alias of jaxmoto.core.analysis
+
+
+def test_a_yeh_chen_name_asked_of_the_package_root_says_where_it_lives():
+    with pytest.raises(AttributeError, match=r"'steady_state': it is Yeh & Chen's, jaxmoto\.yeh_chen\.steady_state$"):
+        jaxmoto.steady_state  # noqa: B018 -- a top-level name before the model-first API
+    with pytest.raises(AttributeError, match=r"has no attribute 'no_such_name'$"):
+        jaxmoto.no_such_name  # noqa: B018
