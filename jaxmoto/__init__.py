@@ -43,7 +43,7 @@ _LAZY = {
     "DaskExecutor": ("executors", "DaskExecutor"),
     "sobol_indices": ("outputs.sobol", "sobol_indices"),
     "optimize": ("optimization.run", "optimize"),
-    "OptimizeResult": ("optimization.run", "OptimizeResult"),
+    "OptimizeResult": ("optimization.result", "OptimizeResult"),
     "frequency_response": ("core.response", "frequency_response"),
     "simulate": ("core.response", "simulate"),
     "FrequencyResponse": ("core.response", "FrequencyResponse"),

@@ -3,7 +3,7 @@
 import dataclasses
 
 from jaxmoto.optimization.bounds import speed_range_bound
-from jaxmoto.optimization.run import Design, OptimizeResult
+from jaxmoto.optimization.result import Design, OptimizeResult
 from jaxmoto.survey.spec import SurveySpec
 
 SPEC = {"name": "edge", "model": "yeh_chen_1990", "speeds": {"start": 1.0, "stop": 40.0, "count": 40},

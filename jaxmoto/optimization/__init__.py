@@ -4,14 +4,14 @@ and confirms each optimum by an independent route (:mod:`.independent`); :mod:`.
 result to HDF5 (the optimisation file of :mod:`jaxmoto.outputs.optimisation_schema`; its sink is
 :class:`.store.OptimisationFile`), :mod:`.stream` streams the convergence to rerun.
 
-Names are loaded on first use.
+What it returns and raises is :mod:`.result`.  Names are loaded on first use.
 """
 
 _NAMES = {
     "optimize": "run",
-    "OptimizeResult": "run",
-    "OptimizeError": "run",
-    "Design": "run",
+    "OptimizeResult": "result",
+    "OptimizeError": "result",
+    "Design": "result",
     "independent_quantities": "independent",
     "OptimisationFile": "store",
     "write_result": "store",

@@ -1,4 +1,4 @@
-"""The optimisation file: an :class:`~jaxmoto.optimization.run.OptimizeResult` in HDF5, and back.
+"""The optimisation file: an :class:`~jaxmoto.optimization.result.OptimizeResult` in HDF5, and back.
 
 The layout (dataset names, types, units) is :mod:`jaxmoto.outputs.optimisation_schema`
 (:func:`~jaxmoto.outputs.optimisation_schema.optimisation_layout`), with its own ``schema_version``.
@@ -21,7 +21,7 @@ from ..outputs.optimisation_schema import OPTIMISATION_KIND, OPTIMISATION_SCHEMA
 from ..outputs.sinks import Sink
 
 if TYPE_CHECKING:
-    from .run import OptimizeResult
+    from .result import OptimizeResult
 
 __all__ = ["OptimisationFile", "is_optimisation_file", "read_result", "summarise_result", "write_result"]
 

@@ -14,7 +14,7 @@ beside its own HDF5 sink (:class:`jaxmoto.optimization.store.OptimisationFile`).
     (:meth:`jaxmoto.optimization.stream.OptimizeStream.log_iteration`).
 ``finish(result)``
     once, after the last result: a survey's complete file, an optimisation's
-    :class:`~jaxmoto.optimization.run.OptimizeResult`.
+    :class:`~jaxmoto.optimization.result.OptimizeResult`.
 ``close()``
     always, also after an error or an interruption; idempotent.
 
