@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import jaxmoto
-from jaxmoto.core.analysis import _validity_jit
+from jaxmoto.core.analysis import validity
 from jaxmoto.executors import LocalExecutor
 from jaxmoto.outputs.reader import open_survey
 from jaxmoto.survey.registry import MODELS
@@ -209,8 +209,8 @@ def test_the_model_may_be_given_as_the_object():
 
 @pytest.mark.parametrize("name", ["yeh_chen_1990", "whipple_meijaard_2007"])
 def test_the_compiled_base_design_check_agrees_with_the_eager_rules(name):
-    """validate() checks the base design with ``jax.jit(model.validity)`` (once per model, not ~600
-    eager dispatches); its codes must be the eager ones, valid and invalid designs alike."""
+    """validate() checks the base design with the compiled ``jaxmoto.validity`` (once per model, not
+    ~600 eager dispatches); its codes must be the eager ones, valid and invalid designs alike."""
     model = MODELS[name]
     p = model.base_sets[model.default_base]()
     rng = np.random.default_rng(13)
@@ -219,7 +219,7 @@ def test_the_compiled_base_design_check_agrees_with_the_eager_rules(name):
              for k, v in model.as_dict(p).items()}  # fmt: skip
     batch[model.parameter_names[0]][5] = np.nan
     eager = np.asarray(model.validity(dataclasses.replace(p, **batch)))
-    compiled = [int(_validity_jit(dataclasses.replace(p, **{k: v[i] for k, v in batch.items()}), model=model))
+    compiled = [int(validity(model, dataclasses.replace(p, **{k: v[i] for k, v in batch.items()})))
                 for i in range(n)]  # fmt: skip
     np.testing.assert_array_equal(compiled, eager)
     assert len(set(eager)) >= 3  # valid, a domain code and a combination (or non-finite) code all occur

@@ -69,10 +69,6 @@ __all__ = ["check_valid", "checked", "classify", "critical_speeds", "eigenvalues
            "stability_boundaries", "stable_intervals", "state_matrix", "validity"]  # fmt: skip
 
 
-def _validity(p, model):
-    return model.validity(p)
-
-
 def _state(p, U, model, control):
     return model.state_space(p, U, control)[0]
 
@@ -107,11 +103,17 @@ def _eigs(p, speeds, model, control):
     return jax.vmap(lambda U: _eig(p, U, model, control))(speeds)
 
 
+def _validity_batch(values, model):
+    return jax.vmap(lambda v: model.validity(model.to_params(v)))(values)
+
+
+_validity_batch_jit = jax.jit(_validity_batch, static_argnames="model")
+
+
 def _checked_design_speeds(p, lohi, model):
     return model.validity(p), _design_speeds(p, lohi, model)
 
 
-_validity_jit = jax.jit(_validity, static_argnames="model")
 _eigs_jit = jax.jit(_eigs, static_argnames=("model", "control"))
 _checked_design_speeds_jit = jax.jit(_checked_design_speeds, static_argnames="model")
 _state_jit = jax.jit(_state, static_argnames=("model", "control"))
@@ -233,7 +235,7 @@ def checked(model: LinearModel, p, U=None, control=None, *, need_control: bool =
     p = model.to_params(values)
     if not any(is_traced(x) for x in values.values()):
         require_one_design(values)
-        code = int(_validity_jit(p, model=model)) if validity else 0
+        code = int(_validity_batch_jit({k: v.reshape(1) for k, v in values.items()}, model=model)[0]) if validity else 0
         if code != 0:
             raise ValueError(f"non-physical input: {_describe(model, p, code)}")
     if U is not None:
@@ -243,10 +245,14 @@ def checked(model: LinearModel, p, U=None, control=None, *, need_control: bool =
                 what = "a scalar or a 1-D array of speeds" if speeds else "a scalar; use jax.vmap for batches"
                 raise ValueError(f"one speed expected ({what}), got shape {U.shape}")
             if not bool(jnp.all(speed_ok(model, U))):
-                rule = ">= 0" if model.min_speed == "nonnegative" else "> 0"
-                shown = float(U) if jnp.ndim(U) == 0 else np.asarray(U)
-                raise ValueError(f"non-physical input: forward speed U = {shown} m/s must be finite and {rule}")
+                raise _speed_error(model, float(U) if jnp.ndim(U) == 0 else np.asarray(U))
     return p, U, (_control(model, control) if need_control else None)
+
+
+def _speed_error(model: LinearModel, shown) -> ValueError:
+    """The error of a speed outside the model's (:func:`~jaxmoto.core.protocol.speed_ok`)."""
+    rule = ">= 0" if model.min_speed == "nonnegative" else "> 0"
+    return ValueError(f"non-physical input: forward speed U = {shown} m/s must be finite and {rule}")
 
 
 def _describe(model, p, code) -> str:
@@ -427,13 +433,6 @@ def critical_speeds(model: LinearModel, p, speed_range=None) -> dict[str, float]
     return {k: (float(out[k]) if math.isfinite(float(out[k])) else math.nan) for k in model.critical_speed_names}
 
 
-def _validity_batch(values, model):
-    return jax.vmap(lambda v: model.validity(model.to_params(v)))(values)
-
-
-_validity_batch_jit = jax.jit(_validity_batch, static_argnames="model")
-
-
 def _with_speed_codes(model: LinearModel, code, U):
     """Add the speed's reason codes (non-finite, outside the model's speeds) to valid entries of ``code``."""
     U = jnp.asarray(U)
@@ -501,5 +500,4 @@ def check_valid(model: LinearModel, p, U=None) -> None:
         u = np.asarray(as_float64(U, "U")).reshape(-1)
         wrong = u[~np.asarray(speed_ok(model, u))]
         if wrong.size:
-            rule = ">= 0" if model.min_speed == "nonnegative" else "> 0"
-            raise ValueError(f"non-physical input: forward speed U = {float(wrong[0])} m/s must be finite and {rule}")
+            raise _speed_error(model, float(wrong[0]))
