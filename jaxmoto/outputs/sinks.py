@@ -49,6 +49,7 @@ def import_rerun():
                            "(or leave out --rerun; survey scripts: --no-rerun)") from exc  # fmt: skip
     return rerun
 
+
 #: Where a :class:`RerunSink` sends its recording.
 MODES = ("save", "spawn", "connect")
 
